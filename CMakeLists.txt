@@ -1,0 +1,47 @@
+cmake_minimum_required(VERSION 3.25)
+project(splitray VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+# Sanitizers are chosen by preset (asan, tsan); they apply to every target.
+set(SPLITRAY_SANITIZE "" CACHE STRING "Sanitizers: empty, 'address;undefined' or 'thread'")
+if(SPLITRAY_SANITIZE)
+  list(JOIN SPLITRAY_SANITIZE "," _san)
+  add_compile_options(-fsanitize=${_san} -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=${_san})
+endif()
+
+add_compile_options(-Wall -Wextra -Wno-missing-field-initializers)
+
+find_package(embree 3 REQUIRED)
+find_package(TBB REQUIRED)
+find_package(glm REQUIRED)
+find_package(OpenEXR REQUIRED)
+find_package(PNG REQUIRED)
+find_package(TinyGLTF REQUIRED)
+find_package(tinyobjloader REQUIRED)
+find_package(nlohmann_json REQUIRED)
+
+# Where the shipped scenes live, for tests that read them.
+set(SPLITRAY_SCENES_DIR "${CMAKE_CURRENT_SOURCE_DIR}/scenes")
+
+add_subdirectory(core)
+add_subdirectory(protocol)
+add_subdirectory(precompute_node)
+add_subdirectory(interact_node)
+
+option(SPLITRAY_BUILD_TESTS "Build the tests" ON)
+option(SPLITRAY_BUILD_BENCH "Build the benchmarks" ON)
+if(SPLITRAY_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(SPLITRAY_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

@@ -1,0 +1,3 @@
+# Benchmarks measure and print JSON; they assert nothing.
+add_executable(trace_bench trace_bench.cpp)
+target_link_libraries(trace_bench PRIVATE splitray_core)

@@ -1,0 +1,22 @@
+# splitray_core: scenes, loaders, shading, the full tracer, images. No sockets, no windows.
+add_library(splitray_core
+  camera.cpp
+  error.cpp
+  gltf_loader.cpp
+  gltf_writer.cpp
+  image.cpp
+  obj_loader.cpp
+  query.cpp
+  scene.cpp
+  scene_builders.cpp
+  scene_desc.cpp
+  scene_io.cpp
+  shading.cpp
+  tracer.cpp
+)
+target_include_directories(splitray_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+# glm and TBB appear in the public headers; Embree appears there only as opaque handles.
+target_link_libraries(splitray_core
+  PUBLIC glm::glm TBB::tbb embree
+  PRIVATE OpenEXR::OpenEXR PNG::PNG TinyGLTF::TinyGLTF tinyobjloader::tinyobjloader
+          nlohmann_json::nlohmann_json)

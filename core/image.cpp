@@ -1,0 +1,200 @@
+#include "image.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <memory>
+
+#include <ImfChannelList.h>
+#include <ImfFrameBuffer.h>
+#include <ImfHeader.h>
+#include <ImfInputFile.h>
+#include <ImfOutputFile.h>
+#include <png.h>
+
+#include "error.h"
+
+namespace splitray {
+
+float max_abs_diff(const Image& a, const Image& b) {
+  if (a.width() != b.width() || a.height() != b.height()) return std::numeric_limits<float>::infinity();
+  float m = 0.0f;
+  for (std::size_t i = 0; i < a.pixels().size(); ++i) {
+    glm::vec3 d = glm::abs(a.pixels()[i] - b.pixels()[i]);
+    m = std::max({m, d.x, d.y, d.z});
+  }
+  return m;
+}
+
+void write_exr_channels(const std::string& path, int width, int height, const std::vector<ExrChannel>& channels) {
+  try {
+    Imf::Header header(width, height);
+    header.compression() = Imf::ZIP_COMPRESSION;
+    Imf::FrameBuffer fb;
+    // Half channels need half data: convert into buffers that live until the write ends.
+    std::vector<std::vector<half>> halves;
+    halves.reserve(channels.size());
+    for (const ExrChannel& c : channels) {
+      if (c.pixel == ExrPixel::Float) {
+        header.channels().insert(c.name, Imf::Channel(Imf::FLOAT));
+        fb.insert(c.name, Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(const_cast<float*>(c.data)),
+                                     sizeof(float) * c.stride, sizeof(float) * c.stride * width));
+      } else {
+        auto& h = halves.emplace_back(static_cast<std::size_t>(width) * height);
+        for (std::size_t i = 0; i < h.size(); ++i) h[i] = half(c.data[i * c.stride]);
+        header.channels().insert(c.name, Imf::Channel(Imf::HALF));
+        fb.insert(c.name, Imf::Slice(Imf::HALF, reinterpret_cast<char*>(h.data()), sizeof(half), sizeof(half) * width));
+      }
+    }
+    Imf::OutputFile file(path.c_str(), header);
+    file.setFrameBuffer(fb);
+    file.writePixels(height);
+  } catch (const std::exception& e) {
+    throw Error(path + ": cannot write EXR: " + e.what());
+  }
+}
+
+void write_exr(const std::string& path, const Image& image, ExrPixel pixel) {
+  const float* base = &image.pixels().data()->x;
+  write_exr_channels(path, image.width(), image.height(),
+                     {{"R", base + 0, 3, pixel}, {"G", base + 1, 3, pixel}, {"B", base + 2, 3, pixel}});
+}
+
+Image read_exr(const std::string& path) {
+  try {
+    Imf::InputFile file(path.c_str());
+    const Imath::Box2i dw = file.header().dataWindow();
+    const int w = dw.max.x - dw.min.x + 1, h = dw.max.y - dw.min.y + 1;
+    for (const char* name : {"R", "G", "B"})
+      if (!file.header().channels().findChannel(name)) throw Error(path + ": EXR has no channel '" + name + "'");
+    Image image(w, h);
+    float* base = &image.pixels().data()->x;
+    // The slice origin is shifted so that pixel (min.x, min.y) lands at index 0.
+    char* origin = reinterpret_cast<char*>(base) -
+                   (static_cast<std::ptrdiff_t>(dw.min.x) + static_cast<std::ptrdiff_t>(dw.min.y) * w) * 3 *
+                       static_cast<std::ptrdiff_t>(sizeof(float));
+    Imf::FrameBuffer fb;
+    for (int c = 0; c < 3; ++c)
+      fb.insert(std::string(1, "RGB"[c]), Imf::Slice(Imf::FLOAT, origin + c * sizeof(float), 3 * sizeof(float),
+                                                      3 * sizeof(float) * w));
+    file.setFrameBuffer(fb);
+    file.readPixels(dw.min.y, dw.max.y);
+    return image;
+  } catch (const Error&) {
+    throw;
+  } catch (const std::exception& e) {
+    throw Error(path + ": cannot read EXR: " + e.what());
+  }
+}
+
+std::vector<std::string> exr_channel_names(const std::string& path) {
+  try {
+    Imf::InputFile file(path.c_str());
+    std::vector<std::string> names;
+    for (auto it = file.header().channels().begin(); it != file.header().channels().end(); ++it)
+      names.emplace_back(it.name());
+    return names;
+  } catch (const std::exception& e) {
+    throw Error(path + ": cannot read EXR: " + e.what());
+  }
+}
+
+namespace {
+
+std::uint8_t encode_srgb(float linear) {
+  float c = std::clamp(std::isfinite(linear) ? linear : 0.0f, 0.0f, 1.0f);
+  float s = c <= 0.0031308f ? 12.92f * c : 1.055f * std::pow(c, 1.0f / 2.4f) - 0.055f;
+  return static_cast<std::uint8_t>(std::lround(s * 255.0f));
+}
+
+struct FileCloser {
+  void operator()(std::FILE* f) const { std::fclose(f); }
+};
+
+}  // namespace
+
+Image8 to_srgb8(const Image& image) {
+  Image8 out{image.width(), image.height(), {}};
+  out.rgb.reserve(image.pixels().size() * 3);
+  for (const glm::vec3& p : image.pixels()) {
+    out.rgb.push_back(encode_srgb(p.x));
+    out.rgb.push_back(encode_srgb(p.y));
+    out.rgb.push_back(encode_srgb(p.z));
+  }
+  return out;
+}
+
+void write_png(const std::string& path, const Image8& image) {
+  std::unique_ptr<std::FILE, FileCloser> f(std::fopen(path.c_str(), "wb"));
+  if (!f) throw Error(path + ": cannot open for writing");
+  png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, nullptr);
+  png_infop info = png ? png_create_info_struct(png) : nullptr;
+  if (!info) {
+    png_destroy_write_struct(&png, nullptr);
+    throw Error(path + ": cannot initialise the PNG writer");
+  }
+  if (setjmp(png_jmpbuf(png))) {
+    png_destroy_write_struct(&png, &info);
+    throw Error(path + ": cannot write PNG");
+  }
+  png_init_io(png, f.get());
+  png_set_IHDR(png, info, image.width, image.height, 8, PNG_COLOR_TYPE_RGB, PNG_INTERLACE_NONE,
+               PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+  png_set_sRGB_gAMA_and_cHRM(png, info, PNG_sRGB_INTENT_PERCEPTUAL);
+  png_write_info(png, info);
+  for (int y = 0; y < image.height; ++y)
+    png_write_row(png, const_cast<png_bytep>(&image.rgb[static_cast<std::size_t>(y) * image.width * 3]));
+  png_write_end(png, nullptr);
+  png_destroy_write_struct(&png, &info);
+}
+
+void write_png(const std::string& path, const Image& image) { write_png(path, to_srgb8(image)); }
+
+Image8 read_png(const std::string& path) {
+  std::unique_ptr<std::FILE, FileCloser> f(std::fopen(path.c_str(), "rb"));
+  if (!f) throw Error(path + ": cannot open");
+  png_structp png = png_create_read_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, nullptr);
+  png_infop info = png ? png_create_info_struct(png) : nullptr;
+  if (!info) {
+    png_destroy_read_struct(&png, nullptr, nullptr);
+    throw Error(path + ": cannot initialise the PNG reader");
+  }
+  Image8 out;
+  if (setjmp(png_jmpbuf(png))) {
+    png_destroy_read_struct(&png, &info, nullptr);
+    throw Error(path + ": not a readable PNG");
+  }
+  png_init_io(png, f.get());
+  png_read_info(png, info);
+  png_set_strip_16(png);
+  png_set_palette_to_rgb(png);
+  png_set_gray_to_rgb(png);
+  png_set_strip_alpha(png);
+  png_read_update_info(png, info);
+  out.width = static_cast<int>(png_get_image_width(png, info));
+  out.height = static_cast<int>(png_get_image_height(png, info));
+  out.rgb.resize(static_cast<std::size_t>(out.width) * out.height * 3);
+  for (int y = 0; y < out.height; ++y) png_read_row(png, &out.rgb[static_cast<std::size_t>(y) * out.width * 3], nullptr);
+  png_read_end(png, nullptr);
+  png_destroy_read_struct(&png, &info, nullptr);
+  return out;
+}
+
+void write_image(const std::string& path, const Image& image, ExrPixel exr_pixel) {
+  auto ends_with = [&](const char* ext) {
+    std::string e(ext);
+    if (path.size() < e.size()) return false;
+    std::string tail = path.substr(path.size() - e.size());
+    std::transform(tail.begin(), tail.end(), tail.begin(), [](unsigned char c) { return std::tolower(c); });
+    return tail == e;
+  };
+  if (ends_with(".exr"))
+    write_exr(path, image, exr_pixel);
+  else if (ends_with(".png"))
+    write_png(path, image);
+  else
+    throw Error(path + ": unknown image format (expected .exr or .png)");
+}
+
+}  // namespace splitray

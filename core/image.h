@@ -1,0 +1,66 @@
+// Images in linear RGB, and their files: EXR (linear float32 or half) and PNG (sRGB, 8-bit).
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <glm/glm.hpp>
+
+namespace splitray {
+
+class Image {
+ public:
+  Image() = default;
+  Image(int width, int height, glm::vec3 fill = glm::vec3(0.0f))
+      : width_(width), height_(height), pixels_(static_cast<std::size_t>(width) * height, fill) {}
+  // Takes width * height pixels, rows top to bottom.
+  Image(int width, int height, std::vector<glm::vec3> pixels)
+      : width_(width), height_(height), pixels_(std::move(pixels)) {}
+
+  int width() const { return width_; }
+  int height() const { return height_; }
+  glm::vec3& at(int x, int y) { return pixels_[static_cast<std::size_t>(y) * width_ + x]; }
+  const glm::vec3& at(int x, int y) const { return pixels_[static_cast<std::size_t>(y) * width_ + x]; }
+  const std::vector<glm::vec3>& pixels() const { return pixels_; }
+  std::vector<glm::vec3>& pixels() { return pixels_; }
+
+ private:
+  int width_ = 0, height_ = 0;
+  std::vector<glm::vec3> pixels_;
+};
+
+// The largest |a - b| over all pixels and channels; infinity if the sizes differ.
+float max_abs_diff(const Image& a, const Image& b);
+
+enum class ExrPixel { Float, Half };
+
+// One named channel of a multi-layer EXR: width*height floats read with `stride` floats
+// between consecutive pixels.
+struct ExrChannel {
+  std::string name;  // conventional names: R G B, Z, P.X, N.X, objectId, or "layer.R"
+  const float* data = nullptr;
+  std::size_t stride = 1;
+  ExrPixel pixel = ExrPixel::Float;
+};
+
+void write_exr(const std::string& path, const Image& image, ExrPixel pixel = ExrPixel::Float);
+void write_exr_channels(const std::string& path, int width, int height, const std::vector<ExrChannel>& channels);
+Image read_exr(const std::string& path);
+// The channel names of an EXR file, in the file's (alphabetical) order.
+std::vector<std::string> exr_channel_names(const std::string& path);
+
+// sRGB-encoded 8-bit RGB, rows top to bottom.
+struct Image8 {
+  int width = 0, height = 0;
+  std::vector<std::uint8_t> rgb;
+};
+Image8 to_srgb8(const Image& image);
+void write_png(const std::string& path, const Image& image);
+void write_png(const std::string& path, const Image8& image);
+Image8 read_png(const std::string& path);
+
+// By extension: .exr or .png. Throws splitray::Error for any other.
+void write_image(const std::string& path, const Image& image, ExrPixel exr_pixel = ExrPixel::Float);
+
+}  // namespace splitray

@@ -1,0 +1,283 @@
+// Wavefront OBJ (+ MTL) to SceneDesc. The mapping rules are documented in
+// docs/scene_formats.md; every failure is one line: "PATH: what is wrong".
+
+#include <tiny_obj_loader.h>
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <cstdint>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <map>
+#include <new>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <unordered_map>
+#include <unordered_set>
+#include <utility>
+#include <vector>
+
+#include "error.h"
+#include "scene_desc.h"
+#include "scene_io.h"
+
+namespace splitray {
+
+namespace {
+
+std::string trim(const std::string& s) {
+  const char* ws = " \t\r\n";
+  const auto b = s.find_first_not_of(ws);
+  if (b == std::string::npos) return {};
+  return s.substr(b, s.find_last_not_of(ws) - b + 1);
+}
+
+bool is_blank(char c) {
+  return c == ' ' || c == '\t' || c == '\r';
+}
+
+// The OBJ reader turns what it cannot parse as a number ("nan", "inf") into 0 without a
+// word, so vertex and normal lines are checked here first.
+void check_vertex_lines(const std::string& text) {
+  std::size_t line_no = 0;
+  std::size_t pos = 0;
+  while (pos < text.size()) {
+    std::size_t end = text.find('\n', pos);
+    if (end == std::string::npos) end = text.size();
+    std::string_view line(text.data() + pos, end - pos);
+    pos = end + 1;
+    ++line_no;
+
+    std::size_t i = 0;
+    while (i < line.size() && is_blank(line[i])) ++i;
+    std::string_view kind;
+    if (line.substr(i, 2) == "vn" && i + 2 < line.size() && is_blank(line[i + 2]))
+      kind = "normal";
+    else if (line.substr(i, 1) == "v" && i + 1 < line.size() && is_blank(line[i + 1]))
+      kind = "vertex";
+    else
+      continue;
+    i += kind == "normal" ? 2 : 1;
+
+    int coords = 0;
+    while (coords < 3) {
+      while (i < line.size() && is_blank(line[i])) ++i;
+      if (i >= line.size()) break;
+      std::size_t j = i;
+      while (j < line.size() && !is_blank(line[j])) ++j;
+      std::string_view tok = line.substr(i, j - i);
+      i = j;
+      std::string_view num = tok;
+      if (!num.empty() && num.front() == '+') num.remove_prefix(1);
+      double v = 0.0;
+      auto [ptr, ec] = std::from_chars(num.data(), num.data() + num.size(), v);
+      if (ec != std::errc() || ptr != num.data() + num.size() || !std::isfinite(v)) {
+        std::string shown(tok.substr(0, 40));
+        for (char& c : shown)
+          if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f) c = '?';
+        throw Error("line " + std::to_string(line_no) + ": " + std::string(kind) + " coordinate '" + shown +
+                    "' is not a finite number (NaN, infinite or malformed)");
+      }
+      ++coords;
+    }
+    if (coords < 3)
+      throw Error("line " + std::to_string(line_no) + ": " + std::string(kind) +
+                  " has fewer than 3 coordinates");
+  }
+}
+
+Material convert_material(const tinyobj::material_t& mt) {
+  auto v3 = [](const tinyobj::real_t* a) { return glm::vec3(a[0], a[1], a[2]); };
+  Material m;
+  m.name = mt.name;
+  const glm::vec3 kd = v3(mt.diffuse), ks = v3(mt.specular), tf = v3(mt.transmittance);
+  const float d = std::clamp(static_cast<float>(mt.dissolve), 0.0f, 1.0f);
+  m.diffuse = kd;
+  m.specular = ks;
+  m.shininess = std::clamp(static_cast<float>(mt.shininess), 1.0f, 10000.0f);
+  m.ior = mt.ior > 1.0f ? static_cast<float>(mt.ior) : 1.5f;
+  m.emission = v3(mt.emission);
+  m.reflectance = glm::vec3(0.0f);
+  m.transmission = glm::vec3(0.0f);
+  switch (mt.illum) {
+    case 4:
+    case 6:
+    case 7:
+    case 9:  // glass
+      if (d < 1.0f)
+        m.transmission = glm::vec3(1.0f - d);
+      else if (tf != glm::vec3(0.0f))
+        m.transmission = tf;
+      else
+        m.transmission = glm::vec3(0.9f);
+      break;
+    case 3:
+    case 5:
+    case 8:  // mirror
+      m.reflectance = ks;
+      [[fallthrough]];
+    default:  // 0, 1, 2 and the rest: dissolve makes the surface see-through
+      if (d < 1.0f) {
+        m.transmission = (1.0f - d) * kd;
+        m.diffuse = d * kd;
+      }
+      break;
+  }
+  auto finite = [](const glm::vec3& v) {
+    return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z);
+  };
+  if (!finite(m.diffuse) || !finite(m.specular) || !finite(m.reflectance) || !finite(m.transmission) ||
+      !finite(m.emission) || !std::isfinite(m.ior) || !std::isfinite(m.shininess))
+    throw Error("material '" + m.name + "' has a NaN or infinite value");
+  return m;
+}
+
+// Names handed out so far; a taken name gets the first free ".1", ".2", ...
+class NameSet {
+ public:
+  std::string take(const std::string& base) {
+    if (used_.insert(base).second) return base;
+    std::size_t& k = next_[base];  // suffixes below k are known to be taken
+    for (k = std::max<std::size_t>(k, 1);; ++k) {
+      std::string candidate = base + "." + std::to_string(k);
+      if (used_.insert(candidate).second) return candidate;
+    }
+  }
+
+ private:
+  std::unordered_set<std::string> used_;
+  std::unordered_map<std::string, std::size_t> next_;
+};
+
+SceneDesc load(const std::string& path) {
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec)) throw Error("cannot open file");
+  std::string text;
+  {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw Error("cannot open file");
+    text.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+    if (in.bad()) throw Error("cannot read file");
+  }
+  check_vertex_lines(text);
+
+  tinyobj::ObjReaderConfig config;
+  config.triangulate = true;
+  config.vertex_color = false;
+  config.mtl_search_path = std::filesystem::path(path).parent_path().string();
+  if (config.mtl_search_path.empty()) config.mtl_search_path = ".";
+  tinyobj::ObjReader reader;
+  if (!reader.ParseFromFile(path, config)) {
+    const std::string msg = one_line(reader.Error());
+    throw Error(msg.empty() ? "cannot be parsed as OBJ" : msg);
+  }
+  // Warnings (a missing material library, an unknown material name) are not fatal: the
+  // faces concerned get the default material.
+
+  const tinyobj::attrib_t& attrib = reader.GetAttrib();
+  const std::size_t nv = attrib.vertices.size() / 3;
+  const std::size_t nn = attrib.normals.size() / 3;
+
+  SceneDesc scene;
+  for (const tinyobj::material_t& mt : reader.GetMaterials()) scene.materials.push_back(convert_material(mt));
+  const std::size_t obj_materials = scene.materials.size();
+  std::optional<MaterialId> default_material;
+
+  NameSet names;
+  const auto& shapes = reader.GetShapes();
+  for (std::size_t s = 0; s < shapes.size(); ++s) {
+    const tinyobj::shape_t& shape = shapes[s];
+    const tinyobj::mesh_t& m = shape.mesh;
+    const std::string raw_name = trim(shape.name);
+    const std::string what = "shape " + std::to_string(s) + (raw_name.empty() ? "" : " ('" + raw_name + "')");
+    if (m.indices.empty()) continue;
+    for (unsigned char fv : m.num_face_vertices)
+      if (fv != 3) throw Error(what + ": a face was not triangulated");
+    if (m.indices.size() != 3 * m.num_face_vertices.size() ||
+        m.material_ids.size() != m.num_face_vertices.size())
+      throw Error(what + ": inconsistent face data");
+
+    bool with_normals = true;
+    for (const tinyobj::index_t& ix : m.indices) {
+      // Relative (negative) indices are already resolved; below 0 they reached before the first.
+      if (ix.vertex_index < 0)
+        throw Error(what + ": a relative face vertex index is out of range (before the first of " +
+                    std::to_string(nv) + " vertices)");
+      if (static_cast<std::size_t>(ix.vertex_index) >= nv)
+        throw Error(what + ": face vertex index " + std::to_string(ix.vertex_index + 1) + " out of range (" +
+                    std::to_string(nv) + " vertices)");
+      if (ix.normal_index < -1)
+        throw Error(what + ": a relative face normal index is out of range (before the first of " +
+                    std::to_string(nn) + " normals)");
+      if (ix.normal_index >= 0 && static_cast<std::size_t>(ix.normal_index) >= nn)
+        throw Error(what + ": face normal index " + std::to_string(ix.normal_index + 1) + " out of range (" +
+                    std::to_string(nn) + " normals)");
+      with_normals = with_normals && ix.normal_index >= 0;
+    }
+
+    // The shape's own vertices, in order of first use.
+    Mesh mesh;
+    std::map<std::pair<int, int>, std::uint32_t> remap;
+    for (const tinyobj::index_t& ix : m.indices) {
+      const auto key = std::make_pair(ix.vertex_index, with_normals ? ix.normal_index : -1);
+      auto [it, inserted] = remap.emplace(key, static_cast<std::uint32_t>(mesh.positions.size()));
+      if (inserted) {
+        const auto* p = &attrib.vertices[3 * static_cast<std::size_t>(ix.vertex_index)];
+        mesh.positions.emplace_back(p[0], p[1], p[2]);
+        if (with_normals) {
+          const auto* n = &attrib.normals[3 * static_cast<std::size_t>(ix.normal_index)];
+          mesh.normals.emplace_back(n[0], n[1], n[2]);
+        }
+      }
+      mesh.indices.push_back(it->second);
+    }
+    for (int mid : m.material_ids) {
+      if (mid >= 0 && static_cast<std::size_t>(mid) < obj_materials) {
+        mesh.materials.push_back(static_cast<MaterialId>(mid));
+      } else {
+        if (!default_material) {
+          Material d;
+          d.name = "default";
+          default_material = scene.add_material(d);
+        }
+        mesh.materials.push_back(*default_material);
+      }
+    }
+
+    ObjectDesc o;
+    o.name = names.take(raw_name.empty() ? "shape" + std::to_string(s) : raw_name);
+    o.mesh = std::move(mesh);
+    scene.objects.push_back(std::move(o));
+  }
+  if (scene.objects.empty()) throw Error("contains no triangles");
+
+  // The default camera frames the scene.
+  const Bounds b = scene.bounds();
+  float r = 0.5f * glm::length(b.extent());
+  if (!(r > 0.0f) || !std::isfinite(r)) r = 1.0f;
+  const glm::vec3 c = b.center();
+  scene.camera.target = c;
+  scene.camera.eye = c + glm::vec3(0.0f, 0.25f * r, 2.5f * r);
+  scene.camera.up = {0, 1, 0};
+  scene.camera.fov_deg = 45.0f;
+
+  scene.validate();
+  return scene;
+}
+
+}  // namespace
+
+SceneDesc load_obj(const std::string& path) {
+  try {
+    return load(path);
+  } catch (const std::bad_alloc&) {
+    throw Error(path + ": out of memory");
+  } catch (const std::exception& e) {
+    throw Error(path + ": " + one_line(e.what()));
+  }
+}
+
+}  // namespace splitray

@@ -1,0 +1,107 @@
+#include "scene_desc.h"
+
+#include <algorithm>
+#include <cmath>
+#include <unordered_set>
+
+#include "error.h"
+
+namespace splitray {
+
+namespace {
+
+bool finite(const glm::vec3& v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); }
+
+bool finite(const glm::mat4& m) {
+  for (int c = 0; c < 4; ++c)
+    for (int r = 0; r < 4; ++r)
+      if (!std::isfinite(m[c][r])) return false;
+  return true;
+}
+
+}  // namespace
+
+Bounds Bounds::transformed(const glm::mat4& m) const {
+  Bounds out;
+  if (empty()) return out;
+  for (int i = 0; i < 8; ++i) {
+    glm::vec3 corner{(i & 1) ? hi.x : lo.x, (i & 2) ? hi.y : lo.y, (i & 4) ? hi.z : lo.z};
+    out.add(glm::vec3(m * glm::vec4(corner, 1.0f)));
+  }
+  return out;
+}
+
+Bounds ObjectDesc::local_bounds() const {
+  Bounds b;
+  for (const auto& p : mesh.positions) b.add(p);
+  return b;
+}
+
+void SceneDesc::validate() const {
+  std::unordered_set<std::string> names;
+  for (std::size_t i = 0; i < objects.size(); ++i) {
+    const ObjectDesc& o = objects[i];
+    const std::string what = "object '" + o.name + "'";
+    if (o.name.empty()) throw Error("object " + std::to_string(i) + " has no name");
+    if (!names.insert(o.name).second) throw Error("two objects are named '" + o.name + "'");
+    const Mesh& m = o.mesh;
+    if (m.indices.size() % 3 != 0) throw Error(what + ": index count is not a multiple of 3");
+    if (m.materials.size() != m.triangle_count())
+      throw Error(what + ": needs one material per triangle");
+    if (!m.normals.empty() && m.normals.size() != m.positions.size())
+      throw Error(what + ": normal count differs from position count");
+    for (auto idx : m.indices)
+      if (idx >= m.positions.size()) throw Error(what + ": vertex index " + std::to_string(idx) + " out of range");
+    for (auto mat : m.materials)
+      if (mat >= materials.size()) throw Error(what + ": material " + std::to_string(mat) + " out of range");
+    for (const auto& p : m.positions)
+      if (!finite(p)) throw Error(what + ": position is NaN or infinite");
+    for (const auto& n : m.normals)
+      if (!finite(n)) throw Error(what + ": normal is NaN or infinite");
+    if (!finite(o.transform)) throw Error(what + ": transform is NaN or infinite");
+  }
+  for (const Group& g : groups) {
+    // A group may share its name with an object only if it holds it (a mesh node with
+    // children): the name then selects the whole subtree.
+    if (names.count(g.name) && std::none_of(g.objects.begin(), g.objects.end(), [&](ObjectId id) {
+          return id < objects.size() && objects[id].name == g.name;
+        }))
+      throw Error("group '" + g.name + "' has the name of an object outside it");
+    for (auto id : g.objects)
+      if (id >= objects.size()) throw Error("group '" + g.name + "': object " + std::to_string(id) + " out of range");
+  }
+  if (lights.size() > static_cast<std::size_t>(kMaxLights))
+    throw Error("the scene has " + std::to_string(lights.size()) + " lights; at most " +
+                std::to_string(kMaxLights) + " are supported");
+  for (const Light& l : lights)
+    if (!finite(l.position) || !finite(l.direction) || !finite(l.intensity))
+      throw Error("light '" + l.name + "' is NaN or infinite");
+  for (const Light& l : lights)
+    if (l.type == Light::Type::Directional && glm::dot(l.direction, l.direction) == 0.0f)
+      throw Error("directional light '" + l.name + "' has no direction");
+  if (!finite(camera.eye) || !finite(camera.target) || !finite(camera.up) || !std::isfinite(camera.fov_deg))
+    throw Error("camera is NaN or infinite");
+  if (!(camera.fov_deg > 0.0f && camera.fov_deg < 180.0f)) throw Error("camera field of view must be in (0, 180) degrees");
+  if (camera.eye == camera.target) throw Error("camera eye and target coincide");
+}
+
+Bounds SceneDesc::bounds() const {
+  Bounds b;
+  for (const auto& o : objects) b.add(o.world_bounds());
+  return b;
+}
+
+std::vector<ObjectId> SceneDesc::resolve(const std::string& name) const {
+  for (const Group& g : groups)
+    if (g.name == name) return g.objects;
+  for (std::size_t i = 0; i < objects.size(); ++i)
+    if (objects[i].name == name) return {static_cast<ObjectId>(i)};
+  throw Error("no object or group named '" + name + "'");
+}
+
+MaterialId SceneDesc::add_material(Material m) {
+  materials.push_back(std::move(m));
+  return static_cast<MaterialId>(materials.size() - 1);
+}
+
+}  // namespace splitray

@@ -1,0 +1,121 @@
+// The scene as plain data: what loaders and builders produce and what the writer
+// consumes. No Embree here; core/scene.h builds the acceleration structures from it.
+#pragma once
+
+#include <cstdint>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include <glm/glm.hpp>
+
+namespace splitray {
+
+using ObjectId = std::uint32_t;
+using MaterialId = std::uint32_t;
+
+// The most lights a scene may have: shadow visibility is kept as one bit per light.
+inline constexpr int kMaxLights = 16;
+
+// Axis-aligned box; empty() until a point is added.
+struct Bounds {
+  glm::vec3 lo{std::numeric_limits<float>::infinity()};
+  glm::vec3 hi{-std::numeric_limits<float>::infinity()};
+
+  bool empty() const { return lo.x > hi.x || lo.y > hi.y || lo.z > hi.z; }
+  void add(const glm::vec3& p) {
+    lo = glm::min(lo, p);
+    hi = glm::max(hi, p);
+  }
+  void add(const Bounds& b) {
+    lo = glm::min(lo, b.lo);
+    hi = glm::max(hi, b.hi);
+  }
+  glm::vec3 center() const { return 0.5f * (lo + hi); }
+  glm::vec3 extent() const { return hi - lo; }
+  // The box of this box's eight corners moved by m.
+  Bounds transformed(const glm::mat4& m) const;
+};
+
+// Whitted material. Colours are linear RGB. See docs/shading.md for the model.
+struct Material {
+  std::string name;
+  glm::vec3 diffuse{0.8f};      // Lambert colour
+  glm::vec3 specular{0.0f};     // Blinn-Phong highlight colour
+  float shininess = 32.0f;      // Blinn-Phong exponent
+  glm::vec3 reflectance{0.0f};  // mirror reflection weight
+  glm::vec3 transmission{0.0f}; // refraction weight (before Fresnel)
+  float ior = 1.5f;             // index of refraction of the inside
+  glm::vec3 emission{0.0f};     // emitted radiance, added unshadowed
+
+  bool operator==(const Material&) const = default;
+};
+
+struct Light {
+  enum class Type { Point, Directional };
+  std::string name;
+  Type type = Type::Point;
+  glm::vec3 position{0.0f};          // point lights
+  glm::vec3 direction{0, -1, 0};     // directional lights: the way the light travels
+  glm::vec3 intensity{1.0f};         // colour times strength; point lights fall off as 1/d^2
+
+  bool operator==(const Light&) const = default;
+};
+
+// Pinhole camera; fov_deg is the vertical field of view.
+struct Camera {
+  glm::vec3 eye{0, 0, 5};
+  glm::vec3 target{0, 0, 0};
+  glm::vec3 up{0, 1, 0};
+  float fov_deg = 45.0f;
+
+  bool operator==(const Camera&) const = default;
+};
+
+// Triangle mesh in the object's own space.
+struct Mesh {
+  std::vector<glm::vec3> positions;
+  std::vector<glm::vec3> normals;          // per vertex, or empty (flat shading)
+  std::vector<std::uint32_t> indices;      // three per triangle
+  std::vector<MaterialId> materials;       // one per triangle
+
+  std::size_t triangle_count() const { return indices.size() / 3; }
+  bool operator==(const Mesh&) const = default;
+};
+
+// One manipulable thing: a mesh with a transform. Its id is its index in SceneDesc::objects.
+struct ObjectDesc {
+  std::string name;         // unique in the scene
+  Mesh mesh;
+  glm::mat4 transform{1.0f};  // object to world
+
+  Bounds local_bounds() const;
+  Bounds world_bounds() const { return local_bounds().transformed(transform); }
+};
+
+// A name that selects several objects at once: a glTF node with children selects its
+// whole subtree, so a door moves with its handle.
+struct Group {
+  std::string name;
+  std::vector<ObjectId> objects;
+};
+
+struct SceneDesc {
+  std::vector<ObjectDesc> objects;
+  std::vector<Material> materials;
+  std::vector<Light> lights;
+  std::vector<Group> groups;
+  Camera camera;
+  glm::vec3 ambient{0.05f};     // ambient light, times the diffuse colour
+  glm::vec3 background{0.0f};   // radiance of rays that leave the scene
+
+  // Throws splitray::Error naming what is inconsistent (index out of range, NaN, ...).
+  void validate() const;
+  Bounds bounds() const;
+  // The objects a name selects: an object's own name, or a group's. Throws if unknown.
+  std::vector<ObjectId> resolve(const std::string& name) const;
+  // Adds a material and returns its id.
+  MaterialId add_material(Material m);
+};
+
+}  // namespace splitray

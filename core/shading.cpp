@@ -1,0 +1,146 @@
+#include "shading.h"
+
+#include <cmath>
+
+namespace splitray {
+
+bool has_weight(const glm::vec3& w) { return w.x > 0.0f || w.y > 0.0f || w.z > 0.0f; }
+
+SurfaceHit surface_hit(const Scene& scene, const Ray& ray, const Hit& hit) {
+  const ObjectDesc& obj = scene.object(hit.object);
+  const ObjectXform& xf = scene.xform(hit.object);
+  const Mesh& mesh = obj.mesh;
+  const std::uint32_t i0 = mesh.indices[3 * hit.prim], i1 = mesh.indices[3 * hit.prim + 1],
+                      i2 = mesh.indices[3 * hit.prim + 2];
+
+  SurfaceHit s;
+  s.object = hit.object;
+  s.material = mesh.materials[hit.prim];
+  s.position = ray.org + hit.t * ray.dir;
+
+  const glm::vec3 e1 = mesh.positions[i1] - mesh.positions[i0];
+  const glm::vec3 e2 = mesh.positions[i2] - mesh.positions[i0];
+  glm::vec3 ng = glm::normalize(xf.normal_to_world * glm::cross(e1, e2));
+  glm::vec3 ns = ng;
+  if (!mesh.normals.empty()) {
+    const float w = 1.0f - hit.u - hit.v;
+    glm::vec3 n = w * mesh.normals[i0] + hit.u * mesh.normals[i1] + hit.v * mesh.normals[i2];
+    if (glm::dot(n, n) > 0.0f) ns = glm::normalize(xf.normal_to_world * n);
+  }
+  s.entering = glm::dot(ray.dir, ng) < 0.0f;
+  if (!s.entering) {
+    ng = -ng;
+    ns = -ns;
+  }
+  // An interpolated normal can lean past the silhouette; keep it on the ray's side.
+  if (glm::dot(ns, ray.dir) > 0.0f) ns = ng;
+  s.normal = ns;
+  s.geom_normal = ng;
+  return s;
+}
+
+namespace {
+
+float schlick(float cos_theta, float n1, float n2) {
+  float r0 = (n1 - n2) / (n1 + n2);
+  r0 *= r0;
+  float m = 1.0f - cos_theta;
+  return r0 + (1.0f - r0) * m * m * m * m * m;
+}
+
+}  // namespace
+
+LocalShading shade_local(const Scene& scene, const SurfaceHit& hit, const glm::vec3& d) {
+  const Material& m = scene.material(hit.material);
+  const SceneDesc& desc = scene.desc();
+  const glm::vec3 n = hit.normal;
+  const glm::vec3 v = -d;
+  const float eps = scene.epsilon();
+
+  LocalShading s;
+  s.base = m.emission + desc.ambient * m.diffuse;
+
+  const auto& lights = scene.lights();
+  for (std::size_t l = 0; l < lights.size(); ++l) {
+    const Light& light = lights[l];
+    glm::vec3 to_light;
+    glm::vec3 radiance = light.intensity;
+    if (light.type == Light::Type::Point) {
+      glm::vec3 delta = light.position - hit.position;
+      float dist2 = glm::dot(delta, delta);
+      if (dist2 <= 0.0f) continue;
+      to_light = delta / std::sqrt(dist2);
+      radiance /= dist2;
+    } else {
+      to_light = -glm::normalize(light.direction);
+    }
+    float ndotl = glm::dot(n, to_light);
+    if (ndotl <= 0.0f || glm::dot(hit.geom_normal, to_light) <= 0.0f) continue;
+    glm::vec3 term = m.diffuse * ndotl;
+    if (has_weight(m.specular)) {
+      glm::vec3 h = glm::normalize(to_light + v);
+      float ndoth = glm::dot(n, h);
+      if (ndoth > 0.0f) term += m.specular * std::pow(ndoth, m.shininess);
+    }
+    term *= radiance;
+    if (!has_weight(term)) continue;
+    s.light[l] = term;
+    s.lit |= LightMask{1} << l;
+  }
+
+  const float cos_i = std::min(1.0f, std::max(0.0f, glm::dot(n, v)));
+  glm::vec3 reflect_weight = m.reflectance;
+  if (has_weight(m.transmission)) {
+    // Fresnel (Schlick) splits the transmitted share between reflection and refraction.
+    const float eta = hit.entering ? 1.0f / m.ior : m.ior;  // n1 / n2
+    const float sin2_t = eta * eta * (1.0f - cos_i * cos_i);
+    if (sin2_t >= 1.0f) {
+      reflect_weight += m.transmission;  // total internal reflection
+    } else {
+      const float cos_t = std::sqrt(1.0f - sin2_t);
+      const float n1 = hit.entering ? 1.0f : m.ior, n2 = hit.entering ? m.ior : 1.0f;
+      const float f = schlick(n1 <= n2 ? cos_i : cos_t, n1, n2);
+      reflect_weight += m.transmission * f;
+      s.refract_weight = m.transmission * (1.0f - f);
+      s.refracted.org = hit.position - eps * hit.geom_normal;
+      s.refracted.dir = glm::normalize(eta * d + (eta * cos_i - cos_t) * n);
+    }
+  }
+  if (has_weight(reflect_weight)) {
+    s.reflect_weight = reflect_weight;
+    s.reflected.org = hit.position + eps * hit.geom_normal;
+    s.reflected.dir = glm::normalize(d + 2.0f * cos_i * n);
+  }
+  return s;
+}
+
+glm::vec3 shadow_origin(const Scene& scene, const SurfaceHit& hit) {
+  return hit.position + scene.epsilon() * hit.geom_normal;
+}
+
+Ray shadow_ray(const Scene& scene, const SurfaceHit& hit, int light) {
+  const Light& l = scene.lights()[light];
+  Ray r;
+  r.org = shadow_origin(scene, hit);
+  if (l.type == Light::Type::Point) {
+    glm::vec3 delta = l.position - r.org;
+    float dist = glm::length(delta);
+    r.dir = delta / dist;
+    r.tfar = dist * (1.0f - 1e-5f);
+  } else {
+    r.dir = -glm::normalize(l.direction);
+  }
+  return r;
+}
+
+glm::vec3 combine(const LocalShading& s, LightMask visible, const glm::vec3& reflected, const glm::vec3& refracted) {
+  glm::vec3 c = s.base;
+  LightMask mask = visible & s.lit;
+  for (int l = 0; mask; ++l, mask >>= 1)
+    if (mask & 1u) c += s.light[l];
+  if (has_weight(s.reflect_weight)) c += s.reflect_weight * reflected;
+  if (has_weight(s.refract_weight)) c += s.refract_weight * refracted;
+  return c;
+}
+
+}  // namespace splitray

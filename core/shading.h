@@ -1,0 +1,59 @@
+// The one shading function of splitray (docs/shading.md). The full tracer and the
+// interaction path both call shade_local() at a hit and combine() to sum a node of the
+// ray tree, in the same order, so that their images can be compared exactly.
+#pragma once
+
+#include <array>
+#include <cstdint>
+
+#include <glm/glm.hpp>
+
+#include "query.h"
+#include "scene.h"
+
+namespace splitray {
+
+using LightMask = std::uint32_t;  // bit l set: light l reaches the point
+static_assert(kMaxLights <= 32);
+
+// A hit made ready for shading, in world space, normals facing the incoming ray.
+struct SurfaceHit {
+  glm::vec3 position;
+  glm::vec3 normal;       // shading normal (interpolated where the mesh has normals)
+  glm::vec3 geom_normal;  // geometric normal
+  bool entering = true;   // the ray hit the side its geometric normal faces
+  ObjectId object = 0;
+  MaterialId material = 0;
+};
+
+SurfaceHit surface_hit(const Scene& scene, const Ray& ray, const Hit& hit);
+
+// The local part of a node: what does not depend on other rays, split so that a light's
+// term can be dropped when its shadow ray becomes blocked, and the weights and rays of
+// the reflected and refracted children.
+struct LocalShading {
+  glm::vec3 base{0.0f};                          // emission + ambient
+  // Unshadowed term of each light; only the entries whose bit is set in `lit` are
+  // written (left uninitialised otherwise: zeroing them costs more than the shading).
+  std::array<glm::vec3, kMaxLights> light;
+  LightMask lit = 0;                             // lights whose term is non-zero: they need a shadow ray
+  glm::vec3 reflect_weight{0.0f};
+  glm::vec3 refract_weight{0.0f};
+  Ray reflected;                                 // valid if reflect_weight != 0
+  Ray refracted;                                 // valid if refract_weight != 0
+};
+
+LocalShading shade_local(const Scene& scene, const SurfaceHit& hit, const glm::vec3& ray_dir);
+
+// The shadow ray from a hit to light l, and the point every shadow ray of a hit starts at.
+Ray shadow_ray(const Scene& scene, const SurfaceHit& hit, int light);
+glm::vec3 shadow_origin(const Scene& scene, const SurfaceHit& hit);
+
+bool has_weight(const glm::vec3& w);
+
+// The radiance of a node: base, then each visible light in order, then reflection, then
+// refraction. Children that have no weight are not added.
+glm::vec3 combine(const LocalShading& s, LightMask visible, const glm::vec3& reflected,
+                  const glm::vec3& refracted);
+
+}  // namespace splitray

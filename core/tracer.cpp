@@ -1,0 +1,55 @@
+#include "tracer.h"
+
+#include <tbb/enumerable_thread_specific.h>
+
+#include "error.h"
+
+namespace splitray {
+
+Tracer::Tracer(const Scene& scene, const InstanceSet& set, int depth) : scene_(scene), set_(set), depth_(depth) {
+  if (depth < 0 || depth > kMaxDepth)
+    throw Error("ray depth must be in 0.." + std::to_string(kMaxDepth) + ", got " + std::to_string(depth));
+}
+
+LightMask Tracer::visible_lights(const SurfaceHit& hit, LightMask lit, RayCounts& counts) const {
+  LightMask visible = 0;
+  for (int l = 0; lit >> l; ++l) {
+    if (!((lit >> l) & 1u)) continue;
+    ++counts.shadow;
+    const Ray ray = shadow_ray(scene_, hit, l);
+    if (log_) log_->occluded.push_back(ray);
+    if (!occluded(set_.handle(), ray)) visible |= LightMask{1} << l;
+  }
+  return visible;
+}
+
+glm::vec3 Tracer::trace(const Ray& ray, int level, RayCounts& counts) const {
+  if (log_) log_->intersect.push_back(ray);
+  return shade(ray, intersect(set_.handle(), ray), level, counts);
+}
+
+glm::vec3 Tracer::shade(const Ray& ray, const std::optional<Hit>& hit, int level, RayCounts& counts) const {
+  NoVisit none;
+  return shade_node(ray, hit, level, 0, counts, none);
+}
+
+Image Tracer::render(const Camera& camera, int width, int height, RayCounts* counts) const {
+  const CameraRays rays(camera, width, height);
+  Image image(width, height);
+  tbb::enumerable_thread_specific<RayCounts> local;
+  for_each_tile(width, height, [&](int x0, int y0, int x1, int y1) {
+    RayCounts& c = local.local();
+    for (int y = y0; y < y1; ++y)
+      for (int x = x0; x < x1; ++x) {
+        const Ray ray = rays.primary(x, y);
+        ++c.primary;
+        if (log_) log_->intersect.push_back(ray);
+        image.at(x, y) = shade(ray, intersect(set_.handle(), ray), 0, c);
+      }
+  });
+  if (counts)
+    for (const RayCounts& c : local) *counts += c;
+  return image;
+}
+
+}  // namespace splitray

@@ -1,0 +1,117 @@
+// The reference: a full Whitted ray trace of an instance set (normally the whole scene).
+// Everything splitray computes another way is checked against this.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "camera.h"
+#include "image.h"
+#include "scene.h"
+#include "shading.h"
+
+namespace splitray {
+
+// Rays traced, by kind.
+struct RayCounts {
+  std::uint64_t primary = 0;
+  std::uint64_t reflected = 0;
+  std::uint64_t refracted = 0;
+  std::uint64_t shadow = 0;
+
+  std::uint64_t total() const { return primary + reflected + refracted + shadow; }
+  RayCounts& operator+=(const RayCounts& o) {
+    primary += o.primary;
+    reflected += o.reflected;
+    refracted += o.refracted;
+    shadow += o.shadow;
+    return *this;
+  }
+};
+
+// Ray depth D: primary rays are depth 0; hits at depth < D spawn reflected and refracted
+// rays; every hit casts its shadow rays. D = 1 is the paper's first order.
+inline constexpr int kMaxDepth = 16;
+
+// Every ray a trace asked Embree about, for benchmarks that replay them bare. Logging
+// is for single-threaded renders only.
+struct RayLog {
+  std::vector<Ray> intersect;  // primary, reflected and refracted rays
+  std::vector<Ray> occluded;   // shadow rays
+};
+
+class Tracer {
+ public:
+  Tracer(const Scene& scene, const InstanceSet& set, int depth);
+  explicit Tracer(const Scene& scene, int depth = 1) : Tracer(scene, scene.all(), depth) {}
+
+  // Radiance along a ray that starts at tree level `level` (0 = primary).
+  glm::vec3 trace(const Ray& ray, int level, RayCounts& counts) const;
+  // The same, for a ray whose closest hit (or miss) is already known.
+  glm::vec3 shade(const Ray& ray, const std::optional<Hit>& hit, int level, RayCounts& counts) const;
+
+  // The traversal itself, telling `visit` about every node of the ray tree: node 0 is
+  // the ray given, node k's reflected child is 2k+1 and its refracted child 2k+2.
+  //   visit.miss(node, ray)                              the ray left the scene
+  //   visit.hit(node, ray, hit, surface, local, visible) it hit; `visible`: unblocked lights
+  template <class Visit>
+  glm::vec3 shade_node(const Ray& ray, const std::optional<Hit>& hit, int level, int node, RayCounts& counts,
+                       Visit& visit) const;
+  const InstanceSet& set() const { return set_; }
+  // Lights (of those set in `lit`) whose shadow rays from `hit` are not blocked.
+  LightMask visible_lights(const SurfaceHit& hit, LightMask lit, RayCounts& counts) const;
+
+  // The whole image, tiles in parallel; the same pixels whatever the thread count.
+  Image render(const Camera& camera, int width, int height, RayCounts* counts = nullptr) const;
+
+  int depth() const { return depth_; }
+  void set_ray_log(RayLog* log) { log_ = log; }
+
+ private:
+  const Scene& scene_;
+  const InstanceSet& set_;
+  int depth_;
+  RayLog* log_ = nullptr;
+};
+
+// A visitor that looks at nothing.
+struct NoVisit {
+  void miss(int, const Ray&) {}
+  void hit(int, const Ray&, const Hit&, const SurfaceHit&, const LocalShading&, LightMask) {}
+};
+
+template <class Visit>
+glm::vec3 Tracer::shade_node(const Ray& ray, const std::optional<Hit>& hit, int level, int node, RayCounts& counts,
+                             Visit& visit) const {
+  if (!hit) {
+    visit.miss(node, ray);
+    return scene_.desc().background;
+  }
+  const SurfaceHit sh = surface_hit(scene_, ray, *hit);
+  const LocalShading s = shade_local(scene_, sh, ray.dir);
+  const LightMask visible = visible_lights(sh, s.lit, counts);
+  visit.hit(node, ray, *hit, sh, s, visible);
+  glm::vec3 reflected{0.0f}, refracted{0.0f};
+  if (level < depth_) {
+    if (has_weight(s.reflect_weight)) {
+      ++counts.reflected;
+      if (log_) log_->intersect.push_back(s.reflected);
+      reflected = shade_node(s.reflected, intersect(set_.handle(), s.reflected), level + 1, 2 * node + 1, counts, visit);
+    }
+    if (has_weight(s.refract_weight)) {
+      ++counts.refracted;
+      if (log_) log_->intersect.push_back(s.refracted);
+      refracted = shade_node(s.refracted, intersect(set_.handle(), s.refracted), level + 1, 2 * node + 2, counts, visit);
+    }
+  }
+  return combine(s, visible, reflected, refracted);
+}
+
+// Runs f(x0, y0, x1, y1) over the image's tiles in parallel (pixel -> tile -> frame).
+inline constexpr int kTileSize = 16;
+template <class F>
+void for_each_tile(int width, int height, F&& f);
+
+}  // namespace splitray
+
+#include "tiles.inl"

@@ -1,0 +1,20 @@
+// interact_node: traces the manipulated objects, composites, shows or writes the image.
+#include <iostream>
+
+#include "error.h"
+#include "interact_app.h"
+#include "options.h"
+
+int main(int argc, char** argv) {
+  try {
+    const splitray::InteractOptions options = splitray::parse_interact_options(argc, argv);
+    if (options.help) {
+      std::cout << splitray::interact_usage();
+      return 0;
+    }
+    return splitray::run_interact(options, std::cout);
+  } catch (const std::exception& e) {
+    std::cerr << "interact_node: " << e.what() << '\n';
+    return 1;
+  }
+}

@@ -1,0 +1,85 @@
+#include "options.h"
+
+#include <charconv>
+#include <cstring>
+
+#include "error.h"
+
+namespace splitray {
+
+const char* interact_usage() {
+  return R"(usage: interact_node [options]
+
+Renders a scene with splitray. Without --headless it opens a window (not yet available:
+use --headless).
+
+options:
+  --scene PATH|demo      scene file (.gltf, .glb, .obj) or a built-in scene (default: demo)
+  --headless             render without a window and write the image to --out
+  --out FILE             output image: .exr (linear RGB, float32) or .png (sRGB, 8-bit)
+  --exr-half             write EXR channels as half floats instead of float32
+  --size WxH             image size in pixels (default: 1280x720)
+  --depth D              ray depth: 0 = primary and shadow rays only, 1 = plus first-order
+                         reflection and refraction (default: 1), up to 16
+  --threads N            worker threads (default: all cores)
+  --list-objects         print each object's name, id, triangle count and bounds, and the
+                         groups (names that select several objects), then exit
+  --export-scene FILE    write the loaded scene as glTF (.gltf, buffers embedded) and exit
+  -h, --help             show this help
+)";
+}
+
+namespace {
+
+int parse_int(const std::string& flag, const char* text, int lo, int hi) {
+  int value = 0;
+  const char* end = text + std::strlen(text);
+  auto [p, ec] = std::from_chars(text, end, value);
+  if (ec != std::errc() || p != end || value < lo || value > hi)
+    throw Error(flag + " expects an integer in " + std::to_string(lo) + ".." + std::to_string(hi) + ", got '" + text +
+                "'");
+  return value;
+}
+
+}  // namespace
+
+InteractOptions parse_interact_options(int argc, const char* const* argv) {
+  InteractOptions o;
+  for (int i = 1; i < argc; ++i) {
+    const std::string arg = argv[i];
+    auto value = [&]() -> const char* {
+      if (i + 1 >= argc) throw Error(arg + " needs a value");
+      return argv[++i];
+    };
+    if (arg == "-h" || arg == "--help") {
+      o.help = true;
+    } else if (arg == "--scene") {
+      o.scene = value();
+    } else if (arg == "--headless") {
+      o.headless = true;
+    } else if (arg == "--out") {
+      o.out = value();
+    } else if (arg == "--exr-half") {
+      o.exr_pixel = ExrPixel::Half;
+    } else if (arg == "--size") {
+      const std::string s = value();
+      const auto x = s.find('x');
+      if (x == std::string::npos) throw Error("--size expects WxH, e.g. 1280x720, got '" + s + "'");
+      o.width = parse_int("--size", s.substr(0, x).c_str(), 1, 16384);
+      o.height = parse_int("--size", s.substr(x + 1).c_str(), 1, 16384);
+    } else if (arg == "--depth") {
+      o.depth = parse_int(arg, value(), 0, 16);
+    } else if (arg == "--threads") {
+      o.threads = parse_int(arg, value(), 1, 1024);
+    } else if (arg == "--list-objects") {
+      o.list_objects = true;
+    } else if (arg == "--export-scene") {
+      o.export_scene = value();
+    } else {
+      throw Error("unknown option '" + arg + "' (see --help)");
+    }
+  }
+  return o;
+}
+
+}  // namespace splitray
