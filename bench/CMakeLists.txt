@@ -1,3 +1,6 @@
 # Benchmarks measure and print JSON; they assert nothing.
 add_executable(trace_bench trace_bench.cpp)
 target_link_libraries(trace_bench PRIVATE splitray_core)
+
+add_executable(frame_bench frame_bench.cpp)
+target_link_libraries(frame_bench PRIVATE splitray_core)

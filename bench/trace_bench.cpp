@@ -1,31 +1,17 @@
 // trace_bench: the full tracer's frame time and ray throughput on a scene, and the same
 // rays traced bare by Embree (no shading, no bookkeeping) in the same run. Prints JSON.
-#include <algorithm>
-#include <chrono>
 #include <cstdio>
-#include <iostream>
-#include <string>
 #include <vector>
 
 #include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
 
+#include "bench_common.h"
 #include "error.h"
 #include "scene_builders.h"
 #include "tracer.h"
 
 namespace {
-
-using Clock = std::chrono::steady_clock;
-
-double ms_since(Clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-}
-
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v[v.size() / 2];
-}
 
 const char* kUsage = R"(usage: trace_bench [--scene PATH|demo] [--size WxH] [--depth D] [--frames N]
 Full-trace frame time (median over N frames) and rays/s, against the same rays traced
@@ -36,32 +22,15 @@ bare by Embree (single-ray queries, as the tracer's). Prints one JSON object. De
 
 int main(int argc, char** argv) {
   using namespace splitray;
-  std::string scene_name = "demo";
-  int width = 1280, height = 720, depth = 1, frames = 5;
+  using namespace splitray::bench;
   try {
-    for (int i = 1; i < argc; ++i) {
-      std::string a = argv[i];
-      auto next = [&]() -> std::string {
-        if (i + 1 >= argc) throw Error(a + " needs a value");
-        return argv[++i];
-      };
-      if (a == "--help" || a == "-h") {
-        std::cout << kUsage;
-        return 0;
-      } else if (a == "--scene") {
-        scene_name = next();
-      } else if (a == "--size") {
-        std::string s = next();
-        if (std::sscanf(s.c_str(), "%dx%d", &width, &height) != 2 || width <= 0 || height <= 0)
-          throw Error("--size expects WxH");
-      } else if (a == "--depth") {
-        depth = std::stoi(next());
-      } else if (a == "--frames") {
-        frames = std::max(1, std::stoi(next()));
-      } else {
-        throw Error("unknown option '" + a + "' (see --help)");
-      }
+    const Options opt = parse_options(argc, argv, {});
+    if (opt.help) {
+      std::cout << kUsage;
+      return 0;
     }
+    const std::string& scene_name = opt.scene;
+    const int width = opt.width, height = opt.height, depth = opt.depth, frames = opt.frames;
 
     Scene scene(load_scene(scene_name));
     Tracer tracer(scene, depth);

@@ -5,7 +5,10 @@ add_library(splitray_core
   gltf_loader.cpp
   gltf_writer.cpp
   image.cpp
+  gbuffer.cpp
   obj_loader.cpp
+  precompute.cpp
+  split_update.cpp
   query.cpp
   scene.cpp
   scene_builders.cpp

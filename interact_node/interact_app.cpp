@@ -1,17 +1,22 @@
 #include "interact_app.h"
 
+#include <cstdio>
 #include <cstdlib>
+#include <filesystem>
+#include <fstream>
 #include <iomanip>
 #include <iostream>
 #include <memory>
 
+#include <nlohmann/json.hpp>
 #include <tbb/global_control.h>
 
 #include "error.h"
 #include "scene.h"
 #include "scene_builders.h"
 #include "scene_io.h"
-#include "tracer.h"
+#include "script.h"
+#include "session.h"
 
 namespace splitray {
 
@@ -42,6 +47,45 @@ bool have_display() {
   return (x && *x) || (w && *w);
 }
 
+nlohmann::json rays_json(const RayCounts& c) {
+  return {{"primary", c.primary}, {"reflected", c.reflected}, {"refracted", c.refracted}, {"shadow", c.shadow}};
+}
+
+nlohmann::json stats_json(int index, const FrameStats& s) {
+  nlohmann::json j = {{"frame", index}, {"mode", s.mode == RenderMode::Split ? "split" : "full"}};
+  if (s.mode == RenderMode::Full) {
+    j["full_ms"] = s.full_ms;
+    j["rays"] = rays_json(s.full_rays);
+    return j;
+  }
+  j["precomputed"] = s.precomputed;
+  j["precompute_ms"] = s.precompute_ms;
+  j["update_ms"] = s.update_ms;
+  j["o_coverage"] = s.o_coverage;
+  j["o_pixels"] = s.update.o_pixels;
+  j["updated_pixels"] = s.update.updated_pixels;
+  j["tested_pixels"] = s.update.tested_pixels;
+  j["rays"] = {{"precompute", rays_json(s.precompute_rays)},
+               {"o_tests", rays_json(s.update.o_tests)},
+               {"retraced", rays_json(s.update.retraced)},
+               {"rebuilt", s.update.rebuilt}};
+  return j;
+}
+
+std::string frame_name(int i) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "frame_%04d.exr", i);
+  return buf;
+}
+
+void write_last_outputs(const InteractOptions& o, const Scene& scene, const Session& session) {
+  if (!o.gbuffer_out.empty()) {
+    if (!session.gbuffer()) throw Error("--gbuffer-out needs --mode split");
+    write_gbuffer_exr(o.gbuffer_out, scene, *session.gbuffer());
+  }
+  if (!o.debug_out.empty()) write_image(o.debug_out, session.debug_image());
+}
+
 }  // namespace
 
 int run_interact(const InteractOptions& o, std::ostream& out) {
@@ -53,7 +97,9 @@ int run_interact(const InteractOptions& o, std::ostream& out) {
     if (!have_display()) throw Error("no display found (DISPLAY is not set); run with --headless --out FILE");
     throw Error("the interactive window is not available yet; run with --headless --out FILE");
   }
-  if (o.headless && o.out.empty()) throw Error("--headless needs --out FILE (.exr or .png)");
+  if (o.headless && o.out.empty()) throw Error("--headless needs --out (a .exr or .png file; a folder with --script)");
+  if (o.full_mode && (!o.gbuffer_out.empty() || !o.debug_out.empty()))
+    throw Error("--gbuffer-out and --debug-out need --mode split");
 
   SceneDesc desc = load_scene(o.scene);
   if (o.list_objects) {
@@ -65,9 +111,36 @@ int run_interact(const InteractOptions& o, std::ostream& out) {
     return 0;
   }
 
+  std::vector<ScriptFrame> script;
+  if (!o.script.empty()) script = load_script(o.script, desc, desc.camera);
   Scene scene(std::move(desc));
-  const Image image = Tracer(scene, o.depth).render(scene.camera(), o.width, o.height);
-  write_image(o.out, image, o.exr_pixel);
+  Session session(scene, o.width, o.height, o.depth, o.full_mode ? RenderMode::Full : RenderMode::Split);
+
+  if (o.script.empty()) {
+    session.render();
+    write_image(o.out, session.image(), o.exr_pixel);
+    write_last_outputs(o, scene, session);
+    return 0;
+  }
+
+  std::error_code ec;
+  std::filesystem::create_directories(o.out, ec);
+  if (!std::filesystem::is_directory(o.out)) throw Error(o.out + ": cannot create the output folder");
+  nlohmann::json frames = nlohmann::json::array();
+  for (std::size_t i = 0; i < script.size(); ++i) {
+    session.apply(script[i]);
+    const FrameStats s = session.render();
+    write_exr((std::filesystem::path(o.out) / frame_name(static_cast<int>(i))).string(), session.image(), o.exr_pixel);
+    frames.push_back(stats_json(static_cast<int>(i), s));
+  }
+  if (!script.empty()) write_last_outputs(o, scene, session);
+  const std::string stats_path = (std::filesystem::path(o.out) / "stats.json").string();
+  std::ofstream f(stats_path);
+  f << nlohmann::json{{"scene", o.scene}, {"width", o.width}, {"height", o.height}, {"depth", o.depth},
+                      {"frames", frames}}
+           .dump(2)
+    << '\n';
+  if (!f) throw Error(stats_path + ": cannot write");
   return 0;
 }
 

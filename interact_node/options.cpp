@@ -16,11 +16,21 @@ use --headless).
 options:
   --scene PATH|demo      scene file (.gltf, .glb, .obj) or a built-in scene (default: demo)
   --headless             render without a window and write the image to --out
-  --out FILE             output image: .exr (linear RGB, float32) or .png (sRGB, 8-bit)
+  --out FILE|DIR         output image: .exr (linear RGB, float32) or .png (sRGB, 8-bit);
+                         with --script, a folder for frame_NNNN.exr and stats.json
+  --script FILE.json     run a scripted interaction, one output frame per entry
+  --mode split|full      split: the paper's path, precompute R, trace only the selected
+                         objects O and update R's stored rays (default); full: a full ray
+                         trace of every frame (the reference)
+  --gbuffer-out FILE.exr write the last frame's G-buffer as a multi-layer EXR (split)
+  --debug-out FILE.png   write the last frame's figure-3a view (split): orange = O,
+                         blue = R updated (reflection, refraction or shadow of O),
+                         grey = R reused unchanged
   --exr-half             write EXR channels as half floats instead of float32
   --size WxH             image size in pixels (default: 1280x720)
   --depth D              ray depth: 0 = primary and shadow rays only, 1 = plus first-order
-                         reflection and refraction (default: 1), up to 16
+                         reflection and refraction (default: 1); up to 4 in split mode,
+                         16 in full mode
   --threads N            worker threads (default: all cores)
   --list-objects         print each object's name, id, triangle count and bounds, and the
                          groups (names that select several objects), then exit
@@ -71,6 +81,16 @@ InteractOptions parse_interact_options(int argc, const char* const* argv) {
       o.depth = parse_int(arg, value(), 0, 16);
     } else if (arg == "--threads") {
       o.threads = parse_int(arg, value(), 1, 1024);
+    } else if (arg == "--script") {
+      o.script = value();
+    } else if (arg == "--mode") {
+      const std::string m = value();
+      if (m != "split" && m != "full") throw Error("--mode expects split or full, got '" + m + "'");
+      o.full_mode = m == "full";
+    } else if (arg == "--gbuffer-out") {
+      o.gbuffer_out = value();
+    } else if (arg == "--debug-out") {
+      o.debug_out = value();
     } else if (arg == "--list-objects") {
       o.list_objects = true;
     } else if (arg == "--export-scene") {

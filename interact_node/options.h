@@ -18,6 +18,10 @@ struct InteractOptions {
   int threads = 0;  // 0: all cores
   std::string out;
   std::string export_scene;
+  std::string script;      // headless script: --out is then a folder
+  bool full_mode = false;  // --mode full: ray-trace every frame fully
+  std::string gbuffer_out; // multi-layer EXR of the last frame's G-buffer
+  std::string debug_out;   // the paper's figure 3a view of the last frame
   ExrPixel exr_pixel = ExrPixel::Float;
 };
 

@@ -93,3 +93,78 @@ TEST(Cli, BadInputIsOneLineAndNonZero) {
 
 }  // namespace
 }  // namespace splitray
+
+namespace splitray {
+namespace {
+
+const char* kDoorScript = R"({"frames": [
+  {"select": ["door"]},
+  {"rotate": {"object": "door", "axis": [0, 1, 0], "deg": 25, "pivot": [0.7, 0.4, 0.9]}},
+  {},
+  {"translate": {"object": "door", "by": [0.1, 0.0, 0.2]}},
+  {"translate": {"object": "glass_ball", "by": [-0.5, 0.0, 0.0]}},
+  {"select": ["glass_ball", "door"], "rotate": {"object": "glass_ball", "axis": [0, 1, 0], "deg": 30}},
+  {"camera": {"eye": [5.5, 2.5, 7.0]}},
+  {"select": []}
+]})";
+
+TEST(CliScript, SplitFramesEqualFullFrames) {
+  test::TempDir dir;
+  test::write_text(dir.file("s.json"), kDoorScript);
+  for (const char* depth : {"1", "2"}) {
+    const std::string split = dir.file(std::string("split") + depth), full = dir.file(std::string("full") + depth);
+    auto r = node({"--headless", "--size", "96x54", "--depth", depth, "--script", dir.file("s.json"), "--out", split});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    r = node({"--headless", "--size", "96x54", "--depth", depth, "--script", dir.file("s.json"), "--out", full, "--mode",
+              "full"});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    for (int i = 0; i < 8; ++i) {
+      char name[32];
+      std::snprintf(name, sizeof name, "/frame_%04d.exr", i);
+      const Image a = read_exr(split + name), b = read_exr(full + name);
+      EXPECT_LE(max_abs_diff(a, b), 1e-4f) << "depth " << depth << " frame " << i;
+    }
+    const std::string stats = test::read_text(split + "/stats.json");
+    for (const char* key : {"\"precompute_ms\"", "\"update_ms\"", "\"o_coverage\"", "\"mode\": \"split\""})
+      EXPECT_NE(stats.find(key), std::string::npos) << key;
+    EXPECT_NE(test::read_text(full + "/stats.json").find("\"full_ms\""), std::string::npos);
+  }
+}
+
+TEST(CliScript, GBufferAndDebugOutputs) {
+  test::TempDir dir;
+  test::write_text(dir.file("s.json"), kDoorScript);
+  const auto r = node({"--headless", "--size", "64x36", "--script", dir.file("s.json"), "--out", dir.file("o"),
+                       "--gbuffer-out", dir.file("g.exr"), "--debug-out", dir.file("d.png")});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto names = exr_channel_names(dir.file("g.exr"));
+  for (const char* want : {"R", "G", "B", "P.X", "P.Y", "P.Z", "Z", "N.X", "N.Y", "N.Z", "objectId", "materialId",
+                           "reflection.P.X", "reflection.Z", "reflection.N.Z", "reflection.objectId"})
+    EXPECT_NE(std::find(names.begin(), names.end(), want), names.end()) << want;
+  EXPECT_EQ(read_png(dir.file("d.png")).width, 64);
+}
+
+TEST(CliScript, BadScriptsNameTheEntry) {
+  test::TempDir dir;
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {R"({"frames": [{}, {"select": ["dor"]}]})", "frame 1"},
+      {R"({"frames": [{}, {}, {"translate": {"object": "door", "by": [1, 2]}}]})", "frame 2"},
+      {R"({"frames": [{"rotate": {"object": "door", "axis": [0, 0, 0], "deg": 5}}]})", "frame 0"},
+      {R"({"frames": [{"camera": {"fov_deg": "wide"}}]})", "frame 0"},
+      {R"({"frames": [{"jump": 3}]})", "frame 0"},
+      {R"({"frames": {}})", "frames"},
+      {R"({"frames": [)", "JSON"},
+  };
+  for (std::size_t i = 0; i < cases.size(); ++i) {
+    const std::string path = dir.file("bad" + std::to_string(i) + ".json");
+    test::write_text(path, cases[i].first);
+    const auto r = node({"--headless", "--size", "16x16", "--script", path, "--out", dir.file("o")});
+    EXPECT_NE(r.exit_code, 0) << cases[i].first;
+    EXPECT_TRUE(one_line(r.err)) << r.err;
+    EXPECT_NE(r.err.find(cases[i].second), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find(path), std::string::npos) << r.err;
+  }
+}
+
+}  // namespace
+}  // namespace splitray

@@ -1,0 +1,125 @@
+// frame_bench: the paper's interaction path against the full trace on one scene. Each
+// frame moves O a little, renders it both ways and compares. Prints one JSON object.
+#include <cmath>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include <glm/gtc/matrix_transform.hpp>
+
+#include "bench_common.h"
+#include "error.h"
+#include "precompute.h"
+#include "scene_builders.h"
+#include "split_update.h"
+
+namespace {
+
+const char* kUsage = R"(usage: frame_bench [--scene PATH|demo] [--object NAME] [--size WxH] [--depth D]
+                   [--frames N] [--r-triangles T]
+The split path (precompute R once, then per frame: move O a little, trace O, update R's
+stored rays, composite) against a full trace of the same frame. Prints one JSON object
+with medians over the frames. --r-triangles T uses the demo with its glass ball
+tessellated to about T triangles (a heavy R). Defaults: demo, door, 1280x720, D=1, 10.
+)";
+
+std::string rays_json(const splitray::RayCounts& c) {
+  char buf[200];
+  std::snprintf(buf, sizeof buf, "{\"primary\": %llu, \"reflected\": %llu, \"refracted\": %llu, \"shadow\": %llu}",
+                static_cast<unsigned long long>(c.primary), static_cast<unsigned long long>(c.reflected),
+                static_cast<unsigned long long>(c.refracted), static_cast<unsigned long long>(c.shadow));
+  return buf;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace splitray;
+  using namespace splitray::bench;
+  std::string object = "door";
+  int r_triangles = 0;
+  try {
+    const Options opt = parse_options(argc, argv, {.frames = 10}, [&](const std::string& a, const auto& next) {
+      if (a == "--object")
+        object = next();
+      else if (a == "--r-triangles")
+        r_triangles = std::stoi(next());
+      else
+        return false;
+      return true;
+    });
+    if (opt.help) {
+      std::cout << kUsage;
+      return 0;
+    }
+    const std::string& scene_name = opt.scene;
+    const int width = opt.width, height = opt.height, depth = opt.depth, frames = opt.frames;
+
+    Scene scene(r_triangles > 0 ? demo_scene_heavy(r_triangles) : load_scene(scene_name));
+    const std::vector<ObjectId> o = scene.desc().resolve(object);
+    std::size_t triangles = 0, o_triangles = 0;
+    for (ObjectId id = 0; id < scene.object_count(); ++id) triangles += scene.object(id).mesh.triangle_count();
+    for (ObjectId id : o) o_triangles += scene.object(id).mesh.triangle_count();
+    const Camera camera = scene.camera();
+    const Tracer full(scene, depth);
+
+    std::vector<double> precompute_ms;
+    RayCounts precompute_rays;
+    std::shared_ptr<const GBuffer> g;
+    for (int i = 0; i < 3; ++i) {
+      precompute_rays = {};
+      const auto t0 = Clock::now();
+      g = precompute(scene, camera, width, height, depth, o, &precompute_rays);
+      precompute_ms.push_back(ms_since(t0));
+    }
+    SplitFrame frame(scene, g);
+
+    Bounds b;
+    for (ObjectId id : o) b.add(scene.world_bounds(id));
+    const float step = 0.004f * glm::length(scene.desc().bounds().extent());
+    std::vector<double> full_ms, interact_ms, coverage;
+    float max_diff = 0.0f;
+    RayCounts full_rays;
+    UpdateStats split;
+    for (int f = 0; f < frames; ++f) {
+      // A small circling move, so that O stays where it covers what it covered.
+      const float a = 0.7f * static_cast<float>(f);
+      const glm::mat4 move = glm::translate(glm::mat4(1.0f), step * glm::vec3(std::cos(a), 0.0f, std::sin(a)));
+      for (ObjectId id : o) scene.set_transform(id, move * scene.transform(id));
+
+      auto t0 = Clock::now();
+      split = frame.update();
+      interact_ms.push_back(ms_since(t0));
+      coverage.push_back(static_cast<double>(split.o_pixels) / static_cast<double>(g->pixels()));
+
+      full_rays = {};
+      t0 = Clock::now();
+      const Image reference = full.render(camera, width, height, &full_rays);
+      full_ms.push_back(ms_since(t0));
+      max_diff = std::max(max_diff, max_abs_diff(frame.image(), reference));
+    }
+
+    const double full_median = median(full_ms), interact_median = median(interact_ms);
+    std::printf(
+        "{\n  \"benchmark\": \"frame_bench\",\n  \"scene\": \"%s\",\n  \"object\": \"%s\",\n  \"width\": %d,\n"
+        "  \"height\": %d,\n  \"depth\": %d,\n  \"frames\": %d,\n  \"triangles\": %zu,\n  \"o_triangles\": %zu,\n"
+        "  \"full_ms\": %.3f,\n  \"precompute_ms\": %.3f,\n  \"interact_ms\": %.3f,\n  \"speedup\": %.2f,\n"
+        "  \"interact_hz\": %.1f,\n  \"precompute_over_full\": %.3f,\n  \"o_coverage\": %.4f,\n"
+        "  \"max_abs_diff\": %.3g,\n  \"bytes_per_pixel\": %.2f,\n"
+        "  \"rays_full\": %s,\n  \"rays_precompute\": %s,\n  \"rays_split_o_tests\": %s,\n"
+        "  \"rays_split_retraced\": %s,\n  \"split_rebuilt_hits\": %llu,\n  \"split_updated_pixels\": %llu,\n"
+        "  \"split_tested_pixels\": %llu,\n  \"split_tiles_tested\": %llu,\n  \"tiles\": %zu\n}\n",
+        r_triangles > 0 ? "demo-heavy" : scene_name.c_str(), object.c_str(), width, height, depth, frames, triangles,
+        o_triangles, full_median, median(precompute_ms), interact_median, full_median / interact_median,
+        1000.0 / interact_median, median(precompute_ms) / full_median, median(coverage), max_diff,
+        g->bytes_per_pixel(), rays_json(full_rays).c_str(), rays_json(precompute_rays).c_str(),
+        rays_json(split.o_tests).c_str(), rays_json(split.retraced).c_str(),
+        static_cast<unsigned long long>(split.rebuilt), static_cast<unsigned long long>(split.updated_pixels),
+        static_cast<unsigned long long>(split.tested_pixels), static_cast<unsigned long long>(split.tiles_tested),
+        g->tiles.size());
+    return 0;
+  } catch (const std::exception& e) {
+    std::cerr << "frame_bench: " << e.what() << '\n';
+    return 1;
+  }
+}

@@ -1,0 +1,142 @@
+// R's G-buffers: for each pixel, the ray tree that the precompute traced against R (the
+// scene without the manipulated objects O), stored compactly enough to be tested against
+// O every frame and rebuilt exactly where O changes it.
+//
+// Node k of a pixel's tree is one ray segment; node 0 is the primary ray, node k's
+// reflected child is 2k+1 and its refracted child 2k+2 (as Tracer::shade_node numbers
+// them). What a node stores:
+//   - the object R's closest hit lies on (or kMiss, or kUntraced): with the exact ray,
+//     rebuilt from the parent, a query against that object alone gives back R's hit bit
+//     for bit (t, u, v, triangle), so nothing else of the hit needs storing;
+//   - its R-visible lights (one bit each): the shadow rays that O may now block;
+//   - for culling only, an approximate segment: the primary's exact t; for secondary
+//     nodes an octahedral direction (2 x 16 bit) and a half-float length. Culling widens
+//     every test by a margin that covers these approximations (kCullMargin).
+// Layers are structs of arrays, one plane per field and node.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <utility>
+#include <vector>
+
+#include <glm/glm.hpp>
+
+#include "image.h"
+#include "scene.h"
+
+namespace splitray {
+
+// An allocator that leaves new elements uninitialised: the precompute writes every entry
+// itself, tile by tile in parallel, instead of paying for a serial zero fill first.
+template <class T>
+struct NoInitAllocator : std::allocator<T> {
+  template <class U>
+  struct rebind {
+    using other = NoInitAllocator<U>;
+  };
+  NoInitAllocator() = default;
+  template <class U>
+  NoInitAllocator(const NoInitAllocator<U>&) noexcept {}
+  template <class U, class... Args>
+  void construct(U* p, Args&&... args) {
+    if constexpr (sizeof...(Args) == 0)
+      ::new (static_cast<void*>(p)) U;
+    else
+      ::new (static_cast<void*>(p)) U(std::forward<Args>(args)...);
+  }
+};
+template <class T>
+using Layer = std::vector<T, NoInitAllocator<T>>;
+
+// The deepest ray tree the split path stores: 2^(D+1) - 1 nodes a pixel.
+inline constexpr int kMaxSplitDepth = 4;
+inline constexpr int node_count(int depth) { return (2 << depth) - 1; }
+
+// Relative error allowed for the approximate segments (half floats: 2^-11; octahedral
+// 16-bit directions: ~5e-5 rad), with room to spare; and the absolute part, in units of
+// the scene's epsilon (rays start that far off their surfaces).
+inline constexpr float kCullMargin = 4e-3f;
+inline constexpr float kCullEpsilons = 64.0f;
+inline constexpr float kDirMargin = 2e-3f;
+
+// What a G-buffer was computed for. It may be used only for the same camera, size,
+// depth and selection, with every object of R where it was (O may have moved).
+struct ViewState {
+  Camera camera;
+  int width = 0, height = 0, depth = 1;
+  std::vector<ObjectId> selection;     // O, sorted, no duplicates
+  std::vector<glm::mat4> transforms;   // of every object at precompute time
+
+  // Whether a G-buffer of this state serves `scene` now, seen from `camera`.
+  bool serves(const Scene& scene, const Camera& camera, int width, int height, int depth,
+              const std::vector<ObjectId>& selection) const;
+};
+
+// A bundle of ray segments, bounded conservatively: the points origin + s * dir for some
+// origin in `origin`, direction in `dir` and s in [0, tmax] (tmax infinite for rays that
+// leave the scene), all inside `box`. Directions need not be unit: a shadow ray to a
+// point light is origin + s (light - origin), s in [0, 1], which keeps the bounds linear.
+// One segment with its margins is a beam too.
+struct Beam {
+  Bounds origin, dir, box;
+  float tmax = 0.0f;
+
+  void add(const glm::vec3& org, const glm::vec3& direction, float t);
+  // Grows origins and box by position_margin, directions by dir_margin.
+  void widen(float position_margin, float dir_margin);
+  bool empty() const { return origin.empty(); }
+  bool may_hit(const Bounds& target) const;
+};
+
+// A shadow ray from `origin` as a beam: to a point light, un-normalised over [0, 1]; to a
+// directional light, unbounded.
+void add_shadow_ray(Beam& beam, const Light& light, const glm::vec3& origin);
+
+// Conservative bounds of one tile's stored secondary and shadow rays (not its primaries,
+// which O's screen rectangle covers).
+struct TileBounds {
+  Beam secondary;            // every reflected and refracted segment
+  std::vector<Beam> shadow;  // per light, its R-visible shadow rays
+};
+
+struct GBuffer {
+  static constexpr std::uint16_t kMiss = 0xFFFF;      // the ray left the scene (R has no hit)
+  static constexpr std::uint16_t kUntraced = 0xFFFE;  // no such ray (no weight, or too deep)
+  static constexpr std::size_t kMaxObjects = 0xFFFD;
+
+  ViewState state;
+  int nodes = 0;  // per pixel
+  int tiles_x = 0, tiles_y = 0;
+
+  Layer<glm::vec3> radiance;         // 12 B/px: the pixel against R alone, I(R)
+  Layer<float> primary_t;            //  4 B/px: R's primary hit distance (exact)
+  Layer<std::uint16_t> object;    //  2 B/px per node: [node * pixels + pixel]
+  Layer<std::uint16_t> visible;   //  2 B/px per node: R-visible lights
+  Layer<std::uint32_t> dir_oct;   //  4 B/px per secondary node: [(node-1) * pixels + pixel]
+  Layer<std::uint16_t> t_half;    //  2 B/px per secondary node
+  std::vector<TileBounds> tiles;        // per 16x16 tile (about 1 B/px with 2 lights)
+
+  std::size_t pixels() const { return radiance.size(); }
+  int width() const { return state.width; }
+  int height() const { return state.height; }
+  std::size_t at(int node, std::size_t pixel) const { return static_cast<std::size_t>(node) * pixels() + pixel; }
+  std::size_t at_secondary(int node, std::size_t pixel) const {
+    return static_cast<std::size_t>(node - 1) * pixels() + pixel;
+  }
+
+  // Bytes stored per pixel over all layers (tiles amortised).
+  double bytes_per_pixel() const;
+};
+
+std::uint32_t encode_oct(const glm::vec3& unit);
+glm::vec3 decode_oct(std::uint32_t code);
+std::uint16_t encode_half(float x);
+float decode_half(std::uint16_t h);
+
+// The multi-layer EXR of the paper's figure 2: for the primary hits (no prefix) and the
+// reflection hits ("reflection."): P.X P.Y P.Z, Z (distance), N.X N.Y N.Z, objectId,
+// materialId; plus R G B, I(R). Normals and materials are rebuilt from the stored trees.
+void write_gbuffer_exr(const std::string& path, const Scene& scene, const GBuffer& gbuffer);
+
+}  // namespace splitray

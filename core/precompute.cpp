@@ -1,0 +1,119 @@
+#include "precompute.h"
+
+#include <algorithm>
+
+#include <tbb/enumerable_thread_specific.h>
+
+#include "error.h"
+
+namespace splitray {
+
+namespace {
+
+// Writes one pixel's tree into the G-buffer and grows its tile's bounds.
+struct RecordPixel {
+  const Scene& scene;
+  GBuffer& g;
+  TileBounds& tile;
+  std::size_t p;
+
+  void miss(int node, const Ray& ray) {
+    g.object[g.at(node, p)] = GBuffer::kMiss;
+    if (node == 0) {
+      g.primary_t[p] = std::numeric_limits<float>::infinity();
+      return;
+    }
+    g.dir_oct[g.at_secondary(node, p)] = encode_oct(ray.dir);
+    g.t_half[g.at_secondary(node, p)] = encode_half(std::numeric_limits<float>::infinity());
+    tile.secondary.add(ray.org, ray.dir, std::numeric_limits<float>::infinity());
+  }
+
+  void hit(int node, const Ray& ray, const Hit& hit, const SurfaceHit& surface, const LocalShading&,
+           LightMask visible) {
+    g.object[g.at(node, p)] = static_cast<std::uint16_t>(hit.object);
+    g.visible[g.at(node, p)] = static_cast<std::uint16_t>(visible);
+    if (node == 0) {
+      g.primary_t[p] = hit.t;
+    } else {
+      g.dir_oct[g.at_secondary(node, p)] = encode_oct(ray.dir);
+      g.t_half[g.at_secondary(node, p)] = encode_half(hit.t);
+      tile.secondary.add(ray.org, ray.dir, hit.t);
+    }
+    const glm::vec3 origin = shadow_origin(scene, surface);
+    for (int l = 0; visible >> l; ++l)
+      if ((visible >> l) & 1u) add_shadow_ray(tile.shadow[l], scene.lights()[l], origin);
+  }
+};
+
+}  // namespace
+
+std::vector<ObjectId> normalise_selection(const Scene& scene, std::vector<ObjectId> selection) {
+  std::sort(selection.begin(), selection.end());
+  selection.erase(std::unique(selection.begin(), selection.end()), selection.end());
+  for (ObjectId id : selection)
+    if (id >= scene.object_count()) throw Error("selected object id " + std::to_string(id) + " out of range");
+  return selection;
+}
+
+std::shared_ptr<const GBuffer> precompute(Scene& scene, const Camera& camera, int width, int height, int depth,
+                                          std::vector<ObjectId> selection, RayCounts* counts) {
+  if (depth < 0 || depth > kMaxSplitDepth)
+    throw Error("the split path stores ray trees to depth " + std::to_string(kMaxSplitDepth) + " at most, got " +
+                std::to_string(depth));
+  if (scene.object_count() > GBuffer::kMaxObjects)
+    throw Error("the split path supports at most " + std::to_string(GBuffer::kMaxObjects) + " objects");
+  selection = normalise_selection(scene, std::move(selection));
+
+  auto g = std::make_shared<GBuffer>();
+  g->state = {camera, width, height, depth, selection, {}};
+  for (ObjectId id = 0; id < scene.object_count(); ++id) g->state.transforms.push_back(scene.transform(id));
+  g->nodes = node_count(depth);
+  const std::size_t n = static_cast<std::size_t>(width) * height;
+  // Left uninitialised here; each tile initialises its own pixels below.
+  g->radiance.resize(n);
+  g->primary_t.resize(n);
+  g->object.resize(n * g->nodes);
+  g->visible.resize(n * g->nodes);
+  g->dir_oct.resize(n * (g->nodes - 1));
+  g->t_half.resize(n * (g->nodes - 1));
+  g->tiles_x = (width + kTileSize - 1) / kTileSize;
+  g->tiles_y = (height + kTileSize - 1) / kTileSize;
+  g->tiles.resize(static_cast<std::size_t>(g->tiles_x) * g->tiles_y);
+
+  std::vector<ObjectId> rest;
+  for (ObjectId id = 0; id < scene.object_count(); ++id)
+    if (!std::binary_search(selection.begin(), selection.end(), id)) rest.push_back(id);
+  const InstanceSet& r_set = scene.make_set(rest);
+  const Tracer tracer(scene, r_set, depth);
+  const CameraRays rays(camera, width, height);
+  const float margin = kCullEpsilons * scene.epsilon();
+  const std::size_t light_count = scene.lights().size();
+
+  tbb::enumerable_thread_specific<RayCounts> local;
+  for_each_tile(width, height, [&](int x0, int y0, int x1, int y1) {
+    RayCounts& c = local.local();
+    TileBounds& tile = g->tiles[static_cast<std::size_t>(y0 / kTileSize) * g->tiles_x + x0 / kTileSize];
+    tile.shadow.resize(light_count);
+    for (int y = y0; y < y1; ++y)
+      for (int x = x0; x < x1; ++x) {
+        const std::size_t p = static_cast<std::size_t>(y) * width + x;
+        for (int node = 0; node < g->nodes; ++node) {
+          g->object[g->at(node, p)] = GBuffer::kUntraced;
+          g->visible[g->at(node, p)] = 0;
+        }
+        const Ray ray = rays.primary(x, y);
+        ++c.primary;
+        RecordPixel record{scene, *g, tile, p};
+        g->radiance[p] = tracer.shade_node(ray, intersect(r_set.handle(), ray), 0, 0, c, record);
+      }
+    // The stored segments are exact; the margin covers the rounding of their end points.
+    tile.secondary.widen(margin, 1e-6f);
+    for (Beam& b : tile.shadow) b.widen(margin, 1e-6f);
+  });
+  scene.release_set(r_set);
+  if (counts)
+    for (const RayCounts& c : local) *counts += c;
+  return g;
+}
+
+}  // namespace splitray

@@ -1,0 +1,21 @@
+// The precompute: R's ray trees for one camera and selection, traced once when the
+// camera stops (or the selection changes, or an object of R moves).
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include "gbuffer.h"
+#include "tracer.h"
+
+namespace splitray {
+
+// Traces every pixel against R = the scene without `selection` and stores the trees to
+// `depth` (at most kMaxSplitDepth). `selection` is sorted and made unique here.
+std::shared_ptr<const GBuffer> precompute(Scene& scene, const Camera& camera, int width, int height, int depth,
+                                          std::vector<ObjectId> selection, RayCounts* counts = nullptr);
+
+// Sorted, unique, checked against the scene; throws splitray::Error.
+std::vector<ObjectId> normalise_selection(const Scene& scene, std::vector<ObjectId> selection);
+
+}  // namespace splitray

@@ -1,0 +1,248 @@
+#include "split_update.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include <tbb/enumerable_thread_specific.h>
+
+#include "camera.h"
+#include "culling.h"
+#include "error.h"
+
+namespace splitray {
+
+UpdateStats& UpdateStats::operator+=(const UpdateStats& o) {
+  o_tests += o.o_tests;
+  retraced += o.retraced;
+  rebuilt += o.rebuilt;
+  o_pixels += o.o_pixels;
+  updated_pixels += o.updated_pixels;
+  tested_pixels += o.tested_pixels;
+  tiles_tested += o.tiles_tested;
+  return *this;
+}
+
+namespace {
+
+constexpr float kInf = std::numeric_limits<float>::infinity();
+
+void count_kind(RayCounts& c, int node) {
+  if (node == 0)
+    ++c.primary;
+  else if (node % 2 == 1)
+    ++c.reflected;
+  else
+    ++c.refracted;
+}
+
+// May O change anything of pixel p's stored tree, besides its primary ray? Walks the
+// tree with the approximate segments, every test widened by the cull margins.
+bool tree_may_change(const Scene& scene, const GBuffer& g, std::size_t p, const Ray& primary, const Bounds& target) {
+  if (g.object[g.at(0, p)] == GBuffer::kMiss) return false;
+  glm::vec3 pos[node_count(kMaxSplitDepth)];
+  float path[node_count(kMaxSplitDepth)];
+  const float eps = kCullEpsilons * scene.epsilon();
+  const auto& lights = scene.lights();
+  auto shadows_may_change = [&](int node) {
+    const LightMask visible = g.visible[g.at(node, p)];
+    for (int l = 0; visible >> l; ++l) {
+      if (!((visible >> l) & 1u)) continue;
+      Beam b;
+      add_shadow_ray(b, lights[l], pos[node]);
+      b.widen(kCullMargin * path[node] + eps, kCullMargin * path[node] + eps);
+      if (b.may_hit(target)) return true;
+    }
+    return false;
+  };
+  pos[0] = primary.org + g.primary_t[p] * primary.dir;
+  path[0] = g.primary_t[p];
+  if (shadows_may_change(0)) return true;
+  for (int node = 1; node < g.nodes; ++node) {
+    const std::uint16_t obj = g.object[g.at(node, p)];
+    if (obj == GBuffer::kUntraced) continue;
+    const int parent = (node - 1) / 2;
+    const glm::vec3 dir = decode_oct(g.dir_oct[g.at_secondary(node, p)]);
+    const float t = obj == GBuffer::kMiss ? kInf : decode_half(g.t_half[g.at_secondary(node, p)]);
+    Beam b;
+    b.add(pos[parent], dir, t);
+    const float length = path[parent] + (std::isinf(t) ? 0.0f : t);
+    b.widen(kCullMargin * length + eps, kDirMargin);
+    if (b.may_hit(target)) return true;
+    if (obj == GBuffer::kMiss) continue;
+    pos[node] = pos[parent] + t * dir;
+    path[node] = length;
+    if (shadows_may_change(node)) return true;
+  }
+  return false;
+}
+
+// Rebuilds one pixel's tree exactly: R's hits from their objects alone, every segment and
+// R-visible shadow ray tested against O, subtrees that O cuts re-traced against the
+// whole scene. Sums in the same order as the full trace.
+struct Evaluator {
+  const Scene& scene;
+  const GBuffer& g;
+  const InstanceSet& o;
+  const Tracer& full;
+  const Bounds& o_box;
+  UpdateStats& stats;
+  std::size_t p = 0;
+  bool changed = false;
+
+  bool o_may_meet(const Ray& ray, float tfar) const { return ray_may_hit(ray.org, ray.dir, ray.tnear, tfar, o_box); }
+
+  glm::vec3 eval(int node, const Ray& ray, int level, const std::optional<Hit>* o_hit_known) {
+    const std::uint16_t obj = g.object[g.at(node, p)];
+    std::optional<Hit> r_hit;
+    if (obj != GBuffer::kMiss) {
+      ++stats.rebuilt;
+      r_hit = intersect(scene.solo(obj).handle(), ray);
+      if (!r_hit) throw Error("a stored ray no longer hits object " + std::to_string(obj) + ": stale G-buffer");
+    }
+    const float t_r = r_hit ? r_hit->t : kInf;
+    std::optional<Hit> o_hit;
+    if (o_hit_known) {
+      o_hit = *o_hit_known;
+    } else if (o_may_meet(ray, t_r)) {
+      count_kind(stats.o_tests, node);
+      o_hit = intersect(o.handle(), ray);
+    }
+    if (o_hit && o_hit->t < t_r) {
+      changed = true;
+      NoVisit none;
+      return full.shade_node(ray, o_hit, level, node, stats.retraced, none);
+    }
+    if (!r_hit) return scene.desc().background;
+
+    const SurfaceHit sh = surface_hit(scene, ray, *r_hit);
+    const LocalShading s = shade_local(scene, sh, ray.dir);
+    LightMask visible = g.visible[g.at(node, p)] & s.lit;
+    for (int l = 0; visible >> l; ++l) {
+      if (!((visible >> l) & 1u)) continue;
+      const Ray shadow = shadow_ray(scene, sh, l);
+      if (!o_may_meet(shadow, shadow.tfar)) continue;
+      ++stats.o_tests.shadow;
+      if (occluded(o.handle(), shadow)) {
+        visible &= ~(LightMask{1} << l);
+        changed = true;
+      }
+    }
+    glm::vec3 reflected{0.0f}, refracted{0.0f};
+    if (level < g.state.depth) {
+      if (has_weight(s.reflect_weight)) reflected = eval(2 * node + 1, s.reflected, level + 1, nullptr);
+      if (has_weight(s.refract_weight)) refracted = eval(2 * node + 2, s.refracted, level + 1, nullptr);
+    }
+    return combine(s, visible, reflected, refracted);
+  }
+};
+
+}  // namespace
+
+SplitFrame::SplitFrame(Scene& scene, std::shared_ptr<const GBuffer> gbuffer)
+    : scene_(scene), g_(std::move(gbuffer)) {
+  if (!g_) throw Error("no G-buffer");
+  o_set_ = &scene_.make_set(g_->state.selection);
+  frame_ = Image(g_->width(), g_->height(), std::vector<glm::vec3>(g_->radiance.begin(), g_->radiance.end()));
+  classes_.assign(g_->pixels(), PixelClass::Reused);
+  dirty_.resize(g_->tiles.size());
+}
+
+SplitFrame::~SplitFrame() { scene_.release_set(*o_set_); }
+
+UpdateStats SplitFrame::update() {
+  const GBuffer& g = *g_;
+  const ViewState& st = g.state;
+  if (!st.serves(scene_, st.camera, st.width, st.height, st.depth, st.selection))
+    throw Error("the G-buffer was computed for another state of R: precompute again");
+
+  Bounds o_box;
+  for (ObjectId id : st.selection) o_box.add(scene_.world_bounds(id));
+  o_box = expanded(o_box, kCullEpsilons * scene_.epsilon());
+
+  const CameraRays rays(st.camera, st.width, st.height);
+  // O's rectangle on screen; all of it if O reaches behind the eye.
+  int rx0 = 0, ry0 = 0, rx1 = -1, ry1 = -1;
+  if (!o_box.empty()) {
+    bool behind = false;
+    float lo_x = kInf, lo_y = kInf, hi_x = -kInf, hi_y = -kInf;
+    for (int i = 0; i < 8; ++i) {
+      const glm::vec3 c{(i & 1) ? o_box.hi.x : o_box.lo.x, (i & 2) ? o_box.hi.y : o_box.lo.y,
+                        (i & 4) ? o_box.hi.z : o_box.lo.z};
+      const glm::vec3 s = rays.project(c);
+      if (s.z <= 0.0f) behind = true;
+      lo_x = std::min(lo_x, s.x), hi_x = std::max(hi_x, s.x);
+      lo_y = std::min(lo_y, s.y), hi_y = std::max(hi_y, s.y);
+    }
+    if (behind) {
+      rx1 = st.width - 1, ry1 = st.height - 1;
+    } else {
+      rx0 = std::max(0, static_cast<int>(std::floor(lo_x)) - 1);
+      ry0 = std::max(0, static_cast<int>(std::floor(lo_y)) - 1);
+      rx1 = std::min(st.width - 1, static_cast<int>(std::ceil(hi_x)) + 1);
+      ry1 = std::min(st.height - 1, static_cast<int>(std::ceil(hi_y)) + 1);
+    }
+  }
+
+  const Tracer full(scene_, st.depth);
+  tbb::enumerable_thread_specific<UpdateStats> local;
+  for_each_tile(st.width, st.height, [&](int x0, int y0, int x1, int y1) {
+    UpdateStats& stats = local.local();
+    const std::size_t tile = static_cast<std::size_t>(y0 / kTileSize) * g.tiles_x + x0 / kTileSize;
+    for (std::uint32_t p : dirty_[tile]) {
+      frame_.pixels()[p] = g.radiance[p];
+      classes_[p] = PixelClass::Reused;
+    }
+    dirty_[tile].clear();
+    if (o_box.empty()) return;
+
+    const bool in_rect = x0 <= rx1 && x1 - 1 >= rx0 && y0 <= ry1 && y1 - 1 >= ry0;
+    const TileBounds& tb = g.tiles[tile];
+    bool rays_may_change = tb.secondary.may_hit(o_box);
+    for (const Beam& b : tb.shadow) rays_may_change = rays_may_change || b.may_hit(o_box);
+    if (!in_rect && !rays_may_change) return;
+    ++stats.tiles_tested;
+
+    Evaluator ev{scene_, g, *o_set_, full, o_box, stats};
+    for (int y = y0; y < y1; ++y)
+      for (int x = x0; x < x1; ++x) {
+        const std::size_t p = static_cast<std::size_t>(y) * st.width + x;
+        const Ray ray = rays.primary(x, y);
+        const float t_r = g.primary_t[p];
+        std::optional<Hit> o_hit;
+        if (x >= rx0 && x <= rx1 && y >= ry0 && y <= ry1 && ray_may_hit(ray.org, ray.dir, ray.tnear, t_r, o_box)) {
+          ++stats.o_tests.primary;
+          o_hit = intersect(o_set_->handle(), ray);
+          if (o_hit && o_hit->t < t_r) {
+            NoVisit none;
+            frame_.pixels()[p] = full.shade_node(ray, o_hit, 0, 0, stats.retraced, none);
+            classes_[p] = PixelClass::Object;
+            dirty_[tile].push_back(static_cast<std::uint32_t>(p));
+            ++stats.o_pixels;
+            continue;
+          }
+        }
+        if (!rays_may_change || !tree_may_change(scene_, g, p, ray, o_box)) continue;
+        ++stats.tested_pixels;
+        ev.p = p;
+        ev.changed = false;
+        const glm::vec3 value = ev.eval(0, ray, 0, &o_hit);
+        if (!ev.changed) continue;
+        frame_.pixels()[p] = value;
+        classes_[p] = PixelClass::Updated;
+        dirty_[tile].push_back(static_cast<std::uint32_t>(p));
+        ++stats.updated_pixels;
+      }
+  });
+  UpdateStats total;
+  for (const UpdateStats& s : local) total += s;
+  return total;
+}
+
+Image SplitFrame::debug_image() const {
+  Image out(frame_.width(), frame_.height());
+  const glm::vec3 colours[3] = {{0.25f, 0.25f, 0.25f}, {0.1f, 0.45f, 1.0f}, {1.0f, 0.55f, 0.05f}};
+  for (std::size_t i = 0; i < classes_.size(); ++i) out.pixels()[i] = colours[static_cast<int>(classes_[i])];
+  return out;
+}
+
+}  // namespace splitray

@@ -1,0 +1,57 @@
+// The interaction path: each frame, trace O where it is in front, test R's stored rays
+// against O alone, re-trace the subtrees O cuts, drop the light terms O blocks, and
+// composite. For a camera at rest the image equals the full trace of the scene.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "gbuffer.h"
+#include "tracer.h"
+
+namespace splitray {
+
+struct UpdateStats {
+  RayCounts o_tests;       // Embree queries against O alone, by the kind of ray tested
+  RayCounts retraced;      // rays traced against the whole scene: I(O) and the subtrees O cuts
+  std::uint64_t rebuilt = 0;         // R hits rebuilt by a query against their object alone
+  std::uint64_t o_pixels = 0;        // pixels where O is in front
+  std::uint64_t updated_pixels = 0;  // pixels of R whose reflections, refractions or shadows changed
+  std::uint64_t tested_pixels = 0;   // pixels whose stored rays were tested one by one
+  std::uint64_t tiles_tested = 0;    // tiles whose bounds O's bounds touched
+
+  UpdateStats& operator+=(const UpdateStats& o);
+};
+
+// What a pixel of the composite shows, for the paper's figure 3a view.
+enum class PixelClass : std::uint8_t { Reused = 0, Updated = 1, Object = 2 };
+
+class SplitFrame {
+ public:
+  // Keeps `gbuffer` and an instance set of its selection O until destroyed.
+  SplitFrame(Scene& scene, std::shared_ptr<const GBuffer> gbuffer);
+  ~SplitFrame();
+  SplitFrame(const SplitFrame&) = delete;
+  SplitFrame& operator=(const SplitFrame&) = delete;
+
+  // Renders the frame for O at its current transforms. The G-buffer must serve the
+  // scene's state (ViewState::serves); throws splitray::Error otherwise.
+  UpdateStats update();
+
+  const Image& image() const { return frame_; }
+  const std::vector<PixelClass>& classes() const { return classes_; }
+  const GBuffer& gbuffer() const { return *g_; }
+  // The figure 3a view: O's pixels, R's updated pixels, R's reused pixels in three colours.
+  Image debug_image() const;
+
+ private:
+  Scene& scene_;
+  std::shared_ptr<const GBuffer> g_;
+  const InstanceSet* o_set_ = nullptr;
+  Image frame_;                              // I(R) with this frame's changes
+  std::vector<PixelClass> classes_;
+  std::vector<std::vector<std::uint32_t>> dirty_;  // per tile: pixels changed last frame
+};
+
+}  // namespace splitray

@@ -1,0 +1,135 @@
+#include "script.h"
+
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "error.h"
+
+namespace splitray {
+
+namespace {
+
+using nlohmann::json;
+
+struct Context {
+  std::string where;  // "FILE: frame N"
+  [[noreturn]] void fail(const std::string& what) const { throw Error(where + ": " + what); }
+};
+
+glm::vec3 vec3_of(const Context& c, const json& j, const char* key) {
+  if (!j.is_array() || j.size() != 3) c.fail(std::string("'") + key + "' must be an array of 3 numbers");
+  glm::vec3 v;
+  for (int i = 0; i < 3; ++i) {
+    if (!j[i].is_number()) c.fail(std::string("'") + key + "' must be an array of 3 numbers");
+    v[i] = j[i].get<float>();
+    if (!std::isfinite(v[i])) c.fail(std::string("'") + key + "' is not finite");
+  }
+  return v;
+}
+
+const json& field(const Context& c, const json& obj, const char* key) {
+  auto it = obj.find(key);
+  if (it == obj.end()) c.fail(std::string("missing '") + key + "'");
+  return *it;
+}
+
+std::vector<ObjectId> objects_of(const Context& c, const json& j, const SceneDesc& scene) {
+  if (!j.is_string()) c.fail("'object' must be a name");
+  try {
+    return scene.resolve(j.get<std::string>());
+  } catch (const Error& e) {
+    c.fail(e.what());
+  }
+}
+
+void only_keys(const Context& c, const json& obj, std::initializer_list<const char*> keys, const char* what) {
+  for (auto it = obj.begin(); it != obj.end(); ++it) {
+    bool known = false;
+    for (const char* k : keys) known |= it.key() == k;
+    if (!known) c.fail(std::string("unknown key '") + it.key() + "' in " + what);
+  }
+}
+
+}  // namespace
+
+std::vector<ScriptFrame> parse_script(const std::string& text, const std::string& where, const SceneDesc& scene,
+                                      const Camera& start) {
+  json root;
+  try {
+    root = json::parse(text);
+  } catch (const json::exception& e) {
+    throw Error(where + ": not valid JSON: " + one_line(e.what()));
+  }
+  const Context top{where};
+  if (!root.is_object() || !root.contains("frames") || !root["frames"].is_array())
+    top.fail("expected an object {\"frames\": [...]}");
+  std::vector<ScriptFrame> frames;
+  Camera camera = start;
+  for (std::size_t i = 0; i < root["frames"].size(); ++i) {
+    const json& f = root["frames"][i];
+    const Context c{where + ": frame " + std::to_string(i)};
+    if (!f.is_object()) c.fail("a frame must be an object");
+    only_keys(c, f, {"camera", "select", "translate", "rotate"}, "the frame");
+    ScriptFrame out;
+    if (f.contains("camera")) {
+      const json& j = f["camera"];
+      if (!j.is_object()) c.fail("'camera' must be an object");
+      only_keys(c, j, {"eye", "target", "up", "fov_deg"}, "'camera'");
+      if (j.contains("eye")) camera.eye = vec3_of(c, j["eye"], "eye");
+      if (j.contains("target")) camera.target = vec3_of(c, j["target"], "target");
+      if (j.contains("up")) camera.up = vec3_of(c, j["up"], "up");
+      if (j.contains("fov_deg")) {
+        if (!j["fov_deg"].is_number()) c.fail("'fov_deg' must be a number");
+        camera.fov_deg = j["fov_deg"].get<float>();
+      }
+      if (!(camera.fov_deg > 0.0f && camera.fov_deg < 180.0f)) c.fail("'fov_deg' must be in (0, 180)");
+      if (camera.eye == camera.target) c.fail("camera eye and target coincide");
+      if (glm::length(glm::cross(camera.target - camera.eye, camera.up)) == 0.0f)
+        c.fail("camera up is parallel to the view direction");
+      out.camera = camera;
+    }
+    if (f.contains("select")) {
+      const json& j = f["select"];
+      if (!j.is_array()) c.fail("'select' must be an array of names");
+      std::vector<ObjectId> ids;
+      for (const json& name : j) {
+        const auto more = objects_of(c, name, scene);
+        ids.insert(ids.end(), more.begin(), more.end());
+      }
+      out.select = ids;
+    }
+    if (f.contains("translate")) {
+      const json& j = f["translate"];
+      if (!j.is_object()) c.fail("'translate' must be an object");
+      only_keys(c, j, {"object", "by"}, "'translate'");
+      out.translate = ScriptFrame::Translate{objects_of(c, field(c, j, "object"), scene), vec3_of(c, field(c, j, "by"), "by")};
+    }
+    if (f.contains("rotate")) {
+      const json& j = f["rotate"];
+      if (!j.is_object()) c.fail("'rotate' must be an object");
+      only_keys(c, j, {"object", "axis", "deg", "pivot"}, "'rotate'");
+      ScriptFrame::Rotate r{objects_of(c, field(c, j, "object"), scene), vec3_of(c, field(c, j, "axis"), "axis"), 0.0f, {}};
+      if (glm::length(r.axis) == 0.0f) c.fail("'axis' must not be zero");
+      const json& deg = field(c, j, "deg");
+      if (!deg.is_number()) c.fail("'deg' must be a number");
+      r.deg = deg.get<float>();
+      if (j.contains("pivot")) r.pivot = vec3_of(c, j["pivot"], "pivot");
+      out.rotate = r;
+    }
+    frames.push_back(std::move(out));
+  }
+  return frames;
+}
+
+std::vector<ScriptFrame> load_script(const std::string& path, const SceneDesc& scene, const Camera& start) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) throw Error(path + ": cannot open script");
+  std::stringstream text;
+  text << f.rdbuf();
+  return parse_script(text.str(), path, scene, start);
+}
+
+}  // namespace splitray

@@ -1,0 +1,41 @@
+// Headless scripts: a JSON list of frames, each with the events to apply before it is
+// rendered. Format (every key optional; {} renders the next frame unchanged):
+//   {"frames": [ {"camera": {"eye": [x,y,z], "target": [x,y,z], "up": [x,y,z], "fov_deg": 45},
+//                 "select": ["door", ...],
+//                 "translate": {"object": "door", "by": [dx,dy,dz]},
+//                 "rotate": {"object": "door", "axis": [x,y,z], "deg": 10, "pivot": [x,y,z]}}, ... ]}
+#pragma once
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <glm/glm.hpp>
+
+#include "scene_desc.h"
+
+namespace splitray {
+
+struct ScriptFrame {
+  std::optional<Camera> camera;
+  std::optional<std::vector<ObjectId>> select;  // resolved names; empty releases all
+  struct Translate {
+    std::vector<ObjectId> objects;
+    glm::vec3 by;
+  };
+  struct Rotate {
+    std::vector<ObjectId> objects;
+    glm::vec3 axis;
+    float deg;
+    std::optional<glm::vec3> pivot;  // default: the centre of the objects' bounds
+  };
+  std::optional<Translate> translate;
+  std::optional<Rotate> rotate;
+};
+
+// Parses and resolves names against `scene`. Errors name the file and the frame's index.
+std::vector<ScriptFrame> load_script(const std::string& path, const SceneDesc& scene, const Camera& start);
+std::vector<ScriptFrame> parse_script(const std::string& text, const std::string& where, const SceneDesc& scene,
+                                      const Camera& start);
+
+}  // namespace splitray

@@ -1,0 +1,61 @@
+// The interaction loop: the view state (camera, selection, transforms) and the frame
+// rendered for it, by the paper's split path or by a full trace. Headless scripts drive
+// it; the window will too.
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include "precompute.h"
+#include "script.h"
+#include "split_update.h"
+#include "tracer.h"
+
+namespace splitray {
+
+enum class RenderMode { Split, Full };
+
+struct FrameStats {
+  RenderMode mode = RenderMode::Split;
+  bool precomputed = false;   // split: this frame needed a new precompute
+  double precompute_ms = 0.0; // split, when precomputed
+  double update_ms = 0.0;     // split: trace O, test R's rays against O, merge, composite (one pass)
+  double full_ms = 0.0;       // full
+  double o_coverage = 0.0;    // split: fraction of pixels where O is in front
+  UpdateStats update;
+  RayCounts precompute_rays, full_rays;
+};
+
+class Session {
+ public:
+  Session(Scene& scene, int width, int height, int depth, RenderMode mode);
+
+  void set_camera(const Camera& camera) { camera_ = camera; }
+  const Camera& camera() const { return camera_; }
+  // O: every object given (duplicates allowed); empty releases all.
+  void select(const std::vector<ObjectId>& objects);
+  const std::vector<ObjectId>& selection() const { return selection_; }
+  void translate(const std::vector<ObjectId>& objects, const glm::vec3& by);
+  // About `pivot`, or the centre of the objects' bounds.
+  void rotate(const std::vector<ObjectId>& objects, const glm::vec3& axis, float deg,
+              const std::optional<glm::vec3>& pivot);
+  void apply(const ScriptFrame& frame);
+
+  FrameStats render();
+  const Image& image() const;
+  // The G-buffer in use and the figure 3a view (split mode, after a render).
+  const GBuffer* gbuffer() const { return gbuffer_.get(); }
+  Image debug_image() const;
+
+ private:
+  Scene& scene_;
+  int width_, height_, depth_;
+  RenderMode mode_;
+  Camera camera_;
+  std::vector<ObjectId> selection_;
+  std::shared_ptr<const GBuffer> gbuffer_;
+  std::unique_ptr<SplitFrame> frame_;
+  Image full_image_;
+};
+
+}  // namespace splitray

@@ -1,0 +1,283 @@
+// The paper's interaction path against the full trace: the most important tests of the
+// project. For a camera at rest, every frame of the split path must equal the full Whitted
+// trace of the same scene state, max |difference| <= 1e-4 on every pixel, at any depth.
+#include <functional>
+#include <random>
+
+#include <glm/gtc/matrix_transform.hpp>
+#include <gtest/gtest.h>
+
+#include "culling.h"
+#include "error.h"
+#include "precompute.h"
+#include "scene_builders.h"
+#include "split_update.h"
+
+namespace splitray {
+namespace {
+
+constexpr int kW = 96, kH = 72;
+constexpr float kTolerance = 1e-4f;
+
+using Move = std::function<void(Scene&, const std::vector<ObjectId>&)>;
+
+glm::mat4 about(const glm::vec3& pivot, const glm::vec3& axis, float deg) {
+  return glm::translate(glm::mat4(1.0f), pivot) * glm::rotate(glm::mat4(1.0f), glm::radians(deg), glm::normalize(axis)) *
+         glm::translate(glm::mat4(1.0f), -pivot);
+}
+
+void apply(Scene& scene, const std::vector<ObjectId>& ids, const glm::mat4& m) {
+  for (ObjectId id : ids) scene.set_transform(id, m * scene.transform(id));
+}
+
+Move translate_by(glm::vec3 by) {
+  return [by](Scene& s, const std::vector<ObjectId>& o) { apply(s, o, glm::translate(glm::mat4(1.0f), by)); };
+}
+
+Move rotate_about(glm::vec3 pivot, glm::vec3 axis, float deg) {
+  return [=](Scene& s, const std::vector<ObjectId>& o) { apply(s, o, about(pivot, axis, deg)); };
+}
+
+struct Totals {
+  std::uint64_t o_pixels = 0, updated = 0;
+};
+
+// Precomputes once for `names`, then after each move compares the split frame with the
+// full trace, for each depth.
+Totals expect_exact(const SceneDesc& desc, const std::vector<std::string>& names, const std::vector<Move>& moves,
+                    std::vector<int> depths = {1, 2, 3}) {
+  Totals totals;
+  for (int depth : depths) {
+    Scene scene(desc);
+    std::vector<ObjectId> o;
+    for (const auto& n : names) {
+      const auto ids = scene.desc().resolve(n);
+      o.insert(o.end(), ids.begin(), ids.end());
+    }
+    const Camera camera = scene.camera();
+    auto g = precompute(scene, camera, kW, kH, depth, o);
+    SplitFrame frame(scene, g);
+    const Tracer full(scene, depth);
+    for (std::size_t i = 0; i <= moves.size(); ++i) {
+      if (i > 0) moves[i - 1](scene, g->state.selection);
+      const UpdateStats st = frame.update();
+      totals.o_pixels += st.o_pixels;
+      totals.updated += st.updated_pixels;
+      const Image want = full.render(camera, kW, kH);
+      const float diff = max_abs_diff(frame.image(), want);
+      EXPECT_LE(diff, kTolerance) << "depth " << depth << ", after move " << i;
+      if (diff > kTolerance) return totals;
+    }
+  }
+  return totals;
+}
+
+std::vector<Move> random_moves(unsigned seed, int count, float reach) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  std::vector<Move> moves;
+  for (int i = 0; i < count; ++i) {
+    const glm::vec3 by{u(rng) * reach, u(rng) * reach * 0.5f, u(rng) * reach};
+    const glm::vec3 axis{u(rng), u(rng), u(rng) + 1.5f};
+    const glm::vec3 pivot{u(rng), u(rng) + 0.5f, u(rng)};
+    const float deg = 90.0f * u(rng);
+    moves.push_back([=](Scene& s, const std::vector<ObjectId>& o) {
+      apply(s, o, glm::translate(glm::mat4(1.0f), by) * about(pivot, axis, deg));
+    });
+  }
+  return moves;
+}
+
+TEST(Exactness, DemoDoorOpensAndMoves) {
+  const glm::vec3 hinge{0.7f, 0.4f, 0.9f};
+  std::vector<Move> moves = {rotate_about(hinge, {0, 1, 0}, 20), rotate_about(hinge, {0, 1, 0}, 25),
+                             translate_by({0.1f, 0.0f, 0.3f}), rotate_about(hinge, {0, 1, 0}, -60)};
+  for (auto& m : random_moves(1, 4, 1.0f)) moves.push_back(m);
+  const Totals t = expect_exact(demo_scene(), {"door"}, moves);
+  EXPECT_GT(t.o_pixels, 0u);
+  EXPECT_GT(t.updated, 0u);
+}
+
+TEST(Exactness, DemoGlassBallAndWholeCar) {
+  expect_exact(demo_scene(), {"glass_ball"}, random_moves(2, 4, 1.5f));
+  expect_exact(demo_scene(), {"car"}, random_moves(3, 3, 0.8f), {1, 2});
+}
+
+TEST(Exactness, ObjectReflectedInAMirrorOfR) {
+  std::vector<Move> moves = {translate_by({0.3f, 0.0f, -0.5f}), translate_by({-0.6f, 0.2f, 0.0f}),
+                             translate_by({0.0f, 0.0f, -0.9f})};
+  const Totals t = expect_exact(stress_scene(), {"probe"}, moves);
+  EXPECT_GT(t.updated, 0u);
+}
+
+TEST(Exactness, ObjectBehindGlassOfR) {
+  // The slab spans x 1.2..2.6 at z 0.8..1.0, between the camera and the probe's new place.
+  std::vector<Move> moves = {translate_by({2.3f, 0.0f, 0.9f}), translate_by({0.0f, 0.3f, 0.0f}),
+                             translate_by({-0.3f, 0.0f, 0.1f})};
+  expect_exact(stress_scene(), {"probe"}, moves);
+}
+
+TEST(Exactness, ObjectCastsAShadowOnR) {
+  std::vector<Move> moves = {translate_by({0.0f, 0.8f, 0.0f}), translate_by({-0.5f, 0.3f, 0.5f}),
+                             translate_by({0.2f, -0.4f, 0.2f})};
+  const Totals t = expect_exact(stress_scene(), {"ball"}, moves);
+  EXPECT_GT(t.updated, 0u);
+}
+
+TEST(Exactness, ObjectShadowsAReflectedPoint) {
+  // The floor in front of the mirror, seen in the mirror, under the probe's shadow.
+  std::vector<Move> moves = {translate_by({0.4f, 0.5f, -1.2f}), translate_by({0.3f, 0.0f, 0.0f}),
+                             translate_by({0.0f, 0.4f, 0.2f})};
+  expect_exact(stress_scene(), {"probe"}, moves);
+}
+
+TEST(Exactness, ObjectInsideTheShadowOfR) {
+  // Under the shade, which blocks the lamp: the probe gets no lamp light either.
+  std::vector<Move> moves = {translate_by({-1.3f, 0.0f, 0.5f}), translate_by({0.0f, 0.5f, 0.0f}),
+                             translate_by({0.2f, 0.0f, -0.2f})};
+  expect_exact(stress_scene(), {"probe"}, moves);
+}
+
+TEST(Exactness, ObjectOverlapsR) {
+  // Through the floor and into the mirror and the slab.
+  std::vector<Move> moves = {translate_by({0.0f, -0.5f, 0.0f}), translate_by({0.4f, 0.3f, -1.7f}),
+                             translate_by({2.0f, 0.0f, 2.2f})};
+  expect_exact(stress_scene(), {"probe"}, moves);
+}
+
+TEST(Exactness, ObjectMovedFarAway) {
+  std::vector<Move> moves = {translate_by({100.0f, 0.0f, -100.0f}), translate_by({0.0f, 1000.0f, 0.0f}),
+                             translate_by({-100.0f, -1000.0f, 100.0f})};
+  expect_exact(stress_scene(), {"probe"}, moves);
+}
+
+TEST(Exactness, ObjectRotatedAboutAPivot) {
+  std::vector<Move> moves;
+  for (float deg : {15.0f, 30.0f, 45.0f, 90.0f, -120.0f})
+    moves.push_back(rotate_about({0.2f, 0.0f, -1.0f}, {0.2f, 1.0f, 0.3f}, deg));
+  expect_exact(stress_scene(), {"probe"}, moves);
+}
+
+TEST(Exactness, TwoObjectsSelected) {
+  expect_exact(stress_scene(), {"probe", "ball"}, random_moves(4, 5, 1.2f));
+}
+
+TEST(Exactness, ManyRandomTransforms) {
+  expect_exact(stress_scene(), {"ball"}, random_moves(5, 10, 2.0f));
+  expect_exact(stress_scene(), {"probe"}, random_moves(6, 10, 2.0f));
+}
+
+TEST(Exactness, NothingSelectedIsTheFullTrace) {
+  Scene scene(stress_scene());
+  auto g = precompute(scene, scene.camera(), kW, kH, 2, {});
+  SplitFrame frame(scene, g);
+  frame.update();
+  EXPECT_EQ(max_abs_diff(frame.image(), Tracer(scene, 2).render(scene.camera(), kW, kH)), 0.0f);
+}
+
+TEST(SplitState, AGBufferServesOnlyItsOwnState) {
+  Scene scene(stress_scene());
+  const auto probe = scene.desc().resolve("probe");
+  const auto floor = scene.desc().resolve("floor");
+  auto g = precompute(scene, scene.camera(), kW, kH, 1, probe);
+  const ViewState& st = g->state;
+  EXPECT_TRUE(st.serves(scene, scene.camera(), kW, kH, 1, probe));
+  apply(scene, probe, glm::translate(glm::mat4(1.0f), {0.5f, 0, 0}));  // O may move
+  EXPECT_TRUE(st.serves(scene, scene.camera(), kW, kH, 1, probe));
+  Camera moved = scene.camera();
+  moved.eye.x += 0.01f;
+  EXPECT_FALSE(st.serves(scene, moved, kW, kH, 1, probe));
+  EXPECT_FALSE(st.serves(scene, scene.camera(), kW, kH, 2, probe));
+  EXPECT_FALSE(st.serves(scene, scene.camera(), kW + 1, kH, 1, probe));
+  EXPECT_FALSE(st.serves(scene, scene.camera(), kW, kH, 1, floor));
+  SplitFrame frame(scene, g);
+  EXPECT_NO_THROW(frame.update());
+  apply(scene, floor, glm::translate(glm::mat4(1.0f), {0, 0.1f, 0}));  // R moved
+  EXPECT_FALSE(st.serves(scene, scene.camera(), kW, kH, 1, probe));
+  EXPECT_THROW(frame.update(), Error);
+}
+
+TEST(SplitMerge, MovingOAwayRestoresTheStoredImage) {
+  Scene scene(stress_scene());
+  const auto ball = scene.desc().resolve("ball");
+  auto g = precompute(scene, scene.camera(), kW, kH, 1, ball);
+  SplitFrame frame(scene, g);
+  UpdateStats st = frame.update();
+  EXPECT_GT(st.o_pixels + st.updated_pixels, 0u);
+  apply(scene, ball, glm::translate(glm::mat4(1.0f), {0.0f, -50.0f, 0.0f}));  // under the floor, out of sight
+  st = frame.update();
+  EXPECT_EQ(st.o_pixels, 0u);
+  // I(R) exactly, every old change undone.
+  EXPECT_TRUE(std::equal(g->radiance.begin(), g->radiance.end(), frame.image().pixels().begin()));
+  for (PixelClass c : frame.classes()) ASSERT_EQ(c, PixelClass::Reused);
+}
+
+TEST(GBufferLayout, BytesPerPixelAndNodes) {
+  EXPECT_EQ(node_count(0), 1);
+  EXPECT_EQ(node_count(1), 3);
+  EXPECT_EQ(node_count(3), 15);
+  Scene scene(demo_scene());
+  auto g = precompute(scene, scene.camera(), 64, 48, 1, scene.desc().resolve("door"));
+  // 12 radiance + 4 primary t + 3 nodes x (2 object + 2 lights) + 2 secondary x (4 dir + 2 t) = 40, plus tiles.
+  EXPECT_GE(g->bytes_per_pixel(), 40.0);
+  EXPECT_LT(g->bytes_per_pixel(), 42.0);
+  EXPECT_EQ(g->object.size(), 3u * 64 * 48);
+  EXPECT_EQ(g->dir_oct.size(), 2u * 64 * 48);
+  EXPECT_EQ(g->tiles.size(), 4u * 3u);
+  EXPECT_THROW(precompute(scene, scene.camera(), 8, 8, kMaxSplitDepth + 1, {}), Error);
+}
+
+TEST(GBufferLayout, EncodingsStayWithinTheCullMargins) {
+  std::mt19937 rng(7);
+  std::normal_distribution<float> n(0.0f, 1.0f);
+  std::uniform_real_distribution<float> t(0.0f, 1000.0f);
+  for (int i = 0; i < 20000; ++i) {
+    const glm::vec3 d = glm::normalize(glm::vec3(n(rng), n(rng), n(rng)));
+    const glm::vec3 back = decode_oct(encode_oct(d));
+    ASSERT_LT(glm::length(back - d), 2e-4f) << d.x << " " << d.y << " " << d.z;
+    const float x = t(rng);
+    const float h = decode_half(encode_half(x));
+    ASSERT_GE(h, x);  // lengths round up: a stored segment is never shorter
+    ASSERT_LE(h, x * (1.0f + 1e-3f) + 1e-6f);
+  }
+}
+
+TEST(Culling, BeamTestIsConservative) {
+  // Random segments and boxes: whenever the exact segment meets the box, the beam test
+  // (with and without margins) must say it may.
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> u(-3.0f, 3.0f);
+  int hits = 0;
+  for (int i = 0; i < 50000; ++i) {
+    const glm::vec3 org{u(rng), u(rng), u(rng)};
+    glm::vec3 dir = glm::normalize(glm::vec3(u(rng), u(rng), u(rng)));
+    if (i % 7 == 0) dir.y = 0.0f;  // axis-parallel cases
+    const float len = i % 5 == 0 ? std::numeric_limits<float>::infinity() : std::abs(u(rng)) * 2.0f;
+    Bounds box;
+    box.add(glm::vec3(u(rng), u(rng), u(rng)));
+    box.add(box.lo + glm::abs(glm::vec3(u(rng), u(rng), u(rng))));
+    const bool exact = ray_may_hit(org, dir, 0.0f, len, box);
+    Beam b;
+    b.add(org, dir, len);
+    if (exact) {
+      ++hits;
+      ASSERT_TRUE(b.may_hit(box)) << i;
+      b.widen(0.01f, 0.01f);
+      ASSERT_TRUE(b.may_hit(box)) << i;
+    }
+  }
+  EXPECT_GT(hits, 1000);
+  // And it culls: a segment that stops short of the box, and one that points away.
+  Beam shorter;
+  shorter.add({0, 0, 0}, {1, 0, 0}, 1.0f);
+  Bounds far;
+  far.add({2, -0.5f, -0.5f});
+  far.add({3, 0.5f, 0.5f});
+  EXPECT_FALSE(shorter.may_hit(far));
+  Beam away;
+  away.add({0, 0, 0}, {-1, 0, 0}, std::numeric_limits<float>::infinity());
+  EXPECT_FALSE(away.may_hit(far));
+}
+
+}  // namespace
+}  // namespace splitray
