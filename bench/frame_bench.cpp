@@ -65,27 +65,32 @@ int main(int argc, char** argv) {
 
     std::vector<double> precompute_ms;
     RayCounts precompute_rays;
-    std::shared_ptr<const GBuffer> g;
+    // As a session does when the camera stops again: the new G-buffer and frame take
+    // over the old ones' memory.
+    std::shared_ptr<GBuffer> g = precompute(scene, camera, width, height, depth, o);
+    SplitFrame frame(scene, g);
     for (int i = 0; i < 3; ++i) {
       precompute_rays = {};
+      frame.detach();
       const auto t0 = Clock::now();
-      g = precompute(scene, camera, width, height, depth, o, &precompute_rays);
+      g = precompute(scene, camera, width, height, depth, o, &precompute_rays, std::move(g));
+      frame.reset(g);
       precompute_ms.push_back(ms_since(t0));
     }
-    SplitFrame frame(scene, g);
 
-    Bounds b;
-    for (ObjectId id : o) b.add(scene.world_bounds(id));
+    std::vector<glm::mat4> start;
+    for (ObjectId id : o) start.push_back(scene.transform(id));
     const float step = 0.004f * glm::length(scene.desc().bounds().extent());
     std::vector<double> full_ms, interact_ms, coverage;
+    Image reference(width, height);
     float max_diff = 0.0f;
     RayCounts full_rays;
     UpdateStats split;
     for (int f = 0; f < frames; ++f) {
-      // A small circling move, so that O stays where it covers what it covered.
+      // A small circle about where O started, so that it keeps covering what it covered.
       const float a = 0.7f * static_cast<float>(f);
       const glm::mat4 move = glm::translate(glm::mat4(1.0f), step * glm::vec3(std::cos(a), 0.0f, std::sin(a)));
-      for (ObjectId id : o) scene.set_transform(id, move * scene.transform(id));
+      for (std::size_t i = 0; i < o.size(); ++i) scene.set_transform(o[i], move * start[i]);
 
       auto t0 = Clock::now();
       split = frame.update();
@@ -94,7 +99,7 @@ int main(int argc, char** argv) {
 
       full_rays = {};
       t0 = Clock::now();
-      const Image reference = full.render(camera, width, height, &full_rays);
+      full.render(camera, reference, &full_rays);
       full_ms.push_back(ms_since(t0));
       max_diff = std::max(max_diff, max_abs_diff(frame.image(), reference));
     }

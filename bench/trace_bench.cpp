@@ -46,10 +46,11 @@ int main(int argc, char** argv) {
     }
 
     std::vector<double> full_ms;
-    tracer.render(scene.camera(), width, height);  // warm-up
+    Image frame(width, height);
+    tracer.render(scene.camera(), frame);  // warm-up
     for (int f = 0; f < frames; ++f) {
       auto t0 = Clock::now();
-      tracer.render(scene.camera(), width, height);
+      tracer.render(scene.camera(), frame);
       full_ms.push_back(ms_since(t0));
     }
 

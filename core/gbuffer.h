@@ -53,10 +53,10 @@ using Layer = std::vector<T, NoInitAllocator<T>>;
 inline constexpr int kMaxSplitDepth = 4;
 inline constexpr int node_count(int depth) { return (2 << depth) - 1; }
 
-// Relative error allowed for the approximate segments (half floats: 2^-11; octahedral
-// 16-bit directions: ~5e-5 rad), with room to spare; and the absolute part, in units of
+// Relative error allowed for the approximate segments (half floats: 2^-11 = 4.9e-4;
+// octahedral 16-bit directions: < 2e-4, tested), with room to spare; and the absolute part, in units of
 // the scene's epsilon (rays start that far off their surfaces).
-inline constexpr float kCullMargin = 4e-3f;
+inline constexpr float kCullMargin = 1.5e-3f;
 inline constexpr float kCullEpsilons = 64.0f;
 inline constexpr float kDirMargin = 2e-3f;
 

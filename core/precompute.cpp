@@ -55,8 +55,8 @@ std::vector<ObjectId> normalise_selection(const Scene& scene, std::vector<Object
   return selection;
 }
 
-std::shared_ptr<const GBuffer> precompute(Scene& scene, const Camera& camera, int width, int height, int depth,
-                                          std::vector<ObjectId> selection, RayCounts* counts) {
+std::shared_ptr<GBuffer> precompute(Scene& scene, const Camera& camera, int width, int height, int depth,
+                                    std::vector<ObjectId> selection, RayCounts* counts, std::shared_ptr<GBuffer> recycle) {
   if (depth < 0 || depth > kMaxSplitDepth)
     throw Error("the split path stores ray trees to depth " + std::to_string(kMaxSplitDepth) + " at most, got " +
                 std::to_string(depth));
@@ -64,7 +64,7 @@ std::shared_ptr<const GBuffer> precompute(Scene& scene, const Camera& camera, in
     throw Error("the split path supports at most " + std::to_string(GBuffer::kMaxObjects) + " objects");
   selection = normalise_selection(scene, std::move(selection));
 
-  auto g = std::make_shared<GBuffer>();
+  auto g = recycle && recycle.use_count() == 1 ? std::move(recycle) : std::make_shared<GBuffer>();
   g->state = {camera, width, height, depth, selection, {}};
   for (ObjectId id = 0; id < scene.object_count(); ++id) g->state.transforms.push_back(scene.transform(id));
   g->nodes = node_count(depth);
@@ -78,7 +78,7 @@ std::shared_ptr<const GBuffer> precompute(Scene& scene, const Camera& camera, in
   g->t_half.resize(n * (g->nodes - 1));
   g->tiles_x = (width + kTileSize - 1) / kTileSize;
   g->tiles_y = (height + kTileSize - 1) / kTileSize;
-  g->tiles.resize(static_cast<std::size_t>(g->tiles_x) * g->tiles_y);
+  g->tiles.assign(static_cast<std::size_t>(g->tiles_x) * g->tiles_y, TileBounds{});
 
   std::vector<ObjectId> rest;
   for (ObjectId id = 0; id < scene.object_count(); ++id)

@@ -12,8 +12,11 @@ namespace splitray {
 
 // Traces every pixel against R = the scene without `selection` and stores the trees to
 // `depth` (at most kMaxSplitDepth). `selection` is sorted and made unique here.
-std::shared_ptr<const GBuffer> precompute(Scene& scene, const Camera& camera, int width, int height, int depth,
-                                          std::vector<ObjectId> selection, RayCounts* counts = nullptr);
+// `recycle`, a G-buffer nobody else holds any more, lends its memory to the new one:
+// fresh pages cost more than a tenth of the trace, and a session precomputes often.
+std::shared_ptr<GBuffer> precompute(Scene& scene, const Camera& camera, int width, int height, int depth,
+                                    std::vector<ObjectId> selection, RayCounts* counts = nullptr,
+                                    std::shared_ptr<GBuffer> recycle = nullptr);
 
 // Sorted, unique, checked against the scene; throws splitray::Error.
 std::vector<ObjectId> normalise_selection(const Scene& scene, std::vector<ObjectId> selection);

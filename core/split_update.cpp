@@ -47,9 +47,12 @@ bool tree_may_change(const Scene& scene, const GBuffer& g, std::size_t p, const 
     const LightMask visible = g.visible[g.at(node, p)];
     for (int l = 0; visible >> l; ++l) {
       if (!((visible >> l) & 1u)) continue;
+      // To a point light the beam's direction is light - origin, as uncertain as the
+      // origin; a directional light's is exact.
       Beam b;
       add_shadow_ray(b, lights[l], pos[node]);
-      b.widen(kCullMargin * path[node] + eps, kCullMargin * path[node] + eps);
+      const float m = kCullMargin * path[node] + eps;
+      b.widen(m, lights[l].type == Light::Type::Point ? m : 1e-6f);
       if (b.may_hit(target)) return true;
     }
     return false;
@@ -138,18 +141,31 @@ struct Evaluator {
 
 }  // namespace
 
-SplitFrame::SplitFrame(Scene& scene, std::shared_ptr<const GBuffer> gbuffer)
-    : scene_(scene), g_(std::move(gbuffer)) {
-  if (!g_) throw Error("no G-buffer");
-  o_set_ = &scene_.make_set(g_->state.selection);
-  frame_ = Image(g_->width(), g_->height(), std::vector<glm::vec3>(g_->radiance.begin(), g_->radiance.end()));
-  classes_.assign(g_->pixels(), PixelClass::Reused);
-  dirty_.resize(g_->tiles.size());
+SplitFrame::SplitFrame(Scene& scene, std::shared_ptr<const GBuffer> gbuffer) : scene_(scene) {
+  reset(std::move(gbuffer));
 }
 
-SplitFrame::~SplitFrame() { scene_.release_set(*o_set_); }
+void SplitFrame::reset(std::shared_ptr<const GBuffer> gbuffer) {
+  if (!gbuffer) throw Error("no G-buffer");
+  if (!o_set_ || o_set_->members() != gbuffer->state.selection) {
+    if (o_set_) scene_.release_set(*o_set_);
+    o_set_ = nullptr;
+    o_set_ = &scene_.make_set(gbuffer->state.selection);
+  }
+  g_ = std::move(gbuffer);
+  if (frame_.width() != g_->width() || frame_.height() != g_->height()) frame_ = Image(g_->width(), g_->height());
+  std::copy(g_->radiance.begin(), g_->radiance.end(), frame_.pixels().begin());
+  classes_.assign(g_->pixels(), PixelClass::Reused);
+  dirty_.resize(g_->tiles.size());
+  for (auto& d : dirty_) d.clear();
+}
+
+SplitFrame::~SplitFrame() {
+  if (o_set_) scene_.release_set(*o_set_);
+}
 
 UpdateStats SplitFrame::update() {
+  if (!g_) throw Error("the frame has no G-buffer: reset it after a precompute");
   const GBuffer& g = *g_;
   const ViewState& st = g.state;
   if (!st.serves(scene_, st.camera, st.width, st.height, st.depth, st.selection))

@@ -29,8 +29,12 @@ enum class PixelClass : std::uint8_t { Reused = 0, Updated = 1, Object = 2 };
 
 class SplitFrame {
  public:
-  // Keeps `gbuffer` and an instance set of its selection O until destroyed.
+  // Keeps `gbuffer` and an instance set of its selection O until destroyed or reset.
   SplitFrame(Scene& scene, std::shared_ptr<const GBuffer> gbuffer);
+  // Starts over from another G-buffer, keeping this frame's memory where sizes allow.
+  void reset(std::shared_ptr<const GBuffer> gbuffer);
+  // Lets go of the G-buffer (so that a precompute may recycle it); update() needs a reset.
+  void detach() { g_.reset(); }
   ~SplitFrame();
   SplitFrame(const SplitFrame&) = delete;
   SplitFrame& operator=(const SplitFrame&) = delete;
@@ -41,7 +45,7 @@ class SplitFrame {
 
   const Image& image() const { return frame_; }
   const std::vector<PixelClass>& classes() const { return classes_; }
-  const GBuffer& gbuffer() const { return *g_; }
+  const GBuffer* gbuffer() const { return g_.get(); }
   // The figure 3a view: O's pixels, R's updated pixels, R's reused pixels in three colours.
   Image debug_image() const;
 

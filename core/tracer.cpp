@@ -34,8 +34,14 @@ glm::vec3 Tracer::shade(const Ray& ray, const std::optional<Hit>& hit, int level
 }
 
 Image Tracer::render(const Camera& camera, int width, int height, RayCounts* counts) const {
-  const CameraRays rays(camera, width, height);
   Image image(width, height);
+  render(camera, image, counts);
+  return image;
+}
+
+void Tracer::render(const Camera& camera, Image& image, RayCounts* counts) const {
+  const int width = image.width(), height = image.height();
+  const CameraRays rays(camera, width, height);
   tbb::enumerable_thread_specific<RayCounts> local;
   for_each_tile(width, height, [&](int x0, int y0, int x1, int y1) {
     RayCounts& c = local.local();
@@ -49,7 +55,6 @@ Image Tracer::render(const Camera& camera, int width, int height, RayCounts* cou
   });
   if (counts)
     for (const RayCounts& c : local) *counts += c;
-  return image;
 }
 
 }  // namespace splitray

@@ -63,6 +63,9 @@ class Tracer {
 
   // The whole image, tiles in parallel; the same pixels whatever the thread count.
   Image render(const Camera& camera, int width, int height, RayCounts* counts = nullptr) const;
+  // The same into an image of the size wanted: a frame buffer reused from frame to frame
+  // costs no fresh memory (new pages cost more here than a tenth of the trace).
+  void render(const Camera& camera, Image& image, RayCounts* counts = nullptr) const;
 
   int depth() const { return depth_; }
   void set_ray_log(RayLog* log) { log_ = log; }

@@ -65,10 +65,13 @@ FrameStats Session::render() {
   // A G-buffer serves only the state it was computed for: camera, selection and R where
   // it was. Anything else needs a new precompute (a selection change: the paper's lag).
   if (!gbuffer_ || !gbuffer_->state.serves(scene_, camera_, width_, height_, depth_, selection_)) {
-    frame_.reset();
+    if (frame_) frame_->detach();
     const auto t0 = std::chrono::steady_clock::now();
-    gbuffer_ = precompute(scene_, camera_, width_, height_, depth_, selection_, &s.precompute_rays);
-    frame_ = std::make_unique<SplitFrame>(scene_, gbuffer_);
+    gbuffer_ = precompute(scene_, camera_, width_, height_, depth_, selection_, &s.precompute_rays, std::move(gbuffer_));
+    if (frame_)
+      frame_->reset(gbuffer_);
+    else
+      frame_ = std::make_unique<SplitFrame>(scene_, gbuffer_);
     s.precompute_ms = ms_since(t0);
     s.precomputed = true;
   }

@@ -53,7 +53,7 @@ class Session {
   RenderMode mode_;
   Camera camera_;
   std::vector<ObjectId> selection_;
-  std::shared_ptr<const GBuffer> gbuffer_;
+  std::shared_ptr<GBuffer> gbuffer_;
   std::unique_ptr<SplitFrame> frame_;
   Image full_image_;
 };
