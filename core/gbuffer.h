@@ -17,6 +17,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <span>
 #include <utility>
 #include <vector>
 
@@ -100,6 +101,16 @@ struct TileBounds {
   std::vector<Beam> shadow;  // per light, its R-visible shadow rays
 };
 
+// The per-pixel layers' memory, when a G-buffer owns it (the precompute's).
+struct GBufferLayers {
+  Layer<glm::vec3> radiance;
+  Layer<float> primary_t;
+  Layer<std::uint16_t> object, visible, t_half;
+  Layer<std::uint32_t> dir_oct;
+};
+
+// The layers are views: into its own GBufferLayers, or into memory that `external`
+// keeps alive (a frame received from a precompute node, read in place).
 struct GBuffer {
   static constexpr std::uint16_t kMiss = 0xFFFF;      // the ray left the scene (R has no hit)
   static constexpr std::uint16_t kUntraced = 0xFFFE;  // no such ray (no weight, or too deep)
@@ -109,13 +120,16 @@ struct GBuffer {
   int nodes = 0;  // per pixel
   int tiles_x = 0, tiles_y = 0;
 
-  Layer<glm::vec3> radiance;         // 12 B/px: the pixel against R alone, I(R)
-  Layer<float> primary_t;            //  4 B/px: R's primary hit distance (exact)
-  Layer<std::uint16_t> object;    //  2 B/px per node: [node * pixels + pixel]
-  Layer<std::uint16_t> visible;   //  2 B/px per node: R-visible lights
-  Layer<std::uint32_t> dir_oct;   //  4 B/px per secondary node: [(node-1) * pixels + pixel]
-  Layer<std::uint16_t> t_half;    //  2 B/px per secondary node
-  std::vector<TileBounds> tiles;        // per 16x16 tile (about 1 B/px with 2 lights)
+  std::span<const glm::vec3> radiance;      // 12 B/px: the pixel against R alone, I(R)
+  std::span<const float> primary_t;         //  4 B/px: R's primary hit distance (exact)
+  std::span<const std::uint16_t> object;    //  2 B/px per node: [node * pixels + pixel]
+  std::span<const std::uint16_t> visible;   //  2 B/px per node: R-visible lights
+  std::span<const std::uint32_t> dir_oct;   //  4 B/px per secondary node: [(node-1) * pixels + pixel]
+  std::span<const std::uint16_t> t_half;    //  2 B/px per secondary node
+  std::vector<TileBounds> tiles;            // per 16x16 tile (about 1 B/px with 2 lights)
+
+  std::shared_ptr<GBufferLayers> layers;    // owned memory, or null
+  std::shared_ptr<const void> external;     // memory of a received frame, or null
 
   std::size_t pixels() const { return radiance.size(); }
   int width() const { return state.width; }

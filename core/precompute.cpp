@@ -13,30 +13,31 @@ namespace {
 // Writes one pixel's tree into the G-buffer and grows its tile's bounds.
 struct RecordPixel {
   const Scene& scene;
-  GBuffer& g;
+  const GBuffer& g;
+  GBufferLayers& out;
   TileBounds& tile;
   std::size_t p;
 
   void miss(int node, const Ray& ray) {
-    g.object[g.at(node, p)] = GBuffer::kMiss;
+    out.object[g.at(node, p)] = GBuffer::kMiss;
     if (node == 0) {
-      g.primary_t[p] = std::numeric_limits<float>::infinity();
+      out.primary_t[p] = std::numeric_limits<float>::infinity();
       return;
     }
-    g.dir_oct[g.at_secondary(node, p)] = encode_oct(ray.dir);
-    g.t_half[g.at_secondary(node, p)] = encode_half(std::numeric_limits<float>::infinity());
+    out.dir_oct[g.at_secondary(node, p)] = encode_oct(ray.dir);
+    out.t_half[g.at_secondary(node, p)] = encode_half(std::numeric_limits<float>::infinity());
     tile.secondary.add(ray.org, ray.dir, std::numeric_limits<float>::infinity());
   }
 
   void hit(int node, const Ray& ray, const Hit& hit, const SurfaceHit& surface, const LocalShading&,
            LightMask visible) {
-    g.object[g.at(node, p)] = static_cast<std::uint16_t>(hit.object);
-    g.visible[g.at(node, p)] = static_cast<std::uint16_t>(visible);
+    out.object[g.at(node, p)] = static_cast<std::uint16_t>(hit.object);
+    out.visible[g.at(node, p)] = static_cast<std::uint16_t>(visible);
     if (node == 0) {
-      g.primary_t[p] = hit.t;
+      out.primary_t[p] = hit.t;
     } else {
-      g.dir_oct[g.at_secondary(node, p)] = encode_oct(ray.dir);
-      g.t_half[g.at_secondary(node, p)] = encode_half(hit.t);
+      out.dir_oct[g.at_secondary(node, p)] = encode_oct(ray.dir);
+      out.t_half[g.at_secondary(node, p)] = encode_half(hit.t);
       tile.secondary.add(ray.org, ray.dir, hit.t);
     }
     const glm::vec3 origin = shadow_origin(scene, surface);
@@ -64,18 +65,29 @@ std::shared_ptr<GBuffer> precompute(Scene& scene, const Camera& camera, int widt
     throw Error("the split path supports at most " + std::to_string(GBuffer::kMaxObjects) + " objects");
   selection = normalise_selection(scene, std::move(selection));
 
-  auto g = recycle && recycle.use_count() == 1 ? std::move(recycle) : std::make_shared<GBuffer>();
+  auto g = std::make_shared<GBuffer>();
+  if (recycle && recycle.use_count() == 1 && recycle->layers && recycle->layers.use_count() == 1)
+    g->layers = std::move(recycle->layers);
+  else
+    g->layers = std::make_shared<GBufferLayers>();
   g->state = {camera, width, height, depth, selection, {}};
   for (ObjectId id = 0; id < scene.object_count(); ++id) g->state.transforms.push_back(scene.transform(id));
   g->nodes = node_count(depth);
   const std::size_t n = static_cast<std::size_t>(width) * height;
   // Left uninitialised here; each tile initialises its own pixels below.
-  g->radiance.resize(n);
-  g->primary_t.resize(n);
-  g->object.resize(n * g->nodes);
-  g->visible.resize(n * g->nodes);
-  g->dir_oct.resize(n * (g->nodes - 1));
-  g->t_half.resize(n * (g->nodes - 1));
+  GBufferLayers& out = *g->layers;
+  out.radiance.resize(n);
+  out.primary_t.resize(n);
+  out.object.resize(n * g->nodes);
+  out.visible.resize(n * g->nodes);
+  out.dir_oct.resize(n * (g->nodes - 1));
+  out.t_half.resize(n * (g->nodes - 1));
+  g->radiance = out.radiance;
+  g->primary_t = out.primary_t;
+  g->object = out.object;
+  g->visible = out.visible;
+  g->dir_oct = out.dir_oct;
+  g->t_half = out.t_half;
   g->tiles_x = (width + kTileSize - 1) / kTileSize;
   g->tiles_y = (height + kTileSize - 1) / kTileSize;
   g->tiles.assign(static_cast<std::size_t>(g->tiles_x) * g->tiles_y, TileBounds{});
@@ -98,13 +110,13 @@ std::shared_ptr<GBuffer> precompute(Scene& scene, const Camera& camera, int widt
       for (int x = x0; x < x1; ++x) {
         const std::size_t p = static_cast<std::size_t>(y) * width + x;
         for (int node = 0; node < g->nodes; ++node) {
-          g->object[g->at(node, p)] = GBuffer::kUntraced;
-          g->visible[g->at(node, p)] = 0;
+          out.object[g->at(node, p)] = GBuffer::kUntraced;
+          out.visible[g->at(node, p)] = 0;
         }
         const Ray ray = rays.primary(x, y);
         ++c.primary;
-        RecordPixel record{scene, *g, tile, p};
-        g->radiance[p] = tracer.shade_node(ray, intersect(r_set.handle(), ray), 0, 0, c, record);
+        RecordPixel record{scene, *g, out, tile, p};
+        out.radiance[p] = tracer.shade_node(ray, intersect(r_set.handle(), ray), 0, 0, c, record);
       }
     // The stored segments are exact; the margin covers the rounding of their end points.
     tile.secondary.widen(margin, 1e-6f);
