@@ -27,6 +27,8 @@ find_package(PNG REQUIRED)
 find_package(TinyGLTF REQUIRED)
 find_package(tinyobjloader REQUIRED)
 find_package(nlohmann_json REQUIRED)
+# Global: flatc generates C++ in protocol/ and Python for the tests.
+find_package(FlatBuffers REQUIRED GLOBAL)
 
 # Where the shipped scenes live, for tests that read them.
 set(SPLITRAY_SCENES_DIR "${CMAKE_CURRENT_SOURCE_DIR}/scenes")

@@ -4,3 +4,6 @@ target_link_libraries(trace_bench PRIVATE splitray_core)
 
 add_executable(frame_bench frame_bench.cpp)
 target_link_libraries(frame_bench PRIVATE splitray_core)
+
+add_executable(handoff_bench handoff_bench.cpp)
+target_link_libraries(handoff_bench PRIVATE splitray_protocol)

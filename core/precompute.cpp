@@ -109,9 +109,14 @@ std::shared_ptr<GBuffer> precompute(Scene& scene, const Camera& camera, int widt
     for (int y = y0; y < y1; ++y)
       for (int x = x0; x < x1; ++x) {
         const std::size_t p = static_cast<std::size_t>(y) * width + x;
+        // Every entry is written: a recycled buffer must not carry old contents on.
         for (int node = 0; node < g->nodes; ++node) {
           out.object[g->at(node, p)] = GBuffer::kUntraced;
           out.visible[g->at(node, p)] = 0;
+          if (node > 0) {
+            out.dir_oct[g->at_secondary(node, p)] = 0;
+            out.t_half[g->at_secondary(node, p)] = 0;
+          }
         }
         const Ray ray = rays.primary(x, y);
         ++c.primary;

@@ -96,6 +96,8 @@ struct Evaluator {
 
   glm::vec3 eval(int node, const Ray& ray, int level, const std::optional<Hit>* o_hit_known) {
     const std::uint16_t obj = g.object[g.at(node, p)];
+    // A frame from elsewhere may disagree with the scene where decoding could not tell.
+    if (obj == GBuffer::kUntraced) throw Error("the G-buffer has no ray where the shading wants one: stale G-buffer");
     std::optional<Hit> r_hit;
     if (obj != GBuffer::kMiss) {
       ++stats.rebuilt;

@@ -10,7 +10,11 @@ packages=(
   libembree-dev libtbb-dev libglm-dev
   libopenexr-dev libpng-dev
   libtinygltf-dev libtinyobjloader-dev nlohmann-json3-dev
+  libflatbuffers-dev flatbuffers-compiler
+  libzmq3-dev cppzmq-dev
+  liblz4-dev libzstd-dev
   libgtest-dev
+  python3-flatbuffers python3-zmq
 )
 
 missing=()

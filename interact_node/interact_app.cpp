@@ -7,6 +7,8 @@
 #include <iomanip>
 #include <iostream>
 #include <memory>
+#include <thread>
+#include <chrono>
 
 #include <nlohmann/json.hpp>
 #include <tbb/global_control.h>
@@ -16,6 +18,7 @@
 #include "scene_builders.h"
 #include "scene_io.h"
 #include "script.h"
+#include "remote.h"
 #include "session.h"
 
 namespace splitray {
@@ -52,7 +55,8 @@ nlohmann::json rays_json(const RayCounts& c) {
 }
 
 nlohmann::json stats_json(int index, const FrameStats& s) {
-  nlohmann::json j = {{"frame", index}, {"mode", s.mode == RenderMode::Split ? "split" : "full"}};
+  nlohmann::json j = {{"frame", index}, {"mode", s.mode == RenderMode::Split ? "split" : "full"}, {"source", s.source}};
+  if (s.source != "self") j["frame_age_ms"] = s.frame_age_ms;
   if (s.mode == RenderMode::Full) {
     j["full_ms"] = s.full_ms;
     j["rays"] = rays_json(s.full_rays);
@@ -114,7 +118,11 @@ int run_interact(const InteractOptions& o, std::ostream& out) {
   std::vector<ScriptFrame> script;
   if (!o.script.empty()) script = load_script(o.script, desc, desc.camera);
   Scene scene(std::move(desc));
-  Session session(scene, o.width, o.height, o.depth, o.full_mode ? RenderMode::Full : RenderMode::Split);
+  if (!o.shm.empty() && o.connect.empty()) throw Error("--shm needs --connect (the precompute node's endpoint)");
+  if (!o.connect.empty() && o.full_mode) throw Error("--connect needs --mode split");
+  std::unique_ptr<RemoteSource> remote;
+  if (!o.connect.empty()) remote = std::make_unique<RemoteSource>(scene, o.connect, o.shm, std::cerr);
+  Session session(scene, o.width, o.height, o.depth, o.full_mode ? RenderMode::Full : RenderMode::Split, remote.get());
 
   if (o.script.empty()) {
     session.render();
@@ -128,9 +136,21 @@ int run_interact(const InteractOptions& o, std::ostream& out) {
   if (!std::filesystem::is_directory(o.out)) throw Error(o.out + ": cannot create the output folder");
   nlohmann::json frames = nlohmann::json::array();
   for (std::size_t i = 0; i < script.size(); ++i) {
+    const auto start = std::chrono::steady_clock::now();
     session.apply(script[i]);
     const FrameStats s = session.render();
-    write_exr((std::filesystem::path(o.out) / frame_name(static_cast<int>(i))).string(), session.image(), o.exr_pixel);
+    // An interactive pace: the precompute node's frames arrive while the frame is shown.
+    for (auto left = std::chrono::milliseconds(o.min_frame_ms) - (std::chrono::steady_clock::now() - start);
+         left > std::chrono::milliseconds(0); left = std::chrono::milliseconds(o.min_frame_ms) -
+                                                     (std::chrono::steady_clock::now() - start)) {
+      const auto wait = std::chrono::duration_cast<std::chrono::milliseconds>(left);
+      if (remote)
+        remote->poll(std::min(wait, std::chrono::milliseconds(5)));
+      else
+        std::this_thread::sleep_for(wait);
+    }
+    if (!o.stats_only)
+      write_exr((std::filesystem::path(o.out) / frame_name(static_cast<int>(i))).string(), session.image(), o.exr_pixel);
     frames.push_back(stats_json(static_cast<int>(i), s));
   }
   if (!script.empty()) write_last_outputs(o, scene, session);

@@ -22,6 +22,14 @@ options:
   --mode split|full      split: the paper's path, precompute R, trace only the selected
                          objects O and update R's stored rays (default); full: a full ray
                          trace of every frame (the reference)
+  --connect ENDPOINT     take R's G-buffers from a precompute node (tcp://HOST:PORT or
+                         ipc://PATH); until one for the current state arrives, frames
+                         are traced fully here: it never waits for the precompute node
+  --shm NAME             with --connect, on the same host: read frames from the
+                         precompute node's shared-memory ring NAME (zero copy)
+  --min-frame-ms N       scripts: give each frame at least N ms (an interactive pace;
+                         a precompute node's frames arrive meanwhile)
+  --stats-only           scripts: write only stats.json, not the frames (benchmarks)
   --gbuffer-out FILE.exr write the last frame's G-buffer as a multi-layer EXR (split)
   --debug-out FILE.png   write the last frame's figure-3a view (split): orange = O,
                          blue = R updated (reflection, refraction or shadow of O),
@@ -87,6 +95,14 @@ InteractOptions parse_interact_options(int argc, const char* const* argv) {
       const std::string m = value();
       if (m != "split" && m != "full") throw Error("--mode expects split or full, got '" + m + "'");
       o.full_mode = m == "full";
+    } else if (arg == "--connect") {
+      o.connect = value();
+    } else if (arg == "--shm") {
+      o.shm = value();
+    } else if (arg == "--stats-only") {
+      o.stats_only = true;
+    } else if (arg == "--min-frame-ms") {
+      o.min_frame_ms = parse_int(arg, value(), 0, 60000);
     } else if (arg == "--gbuffer-out") {
       o.gbuffer_out = value();
     } else if (arg == "--debug-out") {

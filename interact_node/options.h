@@ -22,6 +22,10 @@ struct InteractOptions {
   bool full_mode = false;  // --mode full: ray-trace every frame fully
   std::string gbuffer_out; // multi-layer EXR of the last frame's G-buffer
   std::string debug_out;   // the paper's figure 3a view of the last frame
+  std::string connect;     // a precompute node's endpoint: R comes from there
+  std::string shm;         // same host: read its frames from this shared-memory ring
+  int min_frame_ms = 0;    // scripts: each frame takes at least this long (an interactive pace)
+  bool stats_only = false; // scripts: write stats.json, not the frames
   ExrPixel exr_pixel = ExrPixel::Float;
 };
 

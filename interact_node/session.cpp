@@ -5,10 +5,17 @@
 #include <glm/gtc/matrix_transform.hpp>
 
 #include "error.h"
+#include "remote.h"
 
 namespace splitray {
 
 namespace {
+
+std::uint64_t now_ns() {
+  return static_cast<std::uint64_t>(std::chrono::duration_cast<std::chrono::nanoseconds>(
+                                        std::chrono::steady_clock::now().time_since_epoch())
+                                        .count());
+}
 
 double ms_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -16,8 +23,9 @@ double ms_since(std::chrono::steady_clock::time_point t0) {
 
 }  // namespace
 
-Session::Session(Scene& scene, int width, int height, int depth, RenderMode mode)
-    : scene_(scene), width_(width), height_(height), depth_(depth), mode_(mode), camera_(scene.camera()) {
+Session::Session(Scene& scene, int width, int height, int depth, RenderMode mode, RemoteSource* remote)
+    : scene_(scene), width_(width), height_(height), depth_(depth), mode_(mode), camera_(scene.camera()),
+      remote_(remote) {
   if (mode == RenderMode::Split && depth > kMaxSplitDepth)
     throw Error("--mode split supports --depth up to " + std::to_string(kMaxSplitDepth) + "; use --mode full");
   Tracer check(scene, depth);  // validates the depth
@@ -53,21 +61,59 @@ void Session::apply(const ScriptFrame& f) {
   if (f.rotate) rotate(f.rotate->objects, f.rotate->axis, f.rotate->deg, f.rotate->pivot);
 }
 
+FrameStats Session::render_full(FrameStats s) {
+  s.mode = RenderMode::Full;
+  if (full_image_.width() != width_ || full_image_.height() != height_) full_image_ = Image(width_, height_);
+  const auto t0 = std::chrono::steady_clock::now();
+  Tracer(scene_, depth_).render(camera_, full_image_, &s.full_rays);
+  s.full_ms = ms_since(t0);
+  last_full_ = true;
+  return s;
+}
+
 FrameStats Session::render() {
   FrameStats s;
   s.mode = mode_;
-  if (mode_ == RenderMode::Full) {
+  if (mode_ == RenderMode::Full) return render_full(s);
+  if (remote_) {
+    remote_->set_state(camera_, width_, height_, depth_, selection_);
+    remote_->poll(std::chrono::milliseconds(0));
+    const RemoteFrame* f = remote_->current();
+    if (!f) return render_full(s);
+    if (f->gbuffer != gbuffer_) {
+      gbuffer_ = f->gbuffer;
+      if (frame_)
+        frame_->reset(gbuffer_);
+      else
+        frame_ = std::make_unique<SplitFrame>(scene_, gbuffer_);
+    }
+    s.source = f->via;
+    s.frame_age_ms = f->compute_ms + (static_cast<double>(now_ns()) - static_cast<double>(f->sent_ns)) / 1e6;
     const auto t0 = std::chrono::steady_clock::now();
-    full_image_ = Tracer(scene_, depth_).render(camera_, width_, height_, &s.full_rays);
-    s.full_ms = ms_since(t0);
+    try {
+      s.update = frame_->update();
+    } catch (const Error& e) {
+      // A received frame that the scene contradicts: dropped, and this frame traced here.
+      remote_->reject_current(e.what());
+      gbuffer_.reset();
+      frame_->detach();
+      return render_full(s);
+    }
+    s.update_ms = ms_since(t0);
+    s.o_coverage = static_cast<double>(s.update.o_pixels) / static_cast<double>(gbuffer_->pixels());
+    // A frame read in place must still be intact after use; else this one is traced here.
+    if (!remote_->still_valid(*f)) return render_full(s);
+    last_full_ = false;
     return s;
   }
   // A G-buffer serves only the state it was computed for: camera, selection and R where
   // it was. Anything else needs a new precompute (a selection change: the paper's lag).
   if (!gbuffer_ || !gbuffer_->state.serves(scene_, camera_, width_, height_, depth_, selection_)) {
     if (frame_) frame_->detach();
+    gbuffer_.reset();
     const auto t0 = std::chrono::steady_clock::now();
-    gbuffer_ = precompute(scene_, camera_, width_, height_, depth_, selection_, &s.precompute_rays, std::move(gbuffer_));
+    own_ = precompute(scene_, camera_, width_, height_, depth_, selection_, &s.precompute_rays, std::move(own_));
+    gbuffer_ = own_;
     if (frame_)
       frame_->reset(gbuffer_);
     else
@@ -79,11 +125,12 @@ FrameStats Session::render() {
   s.update = frame_->update();
   s.update_ms = ms_since(t0);
   s.o_coverage = static_cast<double>(s.update.o_pixels) / static_cast<double>(gbuffer_->pixels());
+  last_full_ = false;
   return s;
 }
 
 const Image& Session::image() const {
-  if (mode_ == RenderMode::Full) return full_image_;
+  if (mode_ == RenderMode::Full || last_full_) return full_image_;
   if (!frame_) throw Error("no frame rendered yet");
   return frame_->image();
 }

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "precompute.h"
@@ -16,7 +17,9 @@ namespace splitray {
 enum class RenderMode { Split, Full };
 
 struct FrameStats {
-  RenderMode mode = RenderMode::Split;
+  RenderMode mode = RenderMode::Split;  // what rendered this frame
+  std::string source = "self";          // where R came from: "self", or "tcp", "ipc", "shm"
+  double frame_age_ms = 0.0;            // from a precompute node: since its precompute began
   bool precomputed = false;   // split: this frame needed a new precompute
   double precompute_ms = 0.0; // split, when precomputed
   double update_ms = 0.0;     // split: trace O, test R's rays against O, merge, composite (one pass)
@@ -26,9 +29,13 @@ struct FrameStats {
   RayCounts precompute_rays, full_rays;
 };
 
+class RemoteSource;
+
 class Session {
  public:
-  Session(Scene& scene, int width, int height, int depth, RenderMode mode);
+  // With `remote`, split mode takes R's G-buffers from a precompute node; until one for
+  // the current state has arrived, frames are traced fully here (never waiting for it).
+  Session(Scene& scene, int width, int height, int depth, RenderMode mode, RemoteSource* remote = nullptr);
 
   void set_camera(const Camera& camera) { camera_ = camera; }
   const Camera& camera() const { return camera_; }
@@ -53,9 +60,14 @@ class Session {
   RenderMode mode_;
   Camera camera_;
   std::vector<ObjectId> selection_;
-  std::shared_ptr<GBuffer> gbuffer_;
+  RemoteSource* remote_;
+  std::shared_ptr<GBuffer> own_;              // the embedded precompute's G-buffer
+  std::shared_ptr<const GBuffer> gbuffer_;    // the one in use (own_ or a received one)
   std::unique_ptr<SplitFrame> frame_;
   Image full_image_;
+  bool last_full_ = false;  // the last frame was a full trace
+
+  FrameStats render_full(FrameStats s);
 };
 
 }  // namespace splitray

@@ -1,2 +1,7 @@
-# precompute_node: the service that precomputes R's G-buffers and streams them to
-# interact_node. It is built with the two-process work; nothing here yet.
+# precompute_node: the service as a library (tests drive it in-process too) and a thin main.
+add_library(splitray_precompute service.cpp)
+target_include_directories(splitray_precompute PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(splitray_precompute PUBLIC splitray_protocol)
+
+add_executable(precompute_node main.cpp)
+target_link_libraries(precompute_node PRIVATE splitray_precompute)

@@ -4,9 +4,27 @@ include(GoogleTest)
 # One test binary for the libraries; each TEST is its own ctest entry.
 file(GLOB test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
 add_executable(splitray_tests ${test_sources} test_util.cpp)
-target_link_libraries(splitray_tests PRIVATE splitray_core splitray_interact nlohmann_json::nlohmann_json GTest::gtest GTest::gtest_main)
+target_link_libraries(splitray_tests PRIVATE splitray_core splitray_protocol splitray_interact splitray_precompute
+  nlohmann_json::nlohmann_json GTest::gtest GTest::gtest_main)
 target_compile_definitions(splitray_tests PRIVATE
   SPLITRAY_SCENES_DIR="${SPLITRAY_SCENES_DIR}"
-  SPLITRAY_INTERACT_NODE="$<TARGET_FILE:interact_node>")
-add_dependencies(splitray_tests interact_node)
+  SPLITRAY_INTERACT_NODE="$<TARGET_FILE:interact_node>"
+  SPLITRAY_PRECOMPUTE_NODE="$<TARGET_FILE:precompute_node>"
+  SPLITRAY_DELAY_PROXY="$<TARGET_FILE:delay_proxy>")
+add_dependencies(splitray_tests interact_node precompute_node delay_proxy)
+
+# A TCP proxy that adds latency (the kernel has no netem), for the two-process tests.
+add_executable(delay_proxy tools/delay_proxy.cpp)
+# A client in Python from the schema alone: the protocol can be spoken from elsewhere.
+set(python_out ${CMAKE_CURRENT_BINARY_DIR}/python)
+add_custom_command(
+  OUTPUT ${python_out}/splitray/wire/Message.py
+  COMMAND flatbuffers::flatc --python -o ${python_out} ${CMAKE_SOURCE_DIR}/protocol/splitray.fbs
+  DEPENDS ${CMAKE_SOURCE_DIR}/protocol/splitray.fbs
+  COMMENT "flatc: Python from splitray.fbs")
+add_custom_target(python_protocol ALL DEPENDS ${python_out}/splitray/wire/Message.py)
+add_test(NAME PythonClient.DecodesAFrame
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python_client.py $<TARGET_FILE:precompute_node> ${python_out})
+set_tests_properties(PythonClient.DecodesAFrame PROPERTIES TIMEOUT 120)
+
 gtest_discover_tests(splitray_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)

@@ -1,6 +1,9 @@
 #include "test_util.h"
 
+#include <arpa/inet.h>
 #include <fcntl.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -38,11 +41,20 @@ std::string read_text(const std::string& path) {
 
 ProcessResult run_process(const std::vector<std::string>& argv, const std::vector<std::string>& unset_env,
                           double timeout_s) {
-  TempDir tmp;
-  const std::string out_path = tmp.file("stdout"), err_path = tmp.file("stderr");
-  const pid_t pid = ::fork();
-  if (pid < 0) throw std::runtime_error("fork failed");
-  if (pid == 0) {
+  Background child(argv, unset_env);
+  ProcessResult r;
+  r.exit_code = child.wait(timeout_s);
+  if (r.exit_code == -2) throw std::runtime_error(argv[0] + " did not finish within its time limit");
+  r.out = child.out();
+  r.err = child.err();
+  return r;
+}
+
+Background::Background(const std::vector<std::string>& argv, const std::vector<std::string>& unset_env) {
+  const std::string out_path = dir_.file("stdout"), err_path = dir_.file("stderr");
+  pid_ = ::fork();
+  if (pid_ < 0) throw std::runtime_error("fork failed");
+  if (pid_ == 0) {
     for (const auto& name : unset_env) ::unsetenv(name.c_str());
     int in = ::open("/dev/null", O_RDONLY);
     int out = ::open(out_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
@@ -56,23 +68,53 @@ ProcessResult run_process(const std::vector<std::string>& argv, const std::vecto
     ::execv(args[0], args.data());
     ::_exit(127);
   }
-  ProcessResult r;
+}
+
+Background::~Background() {
+  if (!reaped_ && pid_ > 0) {
+    ::kill(pid_, SIGKILL);
+    ::waitpid(pid_, &status_, 0);
+  }
+}
+
+bool Background::running() {
+  if (reaped_) return false;
+  const pid_t r = ::waitpid(pid_, &status_, WNOHANG);
+  if (r == pid_) reaped_ = true;
+  return !reaped_;
+}
+
+void Background::signal(int sig) {
+  if (!reaped_) ::kill(pid_, sig);
+}
+
+int Background::wait(double timeout_s) {
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
-  int status = 0;
-  for (;;) {
-    pid_t done = ::waitpid(pid, &status, WNOHANG);
-    if (done == pid) break;
-    if (std::chrono::steady_clock::now() > deadline) {
-      ::kill(pid, SIGKILL);
-      ::waitpid(pid, &status, 0);
-      throw std::runtime_error(argv[0] + " did not finish within its time limit");
-    }
+  while (running()) {
+    if (std::chrono::steady_clock::now() > deadline) return -2;
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
-  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  r.out = read_text(out_path);
-  r.err = read_text(err_path);
-  return r;
+  return WIFEXITED(status_) ? WEXITSTATUS(status_) : -1;
+}
+
+std::string Background::out() const { return read_text(dir_.file("stdout")); }
+std::string Background::err() const { return read_text(dir_.file("stderr")); }
+
+int free_port() {
+  for (;;) {
+    int s = ::socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    a.sin_port = 0;
+    if (::bind(s, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0) {
+      socklen_t len = sizeof a;
+      ::getsockname(s, reinterpret_cast<sockaddr*>(&a), &len);
+      ::close(s);
+      return ntohs(a.sin_port);
+    }
+    ::close(s);
+  }
 }
 
 }  // namespace splitray::test

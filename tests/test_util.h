@@ -29,9 +29,38 @@ struct ProcessResult {
   std::string out, err;
 };
 
-// Runs `argv` (argv[0] is a path) with an environment of the parent's minus `unset_env`,
-// stdin closed, waiting at most `timeout_s` seconds (then kills it and fails).
+// Runs `argv` as Background does and waits at most `timeout_s` seconds for it (then kills
+// it and throws).
 ProcessResult run_process(const std::vector<std::string>& argv, const std::vector<std::string>& unset_env = {},
                           double timeout_s = 120.0);
+
+// A child process running in the background, its output going to files; killed (and
+// reaped) when this goes out of scope, whatever happened.
+class Background {
+ public:
+  // argv[0] is a path; the environment is the parent's minus `unset_env`; stdin closed.
+  explicit Background(const std::vector<std::string>& argv, const std::vector<std::string>& unset_env = {});
+  ~Background();
+  Background(const Background&) = delete;
+  Background& operator=(const Background&) = delete;
+
+  int pid() const { return pid_; }
+  bool running();
+  void signal(int sig);
+  // Waits at most timeout_s for it to exit; returns its exit code (-1: killed by a
+  // signal; -2: still running after the timeout).
+  int wait(double timeout_s);
+  std::string out() const;
+  std::string err() const;
+
+ private:
+  TempDir dir_;
+  int pid_ = -1;
+  int status_ = 0;
+  bool reaped_ = false;
+};
+
+// A TCP port on loopback that nothing listens on right now.
+int free_port();
 
 }  // namespace splitray::test

@@ -1,0 +1,191 @@
+#include "remote.h"
+
+#include <algorithm>
+#include <ostream>
+
+#include "error.h"
+#include "precompute.h"
+#include "shm_ring.h"
+#include "zmq_link.h"
+
+namespace splitray {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+std::uint64_t now_ns() {
+  return static_cast<std::uint64_t>(
+      std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now().time_since_epoch()).count());
+}
+
+constexpr std::size_t kStatesKept = 16;
+
+}  // namespace
+
+RemoteSource::RemoteSource(const Scene& scene, const std::string& endpoint, const std::string& shm_name,
+                           std::ostream& log)
+    : scene_(scene), log_(log), shm_name_(shm_name) {
+  limits_.object_count = scene.object_count();
+  limits_.light_count = static_cast<int>(scene.lights().size());
+  limits_.scene_hash = protocol::scene_hash(scene.desc());
+  link_ = std::make_unique<protocol::DealerLink>(endpoint);
+  link_kind_ = endpoint.rfind("ipc://", 0) == 0 ? "ipc" : "tcp";
+}
+
+RemoteSource::~RemoteSource() = default;
+
+void RemoteSource::log_once(const std::string& kind, const std::string& line) {
+  if (logged_.insert(kind).second) log_ << "interact_node: " << line << std::endl;
+}
+
+void RemoteSource::set_state(const Camera& camera, int width, int height, int depth,
+                             const std::vector<ObjectId>& selection) {
+  protocol::ViewStateMsg s;
+  s.views.push_back({0, camera, width, height});
+  s.selection = normalise_selection(scene_, selection);
+  s.depth = depth;
+  for (ObjectId id = 0; id < scene_.object_count(); ++id) s.transforms.push_back(scene_.transform(id));
+  // O's own transforms do not change R's G-buffers: compare the rest only.
+  auto same_for_r = [&](const protocol::ViewStateMsg& a) {
+    if (a.views != s.views || a.selection != s.selection || a.depth != s.depth) return false;
+    for (ObjectId id = 0; id < s.transforms.size(); ++id) {
+      if (std::binary_search(s.selection.begin(), s.selection.end(), id)) continue;
+      if (a.transforms[id] != s.transforms[id]) return false;
+    }
+    return true;
+  };
+  if (version_ != 0 && same_for_r(state_)) return;
+  s.version = ++version_;
+  state_ = s;
+  sent_.push_back(s);
+  if (sent_.size() > kStatesKept) sent_.pop_front();
+  current_.reset();
+  send_state();
+}
+
+void RemoteSource::send_hello() {
+  last_hello_ = Clock::now();
+  link_->send(protocol::encode(
+      protocol::Hello{protocol::kVersion, protocol::Role::Interact, limits_.scene_hash, "interact_node"}));
+}
+
+void RemoteSource::send_state() {
+  if (version_ == 0 || !peer_hello_) return;
+  if (link_->send(protocol::encode(state_))) ++counters_.states_sent;
+}
+
+void RemoteSource::poll(std::chrono::milliseconds wait) {
+  const auto now = Clock::now();
+  // Until the precompute node has said hello, say ours again: a message to a peer that
+  // is not connected yet is dropped, not queued.
+  if (!peer_hello_ && now - last_hello_ > std::chrono::milliseconds(250)) send_hello();
+  if (now - last_beat_ > std::chrono::milliseconds(250)) {
+    last_beat_ = now;
+    link_->send(protocol::encode(protocol::Heartbeat{++beat_seq_, now_ns()}));
+  }
+  if (peer_hello_ && now - last_heard_ > std::chrono::seconds(1)) {
+    log_ << "interact_node: the precompute node went silent; rendering on our own until it is back" << std::endl;
+    peer_hello_ = false;
+  }
+  for (int i = 0; i < 64; ++i) {
+    auto r = link_->receive(i == 0 ? wait : std::chrono::milliseconds(0));
+    if (!r) break;
+    handle(r->bytes, r->owner, link_kind_);
+  }
+  if (!shm_name_.empty()) poll_ring();
+}
+
+void RemoteSource::handle(std::span<const std::uint8_t> bytes, std::shared_ptr<const void> owner,
+                          const std::string& via) {
+  ++counters_.received;
+  protocol::Message msg;
+  try {
+    msg = protocol::decode(bytes, limits_, std::move(owner));
+  } catch (const protocol::DecodeError& e) {
+    ++counters_.dropped_invalid;
+    if (e.kind() == protocol::DecodeError::Kind::WrongVersion || e.kind() == protocol::DecodeError::Kind::WrongScene)
+      log_once(std::string("refuse:") + e.what(), std::string("refusing the precompute node: ") + e.what());
+    else
+      log_once(std::string("drop:") + protocol::kind_name(e.kind()),
+               std::string("dropped a message: ") + protocol::kind_name(e.kind()) + ": " + e.what() +
+                   " (more of this kind are counted, not logged)");
+    return;
+  }
+  last_heard_ = Clock::now();
+  if (std::holds_alternative<protocol::Hello>(msg)) {
+    if (peer_hello_) {
+      // Unasked for: the precompute node does not know us (it restarted). Hello again;
+      // its answer completes the handshake.
+      peer_hello_ = false;
+      send_hello();
+      return;
+    }
+    // The answer to our hello: the precompute node gets the whole state and one credit.
+    log_ << "interact_node: precompute node connected" << std::endl;
+    peer_hello_ = true;
+    send_state();
+    link_->send(protocol::encode(protocol::Credit{1}));
+  } else if (auto* f = std::get_if<protocol::FrameMsg>(&msg)) {
+    ++counters_.frames;
+    if (via != "shm") link_->send(protocol::encode(protocol::Credit{1}));
+    const auto it = std::find_if(sent_.begin(), sent_.end(),
+                                 [&](const protocol::ViewStateMsg& s) { return s.version == f->state_version; });
+    if (f->state_version != version_ || it == sent_.end() || f->view_id != 0) {
+      ++counters_.frames_stale;
+      return;
+    }
+    // The frame does not repeat the state it was computed for: fill it in from ours.
+    auto g = std::make_shared<GBuffer>(*f->gbuffer);
+    g->state.selection = it->selection;
+    g->state.transforms = it->transforms;
+    current_ = RemoteFrame{std::move(g), via, f->state_version, f->compute_ms, f->sent_ns};
+  } else if (auto* e = std::get_if<protocol::ErrorMsg>(&msg)) {
+    log_once("error:" + e->message, "the precompute node reports: " + e->message);
+  }
+}
+
+void RemoteSource::poll_ring() {
+  if (ring_ && ring_->replaced()) {
+    ring_.reset();  // frames still in use keep the old mapping alive, and no writer touches it
+    claim_.reset();
+    ring_seen_ = 0;
+  }
+  if (!ring_) {
+    try {
+      auto r = protocol::ShmRing::open(shm_name_);
+      if (!r) return;
+      ring_ = std::make_shared<protocol::ShmRing>(std::move(*r));
+      log_ << "interact_node: reading frames from shared memory " << shm_name_ << std::endl;
+    } catch (const Error& e) {
+      log_once(std::string("ring:") + e.what(), e.what());
+      return;
+    }
+  }
+  auto claim = ring_->claim_latest(ring_seen_);
+  if (!claim) return;
+  ring_seen_ = claim->sequence;
+  // Read in place: the frame's layers point into the mapping, which the ring keeps; the
+  // claim keeps the writer out of the slot while the frame is in use.
+  const auto* before = current_ ? current_->gbuffer.get() : nullptr;
+  handle(claim->bytes, ring_, "shm");
+  if (current_ && current_->gbuffer.get() != before) claim_ = claim;
+}
+
+bool RemoteSource::still_valid(const RemoteFrame& frame) const {
+  if (frame.via != "shm" || !ring_ || !claim_) return true;
+  return ring_->still_valid(*claim_);
+}
+
+void RemoteSource::reject_current(const std::string& why) {
+  ++counters_.dropped_invalid;
+  log_once("reject:" + why, "dropped a frame from the precompute node: " + why);
+  current_.reset();
+  claim_.reset();
+}
+
+const RemoteFrame* RemoteSource::current() const { return current_ ? &*current_ : nullptr; }
+
+bool RemoteSource::connected() const { return peer_hello_; }
+
+}  // namespace splitray

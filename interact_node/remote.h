@@ -1,0 +1,89 @@
+// The interact node's side of the two-process mode: it owns the view state and sends it
+// whole to the precompute node whenever what R's G-buffers depend on changes (camera,
+// size, depth, selection, transforms of R), grants one frame of credit at a time, and
+// takes the frames that come back. Never blocks: poll() waits at most what it is given.
+#pragma once
+
+#include <chrono>
+#include <cstdint>
+#include <deque>
+#include <iosfwd>
+#include <memory>
+#include <optional>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "messages.h"
+#include "shm_ring.h"
+#include "scene.h"
+
+namespace splitray {
+
+namespace protocol {
+class DealerLink;
+}  // namespace protocol
+
+struct RemoteFrame {
+  std::shared_ptr<const GBuffer> gbuffer;  // its state filled in from the ViewState sent
+  std::string via;                         // "tcp", "ipc" or "shm"
+  std::uint64_t state_version = 0;
+  float compute_ms = 0.0f;
+  std::uint64_t sent_ns = 0;               // the precompute node's steady clock
+};
+
+struct RemoteCounters {
+  std::uint64_t received = 0, dropped_invalid = 0, frames = 0, frames_stale = 0, torn = 0, states_sent = 0;
+};
+
+class RemoteSource {
+ public:
+  RemoteSource(const Scene& scene, const std::string& endpoint, const std::string& shm_name, std::ostream& log);
+  ~RemoteSource();
+
+  // Sends the state (a new version) if it differs from the last one sent.
+  void set_state(const Camera& camera, int width, int height, int depth, const std::vector<ObjectId>& selection);
+  std::uint64_t version() const { return version_; }
+
+  // Reads what has arrived, waiting at most `wait` for the first message.
+  void poll(std::chrono::milliseconds wait);
+  // The newest frame for the current version, if one has arrived.
+  const RemoteFrame* current() const;
+  // Whether the frame in use is still intact (a frame read in place from shared memory
+  // may have been overwritten by a writer that lost track of the claim).
+  bool still_valid(const RemoteFrame& frame) const;
+  // Drops the current frame (it contradicted the scene), logging why once.
+  void reject_current(const std::string& why);
+  // Heard from the precompute node within the last second.
+  bool connected() const;
+  const RemoteCounters& counters() const { return counters_; }
+
+ private:
+  void send_hello();
+  void send_state();
+  void handle(std::span<const std::uint8_t> bytes, std::shared_ptr<const void> owner, const std::string& via);
+  void poll_ring();
+  void log_once(const std::string& kind, const std::string& line);
+
+  const Scene& scene_;
+  std::ostream& log_;
+  protocol::Limits limits_;
+  std::unique_ptr<protocol::DealerLink> link_;
+  std::string link_kind_;
+  std::string shm_name_;
+  std::shared_ptr<protocol::ShmRing> ring_;  // frames read from it keep it mapped
+  std::uint64_t ring_seen_ = 0;               // the newest ring sequence taken
+  std::optional<protocol::ShmRing::Claim> claim_;  // the slot of the frame in use
+
+  protocol::ViewStateMsg state_;          // the current state (version_)
+  std::deque<protocol::ViewStateMsg> sent_;  // recent states, for the frames that name them
+  std::uint64_t version_ = 0;
+  bool peer_hello_ = false;
+  std::chrono::steady_clock::time_point last_heard_{}, last_beat_{}, last_hello_{};
+  std::uint64_t beat_seq_ = 0;
+  std::optional<RemoteFrame> current_;
+  RemoteCounters counters_;
+  std::set<std::string> logged_;
+};
+
+}  // namespace splitray

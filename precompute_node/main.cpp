@@ -1,0 +1,38 @@
+// precompute_node: precomputes R's G-buffers and streams them to interact nodes.
+#include <atomic>
+#include <csignal>
+#include <cstdio>
+#include <iostream>
+
+#include "error.h"
+#include "messages.h"
+#include "scene_builders.h"
+#include "service.h"
+
+namespace {
+std::atomic<bool> g_stop{false};
+void on_signal(int) { g_stop.store(true); }
+}  // namespace
+
+int main(int argc, char** argv) {
+  try {
+    const splitray::PrecomputeOptions options = splitray::parse_precompute_options(argc, argv);
+    if (options.help) {
+      std::cout << splitray::precompute_usage();
+      return 0;
+    }
+    if (options.print_scene) {
+      const splitray::SceneDesc scene = splitray::load_scene(options.scene);
+      std::printf("%016llx %zu\n", static_cast<unsigned long long>(splitray::protocol::scene_hash(scene)),
+                  scene.objects.size());
+      return 0;
+    }
+    std::signal(SIGINT, on_signal);
+    std::signal(SIGTERM, on_signal);
+    splitray::run_precompute(options, g_stop, std::cerr);
+    return 0;
+  } catch (const std::exception& e) {
+    std::cerr << "precompute_node: " << splitray::one_line(e.what()) << '\n';
+    return 1;
+  }
+}

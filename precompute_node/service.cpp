@@ -1,0 +1,303 @@
+#include "service.h"
+
+#include <algorithm>
+#include <chrono>
+#include <charconv>
+#include <cstring>
+#include <map>
+#include <memory>
+#include <optional>
+#include <ostream>
+#include <set>
+#include <vector>
+
+#include <tbb/global_control.h>
+
+#include "error.h"
+#include "precompute.h"
+#include "scene_builders.h"
+#include "shm_ring.h"
+#include "zmq_link.h"
+
+namespace splitray {
+
+const char* precompute_usage() {
+  return R"(usage: precompute_node [options]
+
+Precomputes the G-buffers of the scene without the objects being manipulated, for the
+view state that interact nodes send, and streams them back. Stops on SIGINT or SIGTERM.
+
+options:
+  --scene PATH|demo      the same scene as the interact node's (default: demo)
+  --listen ENDPOINT      tcp://HOST:PORT or ipc://PATH (default: tcp://127.0.0.1:5560)
+  --allow-remote         allow a tcp address other than loopback
+  --shm NAME             same host: write frames into the shared-memory ring NAME
+                         (e.g. /splitray) instead of sending them over the link
+  --shm-checksum         also checksum every frame in the ring (~0.06 ms per MB on each
+                         side; the ring's sequence numbers already catch torn frames)
+  --compression C        lz4 (default), zstd or none, for frames sent over the link
+  --threads N            worker threads (default: all cores)
+  --scene-hash           print the scene's protocol hash (hex) and object count, and
+                         exit: what a client in another language sends in its hello
+  -h, --help             show this help
+)";
+}
+
+PrecomputeOptions parse_precompute_options(int argc, const char* const* argv) {
+  PrecomputeOptions o;
+  for (int i = 1; i < argc; ++i) {
+    const std::string arg = argv[i];
+    auto value = [&]() -> std::string {
+      if (i + 1 >= argc) throw Error(arg + " needs a value");
+      return argv[++i];
+    };
+    if (arg == "-h" || arg == "--help") {
+      o.help = true;
+    } else if (arg == "--scene") {
+      o.scene = value();
+    } else if (arg == "--listen") {
+      o.listen = value();
+    } else if (arg == "--scene-hash") {
+      o.print_scene = true;
+    } else if (arg == "--allow-remote") {
+      o.allow_remote = true;
+    } else if (arg == "--shm") {
+      o.shm = value();
+    } else if (arg == "--shm-checksum") {
+      o.shm_checksum = true;
+    } else if (arg == "--compression") {
+      const std::string c = value();
+      if (c == "lz4")
+        o.compression = protocol::Compression::Lz4;
+      else if (c == "zstd")
+        o.compression = protocol::Compression::Zstd;
+      else if (c == "none")
+        o.compression = protocol::Compression::None;
+      else
+        throw Error("--compression expects lz4, zstd or none, got '" + c + "'");
+    } else if (arg == "--threads") {
+      const std::string t = value();
+      int n = 0;
+      auto [p, ec] = std::from_chars(t.data(), t.data() + t.size(), n);
+      if (ec != std::errc() || p != t.data() + t.size() || n < 1) throw Error("--threads expects a positive integer");
+      o.threads = n;
+    } else {
+      throw Error("unknown option '" + arg + "' (see --help)");
+    }
+  }
+  protocol::check_endpoint(o.listen, o.allow_remote);
+  return o;
+}
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+std::uint64_t now_ns() {
+  return static_cast<std::uint64_t>(
+      std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now().time_since_epoch()).count());
+}
+
+struct Peer {
+  bool hello = false;
+  Clock::time_point last_seen;
+  std::uint32_t credit = 0;
+  std::uint64_t last_state = 0;           // version of the last state it sent
+  std::map<std::uint32_t, std::uint64_t> sent;  // view -> ready-frame serial sent to it
+};
+
+// A frame ready to go: its encoded bytes, and a serial that grows with every new one.
+struct Ready {
+  std::uint64_t serial = 0;
+  std::uint64_t state_version = 0;
+  std::vector<std::uint8_t> bytes;
+};
+
+class Service {
+ public:
+  Service(const PrecomputeOptions& o, std::ostream& log)
+      : options_(o), log_(log), desc_(load_scene(o.scene)), scene_(desc_), link_(o.listen, o.allow_remote) {
+    limits_.object_count = scene_.object_count();
+    limits_.light_count = static_cast<int>(scene_.lights().size());
+    limits_.scene_hash = protocol::scene_hash(desc_);
+    log_ << "precompute_node: listening on " << o.listen << (o.shm.empty() ? "" : ", frames into shared memory " + o.shm)
+         << std::endl;
+  }
+
+  void run(const std::atomic<bool>& stop) {
+    while (!stop.load()) {
+      receive(std::chrono::milliseconds(work_waiting() ? 0 : 10));
+      keep_alive();
+      compute();
+      deliver();
+    }
+    log_ << "precompute_node: stopped (" << frames_computed_ << " frames computed, " << dropped_ << " messages dropped)"
+         << std::endl;
+  }
+
+ private:
+  bool work_waiting() const { return state_ && state_serial_ != computed_serial_; }
+
+  void log_once(const std::string& kind, const std::string& line) {
+    if (logged_.insert(kind).second) log_ << "precompute_node: " << line << std::endl;
+  }
+
+  void receive(std::chrono::milliseconds first_wait) {
+    for (int i = 0; i < 256; ++i) {
+      auto r = link_.receive(i == 0 ? first_wait : std::chrono::milliseconds(0));
+      if (!r) return;
+      handle(*r);
+    }
+  }
+
+  void handle(const protocol::Received& r) {
+    Peer& peer = peers_[r.peer];
+    const bool known = peer.hello;
+    peer.last_seen = Clock::now();
+    protocol::Message msg;
+    try {
+      msg = protocol::decode(r.bytes, limits_, r.owner);
+    } catch (const protocol::DecodeError& e) {
+      ++dropped_;
+      log_once(std::string("drop:") + protocol::kind_name(e.kind()),
+               std::string("dropped a message: ") + protocol::kind_name(e.kind()) + ": " + e.what() +
+                   " (more of this kind are counted, not logged)");
+      if (e.kind() == protocol::DecodeError::Kind::WrongVersion || e.kind() == protocol::DecodeError::Kind::WrongScene) {
+        log_ << "precompute_node: refused a peer: " << e.what() << std::endl;
+        send(r.peer, protocol::encode(protocol::ErrorMsg{static_cast<std::uint32_t>(protocol::error_code(e.kind())), e.what()}));
+        peers_.erase(r.peer);
+      }
+      return;
+    }
+    if (auto* h = std::get_if<protocol::Hello>(&msg)) {
+      peer = Peer{};
+      peer.hello = true;
+      peer.last_seen = Clock::now();
+      log_ << "precompute_node: interact node '" << h->name << "' joined" << std::endl;
+      send(r.peer, protocol::encode(hello()));
+      return;
+    }
+    if (!known) {
+      // A peer we do not know (we restarted, or it skipped its hello): ask for a hello.
+      send(r.peer, protocol::encode(hello()));
+      return;
+    }
+    if (auto* s = std::get_if<protocol::ViewStateMsg>(&msg)) {
+      if (s->version != peer.last_state) {
+        peer.last_state = s->version;
+        state_ = std::move(*s);
+        ++state_serial_;
+      }
+    } else if (auto* c = std::get_if<protocol::Credit>(&msg)) {
+      peer.credit = std::min<std::uint32_t>(peer.credit + c->frames, 8);
+    } else if (auto* e = std::get_if<protocol::ErrorMsg>(&msg)) {
+      log_once("error:" + e->message, "peer reports: " + e->message);
+    }
+  }
+
+  protocol::Hello hello() const {
+    return protocol::Hello{protocol::kVersion, protocol::Role::Precompute, limits_.scene_hash, "precompute_node"};
+  }
+
+  void send(const std::string& peer, const std::vector<std::uint8_t>& bytes) { link_.send(peer, bytes); }
+
+  void keep_alive() {
+    const auto now = Clock::now();
+    if (ring_) ring_->heartbeat();
+    if (now - last_beat_ < std::chrono::milliseconds(250)) return;
+    last_beat_ = now;
+    const auto beat = protocol::encode(protocol::Heartbeat{++beat_seq_, now_ns()});
+    for (auto it = peers_.begin(); it != peers_.end();) {
+      if (now - it->second.last_seen > std::chrono::seconds(3)) {
+        if (it->second.hello) log_ << "precompute_node: an interact node went silent; dropped it" << std::endl;
+        it = peers_.erase(it);
+        continue;
+      }
+      if (it->second.hello) send(it->first, beat);
+      ++it;
+    }
+  }
+
+  // Precomputes the newest state, every view of it; newer states that arrive meanwhile
+  // wait in the link and replace this one when it is done.
+  void compute() {
+    if (!work_waiting()) return;
+    const protocol::ViewStateMsg s = *state_;
+    const std::uint64_t serial = state_serial_;
+    for (ObjectId id = 0; id < scene_.object_count() && id < s.transforms.size(); ++id)
+      if (scene_.transform(id) != s.transforms[id]) scene_.set_transform(id, s.transforms[id]);
+    for (const auto& view : s.views) {
+      const auto t0 = Clock::now();
+      auto& recycle = recycle_[view.id];
+      recycle = precompute(scene_, view.camera, view.width, view.height, s.depth, s.selection, nullptr, std::move(recycle));
+      const float ms = std::chrono::duration<float, std::milli>(Clock::now() - t0).count();
+      Ready& ready = ready_[view.id];
+      ready.serial = ++ready_serial_;
+      ready.state_version = s.version;
+      ready.bytes = protocol::encode_frame(*recycle, s.version, view.id,
+                                           ring_name() ? protocol::Compression::None : options_.compression, ms, now_ns());
+      ++frames_computed_;
+    }
+    computed_serial_ = serial;
+  }
+
+  const std::string* ring_name() const { return options_.shm.empty() ? nullptr : &options_.shm; }
+
+  void deliver() {
+    if (ring_name()) {
+      for (auto& [view, ready] : ready_) {
+        if (ready.serial <= published_serial_) continue;
+        if (!ring_ || ring_->slot_bytes() < ready.bytes.size()) {
+          ring_.reset();
+          ring_.emplace(protocol::ShmRing::create(options_.shm, ready.bytes.size() + ready.bytes.size() / 4, 3,
+                                                  options_.shm_checksum));
+        }
+        auto out = ring_->begin_write(ready.bytes.size());
+        std::memcpy(out.data(), ready.bytes.data(), ready.bytes.size());
+        ring_->publish(ready.bytes.size());
+        published_serial_ = ready.serial;
+      }
+      return;
+    }
+    for (auto& [peer_id, peer] : peers_) {
+      if (!peer.hello) continue;
+      for (auto& [view, ready] : ready_) {
+        if (peer.credit == 0) break;
+        auto& sent = peer.sent[view];
+        if (ready.serial <= sent) continue;
+        if (link_.send(peer_id, ready.bytes)) {
+          --peer.credit;
+          sent = ready.serial;
+        }
+      }
+    }
+  }
+
+  PrecomputeOptions options_;
+  std::ostream& log_;
+  SceneDesc desc_;
+  Scene scene_;
+  protocol::Limits limits_;
+  protocol::RouterLink link_;
+  std::optional<protocol::ShmRing> ring_;
+  std::map<std::string, Peer> peers_;
+  std::optional<protocol::ViewStateMsg> state_;
+  std::uint64_t state_serial_ = 0, computed_serial_ = 0, ready_serial_ = 0, published_serial_ = 0;
+  std::map<std::uint32_t, std::shared_ptr<GBuffer>> recycle_;
+  std::map<std::uint32_t, Ready> ready_;
+  std::set<std::string> logged_;
+  Clock::time_point last_beat_;
+  std::uint64_t beat_seq_ = 0, frames_computed_ = 0, dropped_ = 0;
+};
+
+}  // namespace
+
+void run_precompute(const PrecomputeOptions& options, const std::atomic<bool>& stop, std::ostream& log) {
+  std::unique_ptr<tbb::global_control> threads;
+  if (options.threads > 0)
+    threads = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, options.threads);
+  Service service(options, log);
+  service.run(stop);
+}
+
+}  // namespace splitray

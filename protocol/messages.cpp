@@ -1,0 +1,831 @@
+#include "messages.h"
+
+#include <algorithm>
+#include <array>
+#include <atomic>
+#include <bit>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <sstream>
+
+#include <lz4.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <zstd.h>
+
+#include "splitray_generated.h"
+#include "tracer.h"
+
+namespace splitray::protocol {
+
+// Layers travel as the host's bytes; the wire is little-endian.
+static_assert(std::endian::native == std::endian::little, "the wire format is little-endian");
+static_assert(sizeof(glm::vec3) == 12 && sizeof(glm::mat4) == 64, "glm types must be packed");
+
+namespace {
+
+namespace fb = flatbuffers;
+using Kind = DecodeError::Kind;
+
+[[noreturn]] void fail(Kind kind, const std::string& what) {
+  throw DecodeError(kind, what);
+}
+
+// ---- The layers of a frame ----
+
+enum LayerIndex { kRadiance, kPrimaryT, kObject, kVisible, kDirOct, kTHalf, kTiles, kLayerCount };
+
+struct LayerSpec {
+  const char* name;
+  wire::Encoding encoding;
+};
+constexpr std::array<LayerSpec, kLayerCount> kLayers{{
+    {"radiance", wire::Encoding::F32x3},
+    {"primary_t", wire::Encoding::F32},
+    {"object", wire::Encoding::U16},
+    {"visible", wire::Encoding::U16},
+    {"dir_oct", wire::Encoding::U32},
+    {"t_half", wire::Encoding::U16},
+    {"tiles", wire::Encoding::F32},
+}};
+
+// Floats a beam takes on the wire: origin lo, hi; dir lo, hi; box lo, hi; tmax.
+constexpr std::size_t kBeamFloats = 19;
+
+struct FrameShape {
+  std::size_t pixels = 0, nodes = 0, tiles = 0, lights = 0;
+
+  // Bytes of each layer, as gbuffer.h lays them out.
+  std::size_t raw_bytes(int layer) const {
+    switch (layer) {
+      case kRadiance:
+        return pixels * 12;
+      case kPrimaryT:
+        return pixels * 4;
+      case kObject:
+      case kVisible:
+        return pixels * nodes * 2;
+      case kDirOct:
+        return pixels * (nodes - 1) * 4;
+      case kTHalf:
+        return pixels * (nodes - 1) * 2;
+      default:
+        return tiles * (1 + lights) * kBeamFloats * 4;
+    }
+  }
+};
+
+FrameShape shape_of(int width, int height, int nodes, std::size_t lights) {
+  const int tx = (width + kTileSize - 1) / kTileSize, ty = (height + kTileSize - 1) / kTileSize;
+  return {static_cast<std::size_t>(width) * static_cast<std::size_t>(height), static_cast<std::size_t>(nodes),
+          static_cast<std::size_t>(tx) * static_cast<std::size_t>(ty), lights};
+}
+
+float* put_bounds(float* f, const Bounds& b) {
+  for (int i = 0; i < 3; ++i) *f++ = b.lo[i];
+  for (int i = 0; i < 3; ++i) *f++ = b.hi[i];
+  return f;
+}
+float* put_beam(float* f, const Beam& b) {
+  f = put_bounds(put_bounds(put_bounds(f, b.origin), b.dir), b.box);
+  *f++ = b.tmax;
+  return f;
+}
+const float* get_bounds(const float* f, Bounds& b) {
+  for (int i = 0; i < 3; ++i) b.lo[i] = *f++;
+  for (int i = 0; i < 3; ++i) b.hi[i] = *f++;
+  return f;
+}
+const float* get_beam(const float* f, Beam& b) {
+  f = get_bounds(get_bounds(get_bounds(f, b.origin), b.dir), b.box);
+  b.tmax = *f++;
+  return f;
+}
+
+template <class T>
+std::span<const std::uint8_t> as_bytes_of(std::span<const T> s) {
+  return {reinterpret_cast<const std::uint8_t*>(s.data()), s.size_bytes()};
+}
+
+// ---- Compression ----
+
+struct Packed {
+  wire::Compression compression = wire::Compression::None;
+  std::span<const std::uint8_t> raw;
+  Layer<std::uint8_t> packed;  // the compressed bytes, unless None
+
+  std::span<const std::uint8_t> bytes() const {
+    return compression == wire::Compression::None ? raw : std::span<const std::uint8_t>(packed);
+  }
+};
+
+// Compresses `p.raw`; leaves it uncompressed where the compressor cannot take it or it
+// would not shrink (random-looking floats), which also spares the receiver the work.
+void pack(Packed& p, Compression compression) {
+  const std::size_t n = p.raw.size();
+  if (compression == Compression::Lz4 && n > 0 && n <= static_cast<std::size_t>(LZ4_MAX_INPUT_SIZE)) {
+    const int bound = LZ4_compressBound(static_cast<int>(n));
+    p.packed.resize(static_cast<std::size_t>(bound));
+    const int size =
+        LZ4_compress_default(reinterpret_cast<const char*>(p.raw.data()),
+                             reinterpret_cast<char*>(p.packed.data()), static_cast<int>(n), bound);
+    if (size > 0 && static_cast<std::size_t>(size) < n) {
+      p.packed.resize(static_cast<std::size_t>(size));
+      p.compression = wire::Compression::Lz4;
+      return;
+    }
+  } else if (compression == Compression::Zstd && n > 0) {
+    const std::size_t bound = ZSTD_compressBound(n);
+    p.packed.resize(bound);
+    // Level 1: the fastest of the regular levels; a frame is waited for.
+    const std::size_t size = ZSTD_compress(p.packed.data(), bound, p.raw.data(), n, 1);
+    if (!ZSTD_isError(size) && size < n) {
+      p.packed.resize(size);
+      p.compression = wire::Compression::Zstd;
+      return;
+    }
+  }
+  p.packed = {};
+  p.compression = wire::Compression::None;
+}
+
+// Decompresses (or copies) a layer's data into exactly raw.size() bytes.
+void unpack(const char* name, wire::Compression compression, std::span<const std::uint8_t> data,
+            std::span<std::uint8_t> raw) {
+  const std::size_t n = raw.size();
+  std::uint8_t dummy;
+  std::uint8_t* out = n > 0 ? raw.data() : &dummy;  // the codecs want a real pointer
+  switch (compression) {
+    case wire::Compression::None:
+      if (data.size() != n)
+        fail(Kind::Inconsistent, std::string("layer '") + name + "' holds " + std::to_string(data.size()) +
+                                     " bytes, its raw_bytes says " + std::to_string(n));
+      if (n > 0) std::memcpy(out, data.data(), n);
+      return;
+    case wire::Compression::Lz4: {
+      if (n > static_cast<std::size_t>(LZ4_MAX_INPUT_SIZE) ||
+          data.size() > static_cast<std::size_t>(INT32_MAX))
+        fail(Kind::Oversized, std::string("layer '") + name + "' is too large for one lz4 block");
+      const int size =
+          LZ4_decompress_safe(reinterpret_cast<const char*>(data.data()), reinterpret_cast<char*>(out),
+                              static_cast<int>(data.size()), static_cast<int>(n));
+      if (size < 0) fail(Kind::Malformed, std::string("layer '") + name + "': corrupt lz4 data");
+      if (static_cast<std::size_t>(size) != n)
+        fail(Kind::Inconsistent, std::string("layer '") + name + "': lz4 data decompresses to " +
+                                     std::to_string(size) + " bytes, its raw_bytes says " +
+                                     std::to_string(n));
+      return;
+    }
+    case wire::Compression::Zstd: {
+      const unsigned long long content = ZSTD_getFrameContentSize(data.data(), data.size());
+      if (content == ZSTD_CONTENTSIZE_ERROR)
+        fail(Kind::Malformed, std::string("layer '") + name + "': not a zstd frame");
+      if (content == ZSTD_CONTENTSIZE_UNKNOWN)
+        fail(Kind::Malformed, std::string("layer '") + name + "': zstd frame without its content size");
+      if (content != n)
+        fail(Kind::Inconsistent, std::string("layer '") + name + "': zstd data decompresses to " +
+                                     std::to_string(content) + " bytes, its raw_bytes says " +
+                                     std::to_string(n));
+      // Capacity n: a stream that would write more (a second frame) fails here.
+      const std::size_t size = ZSTD_decompress(out, n, data.data(), data.size());
+      if (ZSTD_isError(size))
+        fail(Kind::Malformed,
+             std::string("layer '") + name + "': corrupt zstd data (" + ZSTD_getErrorName(size) + ")");
+      if (size != n)
+        fail(Kind::Inconsistent, std::string("layer '") + name + "': zstd data decompresses to " +
+                                     std::to_string(size) + " bytes, its raw_bytes says " +
+                                     std::to_string(n));
+      return;
+    }
+  }
+  fail(Kind::Malformed, std::string("layer '") + name + "': unknown compression " +
+                            std::to_string(static_cast<int>(compression)));
+}
+
+// ---- Encoding ----
+
+wire::Vec3 to_wire(const glm::vec3& v) {
+  return {v.x, v.y, v.z};
+}
+glm::vec3 from_wire(const wire::Vec3& v) {
+  return {v.x(), v.y(), v.z()};
+}
+wire::Camera to_wire(const Camera& c) {
+  return {to_wire(c.eye), to_wire(c.target), to_wire(c.up), c.fov_deg};
+}
+Camera from_wire(const wire::Camera& c) {
+  return {from_wire(c.eye()), from_wire(c.target()), from_wire(c.up()), c.fov_deg()};
+}
+
+// Lets a frame's builder write into the vector that encode_frame returns: a fresh buffer
+// of a frame's size costs its page faults, as much as compressing it, so there is one.
+class VectorAllocator : public fb::Allocator {
+ public:
+  std::uint8_t* allocate(std::size_t size) override { return buffers_.emplace_back(size).data(); }
+  void deallocate(std::uint8_t* p, std::size_t) override {
+    std::erase_if(buffers_, [p](const std::vector<std::uint8_t>& b) { return b.data() == p; });
+  }
+  // The buffer holding [data, data + size), moved out with those bytes at its front.
+  std::vector<std::uint8_t> take(const std::uint8_t* data, std::size_t size) {
+    for (auto it = buffers_.begin(); it != buffers_.end(); ++it)
+      if (data >= it->data() && data + size <= it->data() + it->size()) {
+        std::vector<std::uint8_t> out = std::move(*it);
+        buffers_.erase(it);
+        std::memmove(out.data(), data, size);
+        out.resize(size);
+        return out;
+      }
+    return {data, data + size};
+  }
+
+ private:
+  std::vector<std::vector<std::uint8_t>> buffers_;
+};
+
+template <class T>
+std::vector<std::uint8_t> finish(fb::FlatBufferBuilder& b, wire::Body type, fb::Offset<T> body,
+                                 VectorAllocator* allocator = nullptr) {
+  const auto root = wire::CreateMessage(b, type, body.Union());
+  wire::FinishMessageBuffer(b, root);
+  if (b.GetSize() >= FLATBUFFERS_MAX_BUFFER_SIZE) throw Error("message too large to encode");
+  const std::uint8_t* p = b.GetBufferPointer();
+  if (allocator) return allocator->take(p, b.GetSize());
+  return {p, p + b.GetSize()};
+}
+
+std::uint32_t to_uint(int v, const char* what) {
+  if (v < 0) throw Error(std::string(what) + " is negative: " + std::to_string(v));
+  return static_cast<std::uint32_t>(v);
+}
+
+// ---- Decoding ----
+
+std::string camera_problem(const Camera& c) {
+  auto finite = [](const glm::vec3& v) {
+    return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z);
+  };
+  if (!finite(c.eye) || !finite(c.target) || !finite(c.up) || !std::isfinite(c.fov_deg))
+    return "is NaN or infinite";
+  if (!(c.fov_deg > 0.0f && c.fov_deg < 180.0f)) return "has a field of view outside (0, 180) degrees";
+  if (c.eye == c.target) return "has its eye at its target";
+  // As CameraRays builds its frame: refuse here what it would refuse later.
+  const glm::vec3 forward = glm::normalize(c.target - c.eye);
+  const glm::vec3 right = glm::cross(forward, c.up);
+  if (!finite(forward) || !(glm::dot(right, right) >= 1e-12f))
+    return "has its up vector parallel to its view";
+  return {};
+}
+
+void check_size(std::uint32_t width, std::uint32_t height, const Limits& limits, const std::string& what) {
+  if (width == 0 || height == 0)
+    fail(Kind::Inconsistent,
+         what + " has an empty size " + std::to_string(width) + "x" + std::to_string(height));
+  if (width > static_cast<std::uint32_t>(std::max(limits.max_width, 0)) ||
+      height > static_cast<std::uint32_t>(std::max(limits.max_height, 0)))
+    fail(Kind::Oversized, what + " size " + std::to_string(width) + "x" + std::to_string(height) +
+                              " exceeds " + std::to_string(limits.max_width) + "x" +
+                              std::to_string(limits.max_height));
+}
+
+Hello decode_hello(const wire::Hello& h, const Limits& limits) {
+  // The version first: the rest may mean something else in another version.
+  if (h.protocol_version() != kVersion)
+    fail(Kind::WrongVersion, "peer speaks protocol version " + std::to_string(h.protocol_version()) +
+                                 ", this node " + std::to_string(kVersion));
+  if (h.scene_hash() != limits.scene_hash) {
+    std::ostringstream s;
+    s << std::hex << "peer's scene hash " << h.scene_hash() << " differs from this node's "
+      << limits.scene_hash << ": the two nodes loaded different scenes";
+    fail(Kind::WrongScene, s.str());
+  }
+  if (h.role() != wire::Role::Precompute && h.role() != wire::Role::Interact)
+    fail(Kind::Malformed, "hello with unknown role " + std::to_string(static_cast<int>(h.role())));
+  Hello out;
+  out.protocol_version = h.protocol_version();
+  out.role = static_cast<Role>(h.role());
+  out.scene_hash = h.scene_hash();
+  if (h.name()) out.name = h.name()->str();
+  return out;
+}
+
+ViewStateMsg decode_view_state(const wire::ViewState& v, const Limits& limits) {
+  ViewStateMsg out;
+  out.version = v.version();
+  if (v.depth() > static_cast<std::uint32_t>(kMaxSplitDepth))
+    fail(Kind::Inconsistent,
+         "view state depth " + std::to_string(v.depth()) + " exceeds " + std::to_string(kMaxSplitDepth));
+  out.depth = static_cast<int>(v.depth());
+
+  if (v.views()) {
+    if (v.views()->size() > kMaxViews)
+      fail(Kind::Oversized, "view state with " + std::to_string(v.views()->size()) + " views, at most " +
+                                std::to_string(kMaxViews));
+    for (const wire::View* view : *v.views()) {
+      const std::string what = "view " + std::to_string(view->id());
+      if (!view->camera()) fail(Kind::Malformed, what + " has no camera");
+      View o;
+      o.id = view->id();
+      o.camera = from_wire(*view->camera());
+      if (const std::string p = camera_problem(o.camera); !p.empty())
+        fail(Kind::Inconsistent, what + "'s camera " + p);
+      check_size(view->width(), view->height(), limits, what);
+      o.width = static_cast<int>(view->width());
+      o.height = static_cast<int>(view->height());
+      for (const View& earlier : out.views)
+        if (earlier.id == o.id)
+          fail(Kind::Inconsistent, "view state names view " + std::to_string(o.id) + " twice");
+      out.views.push_back(o);
+    }
+  }
+
+  if (v.selection()) {
+    out.selection.assign(v.selection()->begin(), v.selection()->end());
+    for (std::size_t i = 0; i < out.selection.size(); ++i) {
+      if (out.selection[i] >= limits.object_count)
+        fail(Kind::Inconsistent, "selected object " + std::to_string(out.selection[i]) + " out of range (" +
+                                     std::to_string(limits.object_count) + " objects)");
+      if (i > 0 && out.selection[i] <= out.selection[i - 1])
+        fail(Kind::Inconsistent,
+             "selection not sorted or with duplicates at object " + std::to_string(out.selection[i]));
+    }
+  }
+
+  const std::size_t transforms = v.transforms() ? v.transforms()->size() : 0;
+  if (transforms != limits.object_count)
+    fail(Kind::Inconsistent, "view state with " + std::to_string(transforms) + " transforms for " +
+                                 std::to_string(limits.object_count) + " objects");
+  out.transforms.resize(transforms);
+  for (std::size_t i = 0; i < transforms; ++i) {
+    const fb::Array<float, 16>& m = *v.transforms()->Get(static_cast<fb::uoffset_t>(i))->m();
+    float* dst = &out.transforms[i][0][0];
+    for (int k = 0; k < 16; ++k) {
+      dst[k] = m[k];
+      if (!std::isfinite(dst[k]))
+        fail(Kind::Inconsistent, "transform of object " + std::to_string(i) + " is NaN or infinite");
+    }
+  }
+  return out;
+}
+
+struct LayerIn {
+  const wire::Layer* layer = nullptr;
+  std::span<const std::uint8_t> data;
+  std::size_t raw = 0;
+  std::uint8_t* dst = nullptr;  // where to unpack it; null: read in place
+};
+
+// Points `span` at the layer's bytes in the message, or at `storage` sized for them.
+template <class T, class Storage>
+void place(LayerIn& in, std::span<const T>& span, Storage& storage, bool in_place) {
+  const std::size_t count = in.raw / sizeof(T);
+  if (in_place && in.layer->compression() == wire::Compression::None &&
+      reinterpret_cast<std::uintptr_t>(in.data.data()) % alignof(T) == 0) {
+    span = {reinterpret_cast<const T*>(in.data.data()), count};
+    return;
+  }
+  storage.resize(count);
+  in.dst = reinterpret_cast<std::uint8_t*>(storage.data());
+  span = storage;
+}
+
+FrameMsg decode_frame(const wire::Frame& f, const Limits& limits, std::shared_ptr<const void> keep_alive) {
+  const std::string what = "frame of view " + std::to_string(f.view_id());
+  if (!f.camera()) fail(Kind::Malformed, what + " has no camera");
+  const Camera camera = from_wire(*f.camera());
+  if (const std::string p = camera_problem(camera); !p.empty())
+    fail(Kind::Inconsistent, what + "'s camera " + p);
+  check_size(f.width(), f.height(), limits, what);
+  if (f.depth() > static_cast<std::uint32_t>(kMaxSplitDepth))
+    fail(Kind::Inconsistent,
+         what + ": depth " + std::to_string(f.depth()) + " exceeds " + std::to_string(kMaxSplitDepth));
+  const int depth = static_cast<int>(f.depth());
+  if (f.nodes() != static_cast<std::uint32_t>(node_count(depth)))
+    fail(Kind::Inconsistent, what + ": " + std::to_string(f.nodes()) + " nodes a pixel at depth " +
+                                 std::to_string(depth) + ", expected " + std::to_string(node_count(depth)));
+  if (f.light_count() > static_cast<std::uint32_t>(kMaxLights) || limits.light_count < 0 ||
+      f.light_count() != static_cast<std::uint32_t>(limits.light_count))
+    fail(Kind::Inconsistent, what + " for " + std::to_string(f.light_count()) + " lights, the scene has " +
+                                 std::to_string(limits.light_count));
+  const int width = static_cast<int>(f.width()), height = static_cast<int>(f.height());
+  const FrameShape shape = shape_of(width, height, node_count(depth), f.light_count());
+
+  // Every layer exactly once, of its encoding and size.
+  std::array<LayerIn, kLayerCount> in;
+  if (!f.layers()) fail(Kind::Malformed, what + " has no layers");
+  for (const wire::Layer* layer : *f.layers()) {
+    if (!layer->name()) fail(Kind::Malformed, what + " has a layer without a name");
+    const std::string name = layer->name()->str();
+    int index = 0;
+    while (index < kLayerCount && name != kLayers[index].name) ++index;
+    if (index == kLayerCount) fail(Kind::Inconsistent, what + " has an unknown layer '" + name + "'");
+    if (in[index].layer) fail(Kind::Inconsistent, what + " has layer '" + name + "' twice");
+    if (layer->encoding() != kLayers[index].encoding)
+      fail(Kind::Inconsistent, what + ": layer '" + name + "' has encoding " +
+                                   std::to_string(static_cast<int>(layer->encoding())) + ", expected " +
+                                   wire::EnumNameEncoding(kLayers[index].encoding));
+    if (layer->compression() > wire::Compression::MAX)
+      fail(Kind::Malformed, what + ": layer '" + name + "' has unknown compression " +
+                                std::to_string(static_cast<int>(layer->compression())));
+    const std::size_t expected = shape.raw_bytes(index);
+    if (layer->raw_bytes() != expected)
+      fail(Kind::Inconsistent, what + ": layer '" + name + "' has raw_bytes " +
+                                   std::to_string(layer->raw_bytes()) + ", expected " +
+                                   std::to_string(expected) + " for " + std::to_string(width) + "x" +
+                                   std::to_string(height) + " depth " + std::to_string(depth));
+    in[index].layer = layer;
+    if (layer->data()) in[index].data = {layer->data()->data(), layer->data()->size()};
+    in[index].raw = expected;
+    if (layer->compression() == wire::Compression::None && in[index].data.size() != expected)
+      fail(Kind::Inconsistent, what + ": layer '" + name + "' holds " +
+                                   std::to_string(in[index].data.size()) + " bytes, its raw_bytes says " +
+                                   std::to_string(expected));
+  }
+  std::size_t total = 0;
+  for (int i = 0; i < kLayerCount; ++i) {
+    if (!in[i].layer) fail(Kind::Inconsistent, what + " lacks layer '" + kLayers[i].name + "'");
+    total += in[i].raw;
+  }
+  if (total > limits.max_raw_bytes)
+    fail(Kind::Oversized, what + " takes " + std::to_string(total) + " bytes decompressed, at most " +
+                              std::to_string(limits.max_raw_bytes));
+
+  auto g = std::make_shared<GBuffer>();
+  g->state.camera = camera;
+  g->state.width = width;
+  g->state.height = height;
+  g->state.depth = depth;
+  g->nodes = node_count(depth);
+  g->tiles_x = (width + kTileSize - 1) / kTileSize;
+  g->tiles_y = (height + kTileSize - 1) / kTileSize;
+  g->layers = std::make_shared<GBufferLayers>();
+  GBufferLayers& own = *g->layers;
+  const bool in_place = keep_alive != nullptr;
+  place(in[kRadiance], g->radiance, own.radiance, in_place);
+  place(in[kPrimaryT], g->primary_t, own.primary_t, in_place);
+  place(in[kObject], g->object, own.object, in_place);
+  place(in[kVisible], g->visible, own.visible, in_place);
+  place(in[kDirOct], g->dir_oct, own.dir_oct, in_place);
+  place(in[kTHalf], g->t_half, own.t_half, in_place);
+  Layer<float> tile_floats(in[kTiles].raw / sizeof(float));
+  in[kTiles].dst = reinterpret_cast<std::uint8_t*>(tile_floats.data());
+  bool any_in_place = false;
+  for (const LayerIn& l : in) any_in_place = any_in_place || !l.dst;
+  if (any_in_place) g->external = std::move(keep_alive);
+  bool any_owned = false;
+  for (int i = 0; i < kTiles; ++i) any_owned = any_owned || in[i].dst;
+  if (!any_owned) g->layers.reset();
+
+  // The big layers are independent: decompress them side by side.
+  tbb::parallel_for(0, static_cast<int>(kLayerCount), [&](int i) {
+    if (in[i].dst) unpack(kLayers[i].name, in[i].layer->compression(), in[i].data, {in[i].dst, in[i].raw});
+  });
+
+  // Every object id a later reader will look up, and the tree's shape that it walks.
+  const std::uint16_t lights_mask = static_cast<std::uint16_t>((1u << shape.lights) - 1u);
+  const std::size_t objects = std::min(limits.object_count, GBuffer::kMaxObjects);
+  std::atomic<std::size_t> bad{std::numeric_limits<std::size_t>::max()};
+  tbb::parallel_for(
+      tbb::blocked_range<std::size_t>(0, shape.pixels, 4096), [&](const tbb::blocked_range<std::size_t>& r) {
+        for (std::size_t p = r.begin(); p != r.end(); ++p) {
+          bool ok = true;
+          for (std::size_t node = 0; node < shape.nodes; ++node) {
+            const std::uint16_t obj = g->object[node * shape.pixels + p];
+            const std::uint16_t visible = g->visible[node * shape.pixels + p];
+            const bool traced = obj != GBuffer::kUntraced;
+            ok = ok && (obj < objects || obj == GBuffer::kMiss || obj == GBuffer::kUntraced);
+            ok = ok && (visible & ~lights_mask) == 0;
+            if (node == 0) {
+              ok = ok && traced;
+            } else {
+              // A node is traced only below a hit of its parent.
+              const std::uint16_t parent = g->object[((node - 1) / 2) * shape.pixels + p];
+              ok = ok && (!traced || (parent != GBuffer::kMiss && parent != GBuffer::kUntraced));
+            }
+          }
+          if (!ok) {
+            std::size_t seen = bad.load();
+            while (p < seen && !bad.compare_exchange_weak(seen, p)) {
+            }
+            return;
+          }
+        }
+      });
+  if (const std::size_t p = bad.load(); p != std::numeric_limits<std::size_t>::max()) {
+    std::string why = "an inconsistent ray tree";
+    for (std::size_t node = 0; node < shape.nodes; ++node) {
+      const std::uint16_t obj = g->object[node * shape.pixels + p];
+      if (obj >= objects && obj != GBuffer::kMiss && obj != GBuffer::kUntraced) {
+        why = "object " + std::to_string(obj) + " out of range (" + std::to_string(limits.object_count) +
+              " objects) at node " + std::to_string(node);
+        break;
+      }
+      if (g->visible[node * shape.pixels + p] & ~lights_mask) {
+        why = "light bits beyond the scene's " + std::to_string(shape.lights) + " lights at node " +
+              std::to_string(node);
+        break;
+      }
+    }
+    fail(Kind::Inconsistent,
+         what + ": pixel (" + std::to_string(p % width) + ", " + std::to_string(p / width) + ") has " + why);
+  }
+
+  g->tiles.resize(shape.tiles);
+  const float* t = tile_floats.data();
+  for (std::size_t i = 0; i < shape.tiles; ++i) {
+    TileBounds& tile = g->tiles[i];
+    t = get_beam(t, tile.secondary);
+    tile.shadow.resize(shape.lights);
+    for (Beam& b : tile.shadow) t = get_beam(t, b);
+  }
+  for (float v : tile_floats)
+    if (std::isnan(v)) fail(Kind::Inconsistent, what + ": tile bounds hold NaN");
+
+  FrameMsg out;
+  out.state_version = f.state_version();
+  out.view_id = f.view_id();
+  out.compute_ms = f.compute_ms();
+  out.sent_ns = f.sent_ns();
+  out.gbuffer = std::move(g);
+  return out;
+}
+
+// ---- Scene hash ----
+
+struct Fnv1a {
+  std::uint64_t h = 0xcbf29ce484222325ull;
+
+  void bytes(const void* data, std::size_t n) {
+    const auto* p = static_cast<const std::uint8_t*>(data);
+    for (std::size_t i = 0; i < n; ++i) h = (h ^ p[i]) * 0x100000001b3ull;
+  }
+  void u32(std::uint32_t v) { bytes(&v, 4); }
+  void u64(std::uint64_t v) { bytes(&v, 8); }
+  void f32(float v) { u32(std::bit_cast<std::uint32_t>(v)); }
+  void vec3(const glm::vec3& v) { f32(v.x), f32(v.y), f32(v.z); }
+  void str(const std::string& s) {
+    u64(s.size());
+    bytes(s.data(), s.size());
+  }
+  void vec3s(const std::vector<glm::vec3>& v) {
+    u64(v.size());
+    bytes(v.data(), v.size() * sizeof(glm::vec3));
+  }
+  void u32s(const std::vector<std::uint32_t>& v) {
+    u64(v.size());
+    bytes(v.data(), v.size() * sizeof(std::uint32_t));
+  }
+};
+
+}  // namespace
+
+const char* kind_name(const Message& m) {
+  static constexpr const char* kNames[] = {"hello",  "view_state", "frame", "heartbeat",
+                                           "credit", "stats",      "error"};
+  static_assert(std::size(kNames) == std::variant_size_v<Message>);
+  return kNames[m.index()];
+}
+
+const char* kind_name(DecodeError::Kind kind) {
+  switch (kind) {
+    case Kind::Malformed:
+      return "malformed";
+    case Kind::Oversized:
+      return "oversized";
+    case Kind::WrongVersion:
+      return "wrong_version";
+    case Kind::WrongScene:
+      return "wrong_scene";
+    case Kind::Inconsistent:
+      return "inconsistent";
+  }
+  return "unknown";
+}
+
+ErrorCode error_code(DecodeError::Kind kind) {
+  switch (kind) {
+    case Kind::Malformed:
+    case Kind::Oversized:
+      return ErrorCode::Malformed;
+    case Kind::WrongVersion:
+      return ErrorCode::WrongVersion;
+    case Kind::WrongScene:
+      return ErrorCode::WrongScene;
+    case Kind::Inconsistent:
+      return ErrorCode::Inconsistent;
+  }
+  return ErrorCode::Other;
+}
+
+std::vector<std::uint8_t> encode(const Hello& m) {
+  fb::FlatBufferBuilder b(128 + m.name.size());
+  const auto body = wire::CreateHelloDirect(b, m.protocol_version, static_cast<wire::Role>(m.role),
+                                            m.scene_hash, m.name.c_str());
+  return finish(b, wire::Body::Hello, body);
+}
+
+std::vector<std::uint8_t> encode(const ViewStateMsg& m) {
+  fb::FlatBufferBuilder b(256 + m.views.size() * 96 + m.selection.size() * 4 + m.transforms.size() * 64);
+  std::vector<fb::Offset<wire::View>> views;
+  for (const View& v : m.views) {
+    const wire::Camera camera = to_wire(v.camera);
+    views.push_back(
+        wire::CreateView(b, v.id, &camera, to_uint(v.width, "view width"), to_uint(v.height, "view height")));
+  }
+  std::vector<wire::Mat4> transforms;
+  transforms.reserve(m.transforms.size());
+  for (const glm::mat4& t : m.transforms) transforms.emplace_back(fb::span<const float, 16>(&t[0][0], 16));
+  const auto body =
+      wire::CreateViewStateDirect(b, m.version, &views, &m.selection, &transforms, to_uint(m.depth, "depth"));
+  return finish(b, wire::Body::ViewState, body);
+}
+
+std::vector<std::uint8_t> encode(const Heartbeat& m) {
+  fb::FlatBufferBuilder b(64);
+  return finish(b, wire::Body::Heartbeat, wire::CreateHeartbeat(b, m.seq, m.sent_ns));
+}
+
+std::vector<std::uint8_t> encode(const Credit& m) {
+  fb::FlatBufferBuilder b(64);
+  return finish(b, wire::Body::Credit, wire::CreateCredit(b, m.frames));
+}
+
+std::vector<std::uint8_t> encode(const Stats& m) {
+  fb::FlatBufferBuilder b(160);
+  const auto body =
+      wire::CreateStats(b, m.sent_ns, m.received, m.dropped_invalid, m.frames_sent, m.frames_skipped,
+                        m.frames_received, m.bytes_sent, m.bytes_received, m.precomputes, m.last_compute_ms);
+  return finish(b, wire::Body::Stats, body);
+}
+
+std::vector<std::uint8_t> encode(const ErrorMsg& m) {
+  fb::FlatBufferBuilder b(64 + m.message.size());
+  return finish(b, wire::Body::Error, wire::CreateErrorDirect(b, m.code, m.message.c_str()));
+}
+
+std::vector<std::uint8_t> encode_frame(const GBuffer& g, std::uint64_t state_version, std::uint32_t view_id,
+                                       Compression compression, float compute_ms, std::uint64_t sent_ns) {
+  const int width = g.width(), height = g.height(), depth = g.state.depth;
+  if (width <= 0 || height <= 0 || depth < 0 || depth > kMaxSplitDepth || g.nodes != node_count(depth))
+    throw Error("cannot encode a G-buffer of size " + std::to_string(width) + "x" + std::to_string(height) +
+                " depth " + std::to_string(depth) + " with " + std::to_string(g.nodes) + " nodes");
+  const std::size_t lights = g.tiles.empty() ? 0 : g.tiles.front().shadow.size();
+  const FrameShape shape = shape_of(width, height, g.nodes, lights);
+  const std::array<std::size_t, kLayerCount> have{
+      g.radiance.size_bytes(),
+      g.primary_t.size_bytes(),
+      g.object.size_bytes(),
+      g.visible.size_bytes(),
+      g.dir_oct.size_bytes(),
+      g.t_half.size_bytes(),
+      g.tiles.size() * (1 + lights) * kBeamFloats * sizeof(float)};
+  bool ok = g.tiles.size() == shape.tiles && lights <= static_cast<std::size_t>(kMaxLights) &&
+            g.tiles_x == (width + kTileSize - 1) / kTileSize &&
+            g.tiles_y == (height + kTileSize - 1) / kTileSize;
+  for (const TileBounds& t : g.tiles) ok = ok && t.shadow.size() == lights;
+  for (int i = 0; i < kLayerCount; ++i) ok = ok && have[i] == shape.raw_bytes(i);
+  if (!ok) throw Error("cannot encode an inconsistent G-buffer (layer or tile sizes do not match its size)");
+
+  Layer<float> tile_floats(shape.raw_bytes(kTiles) / sizeof(float));
+  float* t = tile_floats.data();
+  for (const TileBounds& tile : g.tiles) {
+    t = put_beam(t, tile.secondary);
+    for (const Beam& b : tile.shadow) t = put_beam(t, b);
+  }
+
+  std::array<Packed, kLayerCount> packed;
+  packed[kRadiance].raw = as_bytes_of(g.radiance);
+  packed[kPrimaryT].raw = as_bytes_of(g.primary_t);
+  packed[kObject].raw = as_bytes_of(g.object);
+  packed[kVisible].raw = as_bytes_of(g.visible);
+  packed[kDirOct].raw = as_bytes_of(g.dir_oct);
+  packed[kTHalf].raw = as_bytes_of(g.t_half);
+  packed[kTiles].raw = as_bytes_of(std::span<const float>(tile_floats));
+  tbb::parallel_for(0, static_cast<int>(kLayerCount), [&](int i) { pack(packed[i], compression); });
+
+  std::size_t size = 1024;
+  for (const Packed& p : packed) size += p.bytes().size() + 64;
+  if (size >= FLATBUFFERS_MAX_BUFFER_SIZE)
+    throw Error("frame too large for one message: " + std::to_string(size) + " bytes");
+  VectorAllocator allocator;  // outlives the builder, which returns its memory to it
+  fb::FlatBufferBuilder b(size, &allocator);
+  std::vector<fb::Offset<wire::Layer>> layers;
+  for (int i = 0; i < kLayerCount; ++i) {
+    const auto name = b.CreateString(kLayers[i].name);
+    const std::span<const std::uint8_t> bytes = packed[i].bytes();
+    // Aligned so that the receiver can read an uncompressed layer in place.
+    b.ForceVectorAlignment(bytes.size(), 1, 16);
+    std::uint8_t* dst = nullptr;
+    const auto data = b.CreateUninitializedVector(bytes.size(), 1, &dst);
+    if (!bytes.empty()) std::memcpy(dst, bytes.data(), bytes.size());
+    layers.push_back(
+        wire::CreateLayer(b, name, kLayers[i].encoding, packed[i].compression, packed[i].raw.size(), data));
+  }
+  const wire::Camera camera = to_wire(g.state.camera);
+  const auto body = wire::CreateFrameDirect(
+      b, state_version, view_id, &camera, static_cast<std::uint32_t>(width),
+      static_cast<std::uint32_t>(height), static_cast<std::uint32_t>(depth),
+      static_cast<std::uint32_t>(g.nodes), static_cast<std::uint32_t>(lights), compute_ms, sent_ns, &layers);
+  return finish(b, wire::Body::Frame, body, &allocator);
+}
+
+std::vector<std::uint8_t> encode(const FrameMsg& m, Compression compression) {
+  if (!m.gbuffer) throw Error("cannot encode a frame without a G-buffer");
+  return encode_frame(*m.gbuffer, m.state_version, m.view_id, compression, m.compute_ms, m.sent_ns);
+}
+
+Message decode(std::span<const std::uint8_t> bytes, const Limits& limits,
+               std::shared_ptr<const void> keep_alive) {
+  if (bytes.size() > limits.max_message_bytes || bytes.size() >= FLATBUFFERS_MAX_BUFFER_SIZE)
+    fail(Kind::Oversized, "message of " + std::to_string(bytes.size()) + " bytes exceeds the limit of " +
+                              std::to_string(std::min<std::size_t>(limits.max_message_bytes,
+                                                                   FLATBUFFERS_MAX_BUFFER_SIZE - 1)));
+  // Flatbuffers reads its scalars in place: bytes that a transport left misaligned are
+  // read from an aligned copy (which then also backs the frame's layers).
+  if (reinterpret_cast<std::uintptr_t>(bytes.data()) % alignof(std::max_align_t) != 0) {
+    auto copy = std::make_shared<std::vector<std::max_align_t>>(
+        (bytes.size() + sizeof(std::max_align_t) - 1) / sizeof(std::max_align_t));
+    if (!bytes.empty()) std::memcpy(copy->data(), bytes.data(), bytes.size());
+    bytes = {reinterpret_cast<const std::uint8_t*>(copy->data()), bytes.size()};
+    keep_alive = std::move(copy);
+  }
+  fb::Verifier::Options options;
+  options.max_depth = 16;
+  options.max_tables = 1024;
+  fb::Verifier verifier(bytes.data(), bytes.size(), options);
+  if (!wire::VerifyMessageBuffer(verifier))
+    fail(Kind::Malformed, "not a valid splitray message (" + std::to_string(bytes.size()) + " bytes)");
+  const wire::Message* m = wire::GetMessage(bytes.data());
+  switch (m->body_type()) {
+    case wire::Body::Hello:
+      if (const auto* h = m->body_as_Hello()) return decode_hello(*h, limits);
+      break;
+    case wire::Body::ViewState:
+      if (const auto* v = m->body_as_ViewState()) return decode_view_state(*v, limits);
+      break;
+    case wire::Body::Frame:
+      if (const auto* f = m->body_as_Frame()) return decode_frame(*f, limits, std::move(keep_alive));
+      break;
+    case wire::Body::Heartbeat:
+      if (const auto* h = m->body_as_Heartbeat()) return Heartbeat{h->seq(), h->sent_ns()};
+      break;
+    case wire::Body::Credit:
+      if (const auto* c = m->body_as_Credit()) return Credit{c->frames()};
+      break;
+    case wire::Body::Stats:
+      if (const auto* s = m->body_as_Stats())
+        return Stats{s->sent_ns(),        s->received(),        s->dropped_invalid(), s->frames_sent(),
+                     s->frames_skipped(), s->frames_received(), s->bytes_sent(),      s->bytes_received(),
+                     s->precomputes(),    s->last_compute_ms()};
+      break;
+    case wire::Body::Error:
+      if (const auto* e = m->body_as_Error())
+        return ErrorMsg{e->code(), e->message() ? e->message()->str() : ""};
+      break;
+    default:
+      fail(Kind::Malformed, "message of unknown type " + std::to_string(static_cast<int>(m->body_type())));
+  }
+  fail(Kind::Malformed,
+       std::string("message of type ") + wire::EnumNameBody(m->body_type()) + " without its body");
+}
+
+std::uint64_t scene_hash(const SceneDesc& s) {
+  Fnv1a h;
+  h.u64(s.objects.size());
+  for (const ObjectDesc& o : s.objects) {
+    h.str(o.name);
+    h.vec3s(o.mesh.positions);
+    h.vec3s(o.mesh.normals);
+    h.u32s(o.mesh.indices);
+    h.u32s(o.mesh.materials);
+  }
+  h.u64(s.materials.size());
+  for (const Material& m : s.materials) {
+    h.str(m.name);
+    h.vec3(m.diffuse);
+    h.vec3(m.specular);
+    h.f32(m.shininess);
+    h.vec3(m.reflectance);
+    h.vec3(m.transmission);
+    h.f32(m.ior);
+    h.vec3(m.emission);
+  }
+  h.u64(s.lights.size());
+  for (const Light& l : s.lights) {
+    h.str(l.name);
+    h.u32(static_cast<std::uint32_t>(l.type));
+    h.vec3(l.position);
+    h.vec3(l.direction);
+    h.vec3(l.intensity);
+  }
+  h.u64(s.groups.size());
+  for (const Group& g : s.groups) {
+    h.str(g.name);
+    h.u32s(g.objects);
+  }
+  h.vec3(s.ambient);
+  h.vec3(s.background);
+  return h.h;
+}
+
+}  // namespace splitray::protocol

@@ -1,0 +1,187 @@
+// The messages between a precompute node and an interact node, as plain C++ values, and
+// their encoding. protocol/splitray.fbs is the wire format's one definition and
+// protocol/README.md its description; nothing of flatbuffers shows here.
+//
+// decode() is the only way bytes from a peer become values: it verifies the buffer, then
+// checks everything a later reader relies on (sizes against the limits, object ids
+// against the scene, each layer's size), so that what it returns can be indexed without
+// further checks. Anything else throws DecodeError.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <glm/glm.hpp>
+#include <memory>
+#include <span>
+#include <string>
+#include <variant>
+#include <vector>
+
+#include "error.h"
+#include "gbuffer.h"
+#include "scene_desc.h"
+
+namespace splitray::protocol {
+
+// Peers must speak the same version; Hello carries it.
+inline constexpr std::uint32_t kVersion = 1;
+// The most views one ViewState may hold.
+inline constexpr std::size_t kMaxViews = 64;
+
+enum class Role : std::uint8_t { Precompute = 0, Interact = 1 };
+
+// Sent first by both sides.
+struct Hello {
+  std::uint32_t protocol_version = kVersion;
+  Role role = Role::Precompute;
+  std::uint64_t scene_hash = 0;
+  std::string name;  // for logs
+
+  bool operator==(const Hello&) const = default;
+};
+
+struct View {
+  std::uint32_t id = 0;
+  Camera camera;
+  int width = 0, height = 0;
+
+  bool operator==(const View&) const = default;
+};
+
+// The interact node's whole state, sent whole on every change with a higher version.
+struct ViewStateMsg {
+  std::uint64_t version = 0;
+  std::vector<View> views;            // ids unique
+  std::vector<ObjectId> selection;    // O: sorted, no duplicates
+  std::vector<glm::mat4> transforms;  // of every object, by id
+  int depth = 1;                      // 0..kMaxSplitDepth
+
+  bool operator==(const ViewStateMsg&) const = default;
+};
+
+// A G-buffer of one view for the ViewState of `state_version`. A decoded one has its
+// gbuffer->state.selection and .transforms empty: the receiver fills them in from the
+// ViewState it sent with that version (the frame does not repeat them).
+struct FrameMsg {
+  std::uint64_t state_version = 0;
+  std::uint32_t view_id = 0;
+  float compute_ms = 0.0f;
+  std::uint64_t sent_ns = 0;  // sender's steady clock
+  std::shared_ptr<const GBuffer> gbuffer;
+};
+
+struct Heartbeat {
+  std::uint64_t seq = 0;
+  std::uint64_t sent_ns = 0;  // sender's steady clock
+
+  bool operator==(const Heartbeat&) const = default;
+};
+
+// The right to send `frames` more frames.
+struct Credit {
+  std::uint32_t frames = 0;
+
+  bool operator==(const Credit&) const = default;
+};
+
+// Counters since the session began.
+struct Stats {
+  std::uint64_t sent_ns = 0;
+  std::uint64_t received = 0;         // messages received
+  std::uint64_t dropped_invalid = 0;  // of those, refused by decode()
+  std::uint64_t frames_sent = 0;
+  std::uint64_t frames_skipped = 0;  // computed but not sent (no credit, or superseded)
+  std::uint64_t frames_received = 0;
+  std::uint64_t bytes_sent = 0;
+  std::uint64_t bytes_received = 0;
+  std::uint64_t precomputes = 0;
+  float last_compute_ms = 0.0f;
+
+  bool operator==(const Stats&) const = default;
+};
+
+// ErrorMsg::code values (README lists them too).
+enum class ErrorCode : std::uint32_t {
+  Other = 0,
+  Malformed = 1,     // a message failed to decode
+  WrongVersion = 2,  // Hello's protocol_version differs
+  WrongScene = 3,    // Hello's scene_hash differs
+  Inconsistent = 4,  // a message decoded but contradicts the session (sizes, ids)
+  Internal = 5,      // the sender failed on its own (a precompute threw)
+};
+
+struct ErrorMsg {
+  std::uint32_t code = 0;
+  std::string message;
+
+  bool operator==(const ErrorMsg&) const = default;
+};
+
+using Message = std::variant<Hello, ViewStateMsg, FrameMsg, Heartbeat, Credit, Stats, ErrorMsg>;
+
+// "hello", "view_state", "frame", "heartbeat", "credit", "stats", "error".
+const char* kind_name(const Message& message);
+
+enum class Compression { None, Lz4, Zstd };
+
+std::vector<std::uint8_t> encode(const Hello& m);
+std::vector<std::uint8_t> encode(const ViewStateMsg& m);
+std::vector<std::uint8_t> encode(const Heartbeat& m);
+std::vector<std::uint8_t> encode(const Credit& m);
+std::vector<std::uint8_t> encode(const Stats& m);
+std::vector<std::uint8_t> encode(const ErrorMsg& m);
+// The G-buffer's layers, each compressed with `compression` (lz4 at its default level,
+// zstd at level 1: a frame must leave soon). Layers that the compressor cannot take (over
+// 2 GiB) or that would not shrink go uncompressed. Its selection and transforms are not
+// sent. Throws splitray::Error if the G-buffer is inconsistent or too large for one message.
+std::vector<std::uint8_t> encode_frame(const GBuffer& gbuffer, std::uint64_t state_version,
+                                       std::uint32_t view_id, Compression compression, float compute_ms,
+                                       std::uint64_t sent_ns);
+std::vector<std::uint8_t> encode(const FrameMsg& m, Compression compression);
+
+// What decode() accepts. object_count, light_count and scene_hash are the receiver's scene's.
+struct Limits {
+  std::size_t max_message_bytes = std::size_t{256} << 20;
+  int max_width = 16384, max_height = 16384;
+  std::size_t object_count = 0;
+  int light_count = 0;
+  std::uint64_t scene_hash = 0;
+  // The most a frame's layers may take once decompressed.
+  std::size_t max_raw_bytes = std::size_t{4} << 30;
+};
+
+class DecodeError : public Error {
+ public:
+  enum class Kind {
+    Malformed,     // not a message: fails verification, truncated, bad compressed data
+    Oversized,     // over a limit on bytes or sizes
+    WrongVersion,  // a Hello of another protocol version
+    WrongScene,    // a Hello for another scene
+    Inconsistent,  // well-formed, but contradicts itself or the receiver's scene
+  };
+  DecodeError(Kind kind, const std::string& what) : Error(what), kind_(kind) {}
+  Kind kind() const { return kind_; }
+
+ private:
+  Kind kind_;
+};
+
+// "malformed", "oversized", "wrong_version", "wrong_scene", "inconsistent".
+const char* kind_name(DecodeError::Kind kind);
+// The ErrorMsg code to answer a refused message with.
+ErrorCode error_code(DecodeError::Kind kind);
+
+// Verifies and decodes one message; throws DecodeError with a one-line message naming
+// what is wrong. A frame's uncompressed layers are read in place, without a copy, when
+// `keep_alive` owns `bytes` and the layer is aligned for its type (the G-buffer then
+// keeps `keep_alive` in GBuffer::external, and the bytes must not change while it lives);
+// otherwise they are copied.
+Message decode(std::span<const std::uint8_t> bytes, const Limits& limits,
+               std::shared_ptr<const void> keep_alive = {});
+
+// A 64-bit FNV-1a hash of what both nodes must agree on about the scene: objects (names
+// and meshes), materials, lights, groups, ambient and background; not transforms (the
+// ViewState carries them) nor the camera. Stable across processes and runs.
+std::uint64_t scene_hash(const SceneDesc& scene);
+
+}  // namespace splitray::protocol

@@ -1,0 +1,144 @@
+#!/usr/bin/env python3
+"""A protocol client in Python, from the schema alone (flatc --python): it starts a
+precompute node, says hello, sends a view state, grants one credit and decodes the frame
+that comes back. Exits non-zero, with a line saying why, on anything unexpected.
+
+usage: python_client.py PRECOMPUTE_NODE GENERATED_PYTHON_DIR
+"""
+import signal
+import struct
+import subprocess
+import sys
+import tempfile
+import time
+
+import flatbuffers
+import zmq
+
+
+def fail(why):
+    print(f"python_client: {why}", file=sys.stderr)
+    sys.exit(1)
+
+
+def main():
+    node, generated = sys.argv[1], sys.argv[2]
+    sys.path.insert(0, generated)
+    from splitray.wire import (Body, Camera, Credit, Frame, Hello, Layer, Mat4, Message, Role, Vec3, View,
+                               ViewState)
+
+    out = subprocess.run([node, "--scene", "demo", "--scene-hash"], capture_output=True, text=True, check=True)
+    scene_hash, objects = out.stdout.split()
+    scene_hash, objects = int(scene_hash, 16), int(objects)
+
+    def message(body_type, build_body):
+        b = flatbuffers.Builder(1024)
+        body = build_body(b)
+        Message.Start(b)
+        Message.AddBodyType(b, body_type)
+        Message.AddBody(b, body)
+        b.Finish(Message.End(b), file_identifier=b"SRAY")
+        return bytes(b.Output())
+
+    def hello(b):
+        name = b.CreateString("python")
+        Hello.Start(b)
+        Hello.AddProtocolVersion(b, 1)
+        Hello.AddRole(b, Role.Role.Interact)
+        Hello.AddSceneHash(b, scene_hash)
+        Hello.AddName(b, name)
+        return Hello.End(b)
+
+    def view_state(b):
+        View.Start(b)
+        View.AddId(b, 0)
+        View.AddCamera(b, Camera.CreateCamera(b, 4.8, 3.0, 7.6, 0.0, 0.9, 0.0, 0.0, 1.0, 0.0, 45.0))
+        View.AddWidth(b, 64)
+        View.AddHeight(b, 36)
+        view = View.End(b)
+        ViewState.StartViewsVector(b, 1)
+        b.PrependUOffsetTRelative(view)
+        views = b.EndVector()
+        ViewState.StartSelectionVector(b, 0)
+        selection = b.EndVector()
+        # Identity transforms: the precompute node puts every object there.
+        ViewState.StartTransformsVector(b, objects)
+        for _ in range(objects):
+            Mat4.CreateMat4(b, [1.0 if r == c else 0.0 for c in range(4) for r in range(4)])
+        transforms = b.EndVector()
+        ViewState.Start(b)
+        ViewState.AddVersion(b, 1)
+        ViewState.AddViews(b, views)
+        ViewState.AddSelection(b, selection)
+        ViewState.AddTransforms(b, transforms)
+        ViewState.AddDepth(b, 1)
+        return ViewState.End(b)
+
+    def credit(b):
+        Credit.Start(b)
+        Credit.AddFrames(b, 1)
+        return Credit.End(b)
+
+    with tempfile.TemporaryDirectory() as tmp:
+        endpoint = f"ipc://{tmp}/link"
+        pre = subprocess.Popen([node, "--scene", "demo", "--listen", endpoint, "--compression", "none"],
+                               stderr=subprocess.DEVNULL)
+        ctx = zmq.Context()
+        sock = ctx.socket(zmq.DEALER)
+        sock.setsockopt(zmq.LINGER, 0)
+        sock.connect(endpoint)
+        try:
+            deadline = time.time() + 60
+            got_hello = False
+            frame = None
+            last_hello = 0.0
+            while time.time() < deadline and frame is None:
+                if not got_hello and time.time() - last_hello > 0.25:
+                    sock.send(message(Body.Body.Hello, hello))
+                    last_hello = time.time()
+                if not sock.poll(50):
+                    continue
+                data = sock.recv()
+                msg = Message.Message.GetRootAs(data, 0)
+                kind = msg.BodyType()
+                if kind == Body.Body.Hello and not got_hello:
+                    h = Hello.Hello()
+                    h.Init(msg.Body().Bytes, msg.Body().Pos)
+                    if h.ProtocolVersion() != 1 or h.SceneHash() != scene_hash:
+                        fail("the precompute node speaks another version or scene")
+                    got_hello = True
+                    sock.send(message(Body.Body.ViewState, view_state))
+                    sock.send(message(Body.Body.Credit, credit))
+                elif kind == Body.Body.Frame:
+                    frame = Frame.Frame()
+                    frame.Init(msg.Body().Bytes, msg.Body().Pos)
+            if frame is None:
+                fail("no frame within 60 s")
+            if (frame.StateVersion(), frame.Width(), frame.Height(), frame.Depth(), frame.Nodes()) != (1, 64, 36, 1, 3):
+                fail("the frame is not for the state sent")
+            layers = {}
+            for i in range(frame.LayersLength()):
+                layer = frame.Layers(i)
+                layers[layer.Name().decode()] = layer
+            for name, size in [("radiance", 64 * 36 * 12), ("primary_t", 64 * 36 * 4), ("object", 64 * 36 * 3 * 2)]:
+                layer = layers.get(name)
+                if layer is None or layer.RawBytes() != size or layer.DataLength() != size:
+                    fail(f"layer {name} missing or of the wrong size")
+            radiance = struct.unpack(f"<{64 * 36 * 3}f", layers["radiance"].DataAsNumpy().tobytes()
+                                     if hasattr(layers["radiance"], "DataAsNumpy") and False else
+                                     bytes(layers["radiance"].Data(j) for j in range(64 * 36 * 12)))
+            if not all(0.0 <= v < 100.0 for v in radiance) or max(radiance) <= 0.0:
+                fail("radiance out of range")
+            print(f"python_client: frame {frame.Width()}x{frame.Height()} with {len(layers)} layers decoded")
+        finally:
+            sock.close()
+            ctx.term()
+            pre.send_signal(signal.SIGTERM)
+            try:
+                pre.wait(10)
+            except subprocess.TimeoutExpired:
+                pre.kill()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,247 @@
+// Both nodes as real processes over real sockets and real shared memory: scripted
+// sessions whose exact frames equal the full trace, restarts of either node, bad
+// messages, and a link with latency. Every process a test starts is stopped at its end.
+#include <signal.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <thread>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "image.h"
+#include "messages.h"
+#include "scene_builders.h"
+#include "test_util.h"
+#include "zmq_link.h"
+
+namespace splitray {
+namespace {
+
+const std::string kInteract = SPLITRAY_INTERACT_NODE;
+const std::string kPrecompute = SPLITRAY_PRECOMPUTE_NODE;
+const std::string kProxy = SPLITRAY_DELAY_PROXY;
+constexpr const char* kSize = "80x45";
+
+// A script that selects the door, then moves it and the camera with many quiet frames in
+// between, so that the precompute node's frames have time to arrive.
+std::string door_script(int quiet) {
+  nlohmann::json frames = nlohmann::json::array();
+  auto pause = [&] {
+    for (int i = 0; i < quiet; ++i) frames.push_back(nlohmann::json::object());
+  };
+  frames.push_back({{"select", {"door"}}});
+  pause();
+  frames.push_back({{"rotate", {{"object", "door"}, {"axis", {0, 1, 0}}, {"deg", 25}, {"pivot", {0.7, 0.4, 0.9}}}}});
+  pause();
+  frames.push_back({{"camera", {{"eye", {5.2, 2.8, 7.2}}}}});
+  pause();
+  frames.push_back({{"translate", {{"object", "door"}, {"by", {0.05, 0.0, 0.1}}}}});
+  pause();
+  return nlohmann::json{{"frames", frames}}.dump();
+}
+
+std::string frame_file(const std::string& dir, int i) {
+  char name[32];
+  std::snprintf(name, sizeof name, "/frame_%04d.exr", i);
+  return dir + name;
+}
+
+nlohmann::json stats_of(const std::string& dir) { return nlohmann::json::parse(test::read_text(dir + "/stats.json")); }
+
+int count_source(const nlohmann::json& stats, const std::string& source) {
+  int n = 0;
+  for (const auto& f : stats["frames"]) n += f["source"] == source && f["mode"] == "split";
+  return n;
+}
+
+// Runs the script fully (the reference) and compares every frame of `dir` with it.
+void expect_frames_exact(const test::TempDir& tmp, const std::string& script, const std::string& dir, int frames) {
+  const std::string full = tmp.file("full");
+  const auto r = test::run_process({kInteract, "--headless", "--size", kSize, "--script", script, "--out", full,
+                                    "--mode", "full"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  for (int i = 0; i < frames; ++i)
+    EXPECT_LE(max_abs_diff(read_exr(frame_file(dir, i)), read_exr(frame_file(full, i))), 1e-4f) << "frame " << i;
+}
+
+std::vector<std::string> precompute_args(const std::string& endpoint, const std::string& shm = {}) {
+  std::vector<std::string> a = {kPrecompute, "--scene", "demo", "--listen", endpoint, "--threads", "1"};
+  if (!shm.empty()) a.insert(a.end(), {"--shm", shm});
+  return a;
+}
+
+std::vector<std::string> interact_args(const std::string& endpoint, const std::string& script, const std::string& out,
+                                       int min_frame_ms, const std::string& shm = {}) {
+  std::vector<std::string> a = {kInteract, "--headless", "--size", kSize, "--script", script, "--out", out,
+                                "--connect", endpoint, "--min-frame-ms", std::to_string(min_frame_ms)};
+  if (!shm.empty()) a.insert(a.end(), {"--shm", shm});
+  return a;
+}
+
+void stop(test::Background& p) {
+  p.signal(SIGTERM);
+  EXPECT_EQ(p.wait(10.0), 0) << p.err();
+}
+
+TEST(TwoProcess, TcpSessionFramesEqualTheFullTrace) {
+  test::TempDir tmp;
+  const std::string script = tmp.file("s.json"), out = tmp.file("tcp");
+  test::write_text(script, door_script(12));
+  const std::string endpoint = "tcp://127.0.0.1:" + std::to_string(test::free_port());
+  test::Background pre(precompute_args(endpoint));
+  const auto r = test::run_process(interact_args(endpoint, script, out, 40));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  stop(pre);
+  const auto stats = stats_of(out);
+  EXPECT_GT(count_source(stats, "tcp"), 10) << stats.dump();
+  expect_frames_exact(tmp, script, out, static_cast<int>(stats["frames"].size()));
+  EXPECT_NE(pre.err().find("joined"), std::string::npos) << pre.err();
+}
+
+TEST(TwoProcess, ShmSessionFramesEqualTheFullTrace) {
+  test::TempDir tmp;
+  const std::string script = tmp.file("s.json"), out = tmp.file("shm");
+  test::write_text(script, door_script(12));
+  const std::string endpoint = "ipc://" + tmp.file("link");
+  const std::string shm = "/splitray-test-" + std::to_string(::getpid());
+  {
+    test::Background pre(precompute_args(endpoint, shm));
+    const auto r = test::run_process(interact_args(endpoint, script, out, 40, shm));
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    stop(pre);
+  }
+  const auto stats = stats_of(out);
+  EXPECT_GT(count_source(stats, "shm"), 10) << stats.dump();
+  expect_frames_exact(tmp, script, out, static_cast<int>(stats["frames"].size()));
+  EXPECT_FALSE(std::filesystem::exists("/dev/shm" + shm)) << "the ring outlived its writer";
+}
+
+TEST(TwoProcess, PrecomputeNodeKilledAndRestartedMidScript) {
+  test::TempDir tmp;
+  const std::string script = tmp.file("s.json"), out = tmp.file("o");
+  test::write_text(script, door_script(20));
+  const std::string endpoint = "tcp://127.0.0.1:" + std::to_string(test::free_port());
+  auto pre = std::make_unique<test::Background>(precompute_args(endpoint));
+  test::Background inter(interact_args(endpoint, script, out, 40));
+  std::this_thread::sleep_for(std::chrono::milliseconds(1200));
+  pre->signal(SIGKILL);
+  EXPECT_EQ(pre->wait(5.0), -1);
+  std::this_thread::sleep_for(std::chrono::milliseconds(400));
+  pre = std::make_unique<test::Background>(precompute_args(endpoint));
+  ASSERT_EQ(inter.wait(120.0), 0) << inter.err();
+  stop(*pre);
+  const auto stats = stats_of(out);
+  const auto& frames = stats["frames"];
+  // After the restart the session is exact again: frames of the last part came over tcp.
+  int late_tcp = 0;
+  for (std::size_t i = frames.size() - 20; i < frames.size(); ++i) late_tcp += frames[i]["source"] == "tcp";
+  EXPECT_GT(late_tcp, 5) << stats.dump();
+  expect_frames_exact(tmp, script, out, static_cast<int>(frames.size()));
+}
+
+TEST(TwoProcess, InteractNodeRestartsAgainstARunningPrecomputeNode) {
+  test::TempDir tmp;
+  const std::string script = tmp.file("s.json");
+  test::write_text(script, door_script(8));
+  const std::string endpoint = "tcp://127.0.0.1:" + std::to_string(test::free_port());
+  test::Background pre(precompute_args(endpoint));
+  for (const char* run : {"a", "b"}) {
+    const auto r = test::run_process(interact_args(endpoint, script, tmp.file(run), 40));
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_GT(count_source(stats_of(tmp.file(run)), "tcp"), 5) << run;
+  }
+  EXPECT_TRUE(pre.running());
+  stop(pre);
+}
+
+TEST(TwoProcess, BadMessagesAreDroppedAndThePrecomputeNodeCarriesOn) {
+  test::TempDir tmp;
+  const std::string endpoint = "tcp://127.0.0.1:" + std::to_string(test::free_port());
+  test::Background pre(precompute_args(endpoint));
+  {
+    protocol::DealerLink raw(endpoint);
+    const auto demo_hash = protocol::scene_hash(demo_scene());
+    const auto hello = protocol::encode(protocol::Hello{protocol::kVersion, protocol::Role::Interact, demo_hash, "t"});
+    // Until the link is up, sends are dropped: repeat the first until it is logged.
+    const std::vector<std::uint8_t> garbage = {1, 2, 3};
+    for (int attempt = 0; attempt < 200 && pre.err().find("dropped") == std::string::npos; ++attempt) {
+      raw.send(garbage);
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    const std::vector<std::vector<std::uint8_t>> bad = {
+        std::vector<std::uint8_t>(hello.begin(), hello.begin() + 9),  // truncated
+        protocol::encode(protocol::Hello{protocol::kVersion + 1, protocol::Role::Interact, demo_hash, "t"}),
+        protocol::encode(protocol::Hello{protocol::kVersion, protocol::Role::Interact, demo_hash ^ 1, "t"}),
+        std::vector<std::uint8_t>((256u << 20) + 1, 0x5a),  // oversized
+    };
+    for (const auto& b : bad) raw.send(b);
+    for (int i = 0; i < 250 && pre.err().find("oversized") == std::string::npos; ++i)
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  }
+  ASSERT_TRUE(pre.running()) << pre.err();
+  // A real session still works.
+  const std::string script = tmp.file("s.json"), out = tmp.file("o");
+  test::write_text(script, door_script(8));
+  const auto r = test::run_process(interact_args(endpoint, script, out, 40));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_GT(count_source(stats_of(out), "tcp"), 5);
+  stop(pre);
+  const std::string log = pre.err();
+  EXPECT_NE(log.find("dropped"), std::string::npos) << log;
+  EXPECT_NE(log.find("refused"), std::string::npos) << log;
+}
+
+TEST(TwoProcess, InteractNodeSurvivesAPeerThatSendsGarbage) {
+  test::TempDir tmp;
+  const std::string endpoint = "tcp://127.0.0.1:" + std::to_string(test::free_port());
+  protocol::RouterLink fake(endpoint);
+  const std::string script = tmp.file("s.json"), out = tmp.file("o");
+  test::write_text(script, door_script(10));
+  test::Background inter(interact_args(endpoint, script, out, 20));
+  int answered = 0;
+  const auto hello_wrong_scene =
+      protocol::encode(protocol::Hello{protocol::kVersion, protocol::Role::Precompute, 42, "fake"});
+  while (inter.running()) {
+    auto msg = fake.receive(std::chrono::milliseconds(20));
+    if (!msg) continue;
+    ++answered;
+    fake.send(msg->peer, std::vector<std::uint8_t>{0xde, 0xad, 0xbe, 0xef});
+    fake.send(msg->peer, hello_wrong_scene);
+  }
+  EXPECT_EQ(inter.wait(1.0), 0) << inter.err();
+  EXPECT_GT(answered, 0);
+  EXPECT_NE(inter.err().find("dropped"), std::string::npos) << inter.err();
+  EXPECT_NE(inter.err().find("scene"), std::string::npos) << inter.err();
+  // Without a usable precompute node every frame is its own full trace: still exact.
+  expect_frames_exact(tmp, script, out, static_cast<int>(stats_of(out)["frames"].size()));
+}
+
+TEST(TwoProcess, LinkWithLatency) {
+  for (int delay : {50, 150}) {
+    test::TempDir tmp;
+    const std::string script = tmp.file("s.json"), out = tmp.file("o");
+    test::write_text(script, door_script(14));
+    const int pre_port = test::free_port();
+    test::Background pre(precompute_args("tcp://127.0.0.1:" + std::to_string(pre_port)));
+    const int proxy_port = test::free_port();
+    test::Background proxy({kProxy, "--listen", std::to_string(proxy_port), "--to", std::to_string(pre_port),
+                            "--delay-ms", std::to_string(delay), "--max-seconds", "120"});
+    const auto r = test::run_process(interact_args("tcp://127.0.0.1:" + std::to_string(proxy_port), script, out, 40));
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    stop(pre);
+    const auto stats = stats_of(out);
+    double max_age = 0.0;
+    for (const auto& f : stats["frames"])
+      if (f["source"] == "tcp") max_age = std::max(max_age, f["frame_age_ms"].get<double>());
+    EXPECT_GT(count_source(stats, "tcp"), 3) << "delay " << delay << ": " << stats.dump();
+    EXPECT_GE(max_age, delay) << "delay " << delay;
+    expect_frames_exact(tmp, script, out, static_cast<int>(stats["frames"].size()));
+  }
+}
+
+}  // namespace
+}  // namespace splitray
