@@ -121,7 +121,7 @@ int main(int argc, char** argv) {
         rays_json(split.o_tests).c_str(), rays_json(split.retraced).c_str(),
         static_cast<unsigned long long>(split.rebuilt), static_cast<unsigned long long>(split.updated_pixels),
         static_cast<unsigned long long>(split.tested_pixels), static_cast<unsigned long long>(split.tiles_tested),
-        g->tiles.size());
+        g->tiles());
     return 0;
   } catch (const std::exception& e) {
     std::cerr << "frame_bench: " << e.what() << '\n';

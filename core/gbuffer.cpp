@@ -68,8 +68,8 @@ double GBuffer::bytes_per_pixel() const {
   if (pixels() == 0) return 0.0;
   std::size_t bytes = radiance.size() * sizeof(glm::vec3) + primary_t.size() * sizeof(float) +
                       object.size() * sizeof(std::uint16_t) + visible.size() * sizeof(std::uint16_t) +
-                      dir_oct.size() * sizeof(std::uint32_t) + t_half.size() * sizeof(std::uint16_t);
-  for (const TileBounds& t : tiles) bytes += sizeof(TileBounds) + t.shadow.size() * sizeof(Beam);
+                      dir_oct.size() * sizeof(std::uint32_t) + t_half.size() * sizeof(std::uint16_t) +
+                      tile_beams.size_bytes();
   return static_cast<double>(bytes) / static_cast<double>(pixels());
 }
 

@@ -18,6 +18,7 @@
 #include <cstdint>
 #include <memory>
 #include <span>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
@@ -94,12 +95,8 @@ struct Beam {
 // directional light, unbounded.
 void add_shadow_ray(Beam& beam, const Light& light, const glm::vec3& origin);
 
-// Conservative bounds of one tile's stored secondary and shadow rays (not its primaries,
-// which O's screen rectangle covers).
-struct TileBounds {
-  Beam secondary;            // every reflected and refracted segment
-  std::vector<Beam> shadow;  // per light, its R-visible shadow rays
-};
+// A beam is 19 floats, as on the wire, so that received tile bounds are used in place.
+static_assert(sizeof(Beam) == 19 * sizeof(float) && std::is_trivially_copyable_v<Beam>);
 
 // The per-pixel layers' memory, when a G-buffer owns it (the precompute's).
 struct GBufferLayers {
@@ -107,6 +104,7 @@ struct GBufferLayers {
   Layer<float> primary_t;
   Layer<std::uint16_t> object, visible, t_half;
   Layer<std::uint32_t> dir_oct;
+  Layer<Beam> tile_beams;
 };
 
 // The layers are views: into its own GBufferLayers, or into memory that `external`
@@ -126,12 +124,22 @@ struct GBuffer {
   std::span<const std::uint16_t> visible;   //  2 B/px per node: R-visible lights
   std::span<const std::uint32_t> dir_oct;   //  4 B/px per secondary node: [(node-1) * pixels + pixel]
   std::span<const std::uint16_t> t_half;    //  2 B/px per secondary node
-  std::vector<TileBounds> tiles;            // per 16x16 tile (about 1 B/px with 2 lights)
+  // Conservative bounds of each 16x16 tile's stored secondary and shadow rays (not its
+  // primaries, which O's screen rectangle covers): per tile, beams_per_tile() beams,
+  // [0] for every reflected and refracted segment, [1 + l] for the R-visible shadow rays
+  // to light l. About 1 B/px with 2 lights.
+  std::span<const Beam> tile_beams;
+  int light_count = 0;
 
   std::shared_ptr<GBufferLayers> layers;    // owned memory, or null
   std::shared_ptr<const void> external;     // memory of a received frame, or null
 
   std::size_t pixels() const { return radiance.size(); }
+  std::size_t tiles() const { return static_cast<std::size_t>(tiles_x) * tiles_y; }
+  int beams_per_tile() const { return 1 + light_count; }
+  std::span<const Beam> tile(std::size_t t) const {
+    return tile_beams.subspan(t * beams_per_tile(), static_cast<std::size_t>(beams_per_tile()));
+  }
   int width() const { return state.width; }
   int height() const { return state.height; }
   std::size_t at(int node, std::size_t pixel) const { return static_cast<std::size_t>(node) * pixels() + pixel; }

@@ -15,7 +15,7 @@ struct RecordPixel {
   const Scene& scene;
   const GBuffer& g;
   GBufferLayers& out;
-  TileBounds& tile;
+  Beam* tile;  // the pixel's tile's beams: [0] secondary, [1 + l] shadow rays to light l
   std::size_t p;
 
   void miss(int node, const Ray& ray) {
@@ -26,7 +26,7 @@ struct RecordPixel {
     }
     out.dir_oct[g.at_secondary(node, p)] = encode_oct(ray.dir);
     out.t_half[g.at_secondary(node, p)] = encode_half(std::numeric_limits<float>::infinity());
-    tile.secondary.add(ray.org, ray.dir, std::numeric_limits<float>::infinity());
+    tile[0].add(ray.org, ray.dir, std::numeric_limits<float>::infinity());
   }
 
   void hit(int node, const Ray& ray, const Hit& hit, const SurfaceHit& surface, const LocalShading&,
@@ -38,11 +38,11 @@ struct RecordPixel {
     } else {
       out.dir_oct[g.at_secondary(node, p)] = encode_oct(ray.dir);
       out.t_half[g.at_secondary(node, p)] = encode_half(hit.t);
-      tile.secondary.add(ray.org, ray.dir, hit.t);
+      tile[0].add(ray.org, ray.dir, hit.t);
     }
     const glm::vec3 origin = shadow_origin(scene, surface);
     for (int l = 0; visible >> l; ++l)
-      if ((visible >> l) & 1u) add_shadow_ray(tile.shadow[l], scene.lights()[l], origin);
+      if ((visible >> l) & 1u) add_shadow_ray(tile[1 + l], scene.lights()[l], origin);
   }
 };
 
@@ -90,7 +90,9 @@ std::shared_ptr<GBuffer> precompute(Scene& scene, const Camera& camera, int widt
   g->t_half = out.t_half;
   g->tiles_x = (width + kTileSize - 1) / kTileSize;
   g->tiles_y = (height + kTileSize - 1) / kTileSize;
-  g->tiles.assign(static_cast<std::size_t>(g->tiles_x) * g->tiles_y, TileBounds{});
+  g->light_count = static_cast<int>(scene.lights().size());
+  out.tile_beams.resize(g->tiles() * g->beams_per_tile());
+  g->tile_beams = out.tile_beams;
 
   std::vector<ObjectId> rest;
   for (ObjectId id = 0; id < scene.object_count(); ++id)
@@ -99,13 +101,13 @@ std::shared_ptr<GBuffer> precompute(Scene& scene, const Camera& camera, int widt
   const Tracer tracer(scene, r_set, depth);
   const CameraRays rays(camera, width, height);
   const float margin = kCullEpsilons * scene.epsilon();
-  const std::size_t light_count = scene.lights().size();
 
   tbb::enumerable_thread_specific<RayCounts> local;
   for_each_tile(width, height, [&](int x0, int y0, int x1, int y1) {
     RayCounts& c = local.local();
-    TileBounds& tile = g->tiles[static_cast<std::size_t>(y0 / kTileSize) * g->tiles_x + x0 / kTileSize];
-    tile.shadow.resize(light_count);
+    const std::size_t t = static_cast<std::size_t>(y0 / kTileSize) * g->tiles_x + x0 / kTileSize;
+    Beam* tile = &out.tile_beams[t * g->beams_per_tile()];
+    std::fill(tile, tile + g->beams_per_tile(), Beam{});
     for (int y = y0; y < y1; ++y)
       for (int x = x0; x < x1; ++x) {
         const std::size_t p = static_cast<std::size_t>(y) * width + x;
@@ -124,8 +126,7 @@ std::shared_ptr<GBuffer> precompute(Scene& scene, const Camera& camera, int widt
         out.radiance[p] = tracer.shade_node(ray, intersect(r_set.handle(), ray), 0, 0, c, record);
       }
     // The stored segments are exact; the margin covers the rounding of their end points.
-    tile.secondary.widen(margin, 1e-6f);
-    for (Beam& b : tile.shadow) b.widen(margin, 1e-6f);
+    for (int b = 0; b < g->beams_per_tile(); ++b) tile[b].widen(margin, 1e-6f);
   });
   scene.release_set(r_set);
   if (counts)

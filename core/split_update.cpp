@@ -158,7 +158,7 @@ void SplitFrame::reset(std::shared_ptr<const GBuffer> gbuffer) {
   if (frame_.width() != g_->width() || frame_.height() != g_->height()) frame_ = Image(g_->width(), g_->height());
   std::copy(g_->radiance.begin(), g_->radiance.end(), frame_.pixels().begin());
   classes_.assign(g_->pixels(), PixelClass::Reused);
-  dirty_.resize(g_->tiles.size());
+  dirty_.resize(g_->tiles());
   for (auto& d : dirty_) d.clear();
 }
 
@@ -214,9 +214,8 @@ UpdateStats SplitFrame::update() {
     if (o_box.empty()) return;
 
     const bool in_rect = x0 <= rx1 && x1 - 1 >= rx0 && y0 <= ry1 && y1 - 1 >= ry0;
-    const TileBounds& tb = g.tiles[tile];
-    bool rays_may_change = tb.secondary.may_hit(o_box);
-    for (const Beam& b : tb.shadow) rays_may_change = rays_may_change || b.may_hit(o_box);
+    bool rays_may_change = false;
+    for (const Beam& b : g.tile(tile)) rays_may_change = rays_may_change || b.may_hit(o_box);
     if (!in_rect && !rays_may_change) return;
     ++stats.tiles_tested;
 

@@ -82,26 +82,6 @@ FrameShape shape_of(int width, int height, int nodes, std::size_t lights) {
           static_cast<std::size_t>(tx) * static_cast<std::size_t>(ty), lights};
 }
 
-float* put_bounds(float* f, const Bounds& b) {
-  for (int i = 0; i < 3; ++i) *f++ = b.lo[i];
-  for (int i = 0; i < 3; ++i) *f++ = b.hi[i];
-  return f;
-}
-float* put_beam(float* f, const Beam& b) {
-  f = put_bounds(put_bounds(put_bounds(f, b.origin), b.dir), b.box);
-  *f++ = b.tmax;
-  return f;
-}
-const float* get_bounds(const float* f, Bounds& b) {
-  for (int i = 0; i < 3; ++i) b.lo[i] = *f++;
-  for (int i = 0; i < 3; ++i) b.hi[i] = *f++;
-  return f;
-}
-const float* get_beam(const float* f, Beam& b) {
-  f = get_bounds(get_bounds(get_bounds(f, b.origin), b.dir), b.box);
-  b.tmax = *f++;
-  return f;
-}
 
 template <class T>
 std::span<const std::uint8_t> as_bytes_of(std::span<const T> s) {
@@ -467,13 +447,13 @@ FrameMsg decode_frame(const wire::Frame& f, const Limits& limits, std::shared_pt
   place(in[kVisible], g->visible, own.visible, in_place);
   place(in[kDirOct], g->dir_oct, own.dir_oct, in_place);
   place(in[kTHalf], g->t_half, own.t_half, in_place);
-  Layer<float> tile_floats(in[kTiles].raw / sizeof(float));
-  in[kTiles].dst = reinterpret_cast<std::uint8_t*>(tile_floats.data());
+  place(in[kTiles], g->tile_beams, own.tile_beams, in_place);
+  g->light_count = static_cast<int>(shape.lights);
   bool any_in_place = false;
   for (const LayerIn& l : in) any_in_place = any_in_place || !l.dst;
   if (any_in_place) g->external = std::move(keep_alive);
   bool any_owned = false;
-  for (int i = 0; i < kTiles; ++i) any_owned = any_owned || in[i].dst;
+  for (const LayerIn& l : in) any_owned = any_owned || l.dst;
   if (!any_owned) g->layers.reset();
 
   // The big layers are independent: decompress them side by side.
@@ -530,14 +510,8 @@ FrameMsg decode_frame(const wire::Frame& f, const Limits& limits, std::shared_pt
          what + ": pixel (" + std::to_string(p % width) + ", " + std::to_string(p / width) + ") has " + why);
   }
 
-  g->tiles.resize(shape.tiles);
-  const float* t = tile_floats.data();
-  for (std::size_t i = 0; i < shape.tiles; ++i) {
-    TileBounds& tile = g->tiles[i];
-    t = get_beam(t, tile.secondary);
-    tile.shadow.resize(shape.lights);
-    for (Beam& b : tile.shadow) t = get_beam(t, b);
-  }
+  const std::span<const float> tile_floats{reinterpret_cast<const float*>(g->tile_beams.data()),
+                                           g->tile_beams.size() * kBeamFloats};
   for (float v : tile_floats)
     if (std::isnan(v)) fail(Kind::Inconsistent, what + ": tile bounds hold NaN");
 
@@ -669,7 +643,7 @@ std::vector<std::uint8_t> encode_frame(const GBuffer& g, std::uint64_t state_ver
   if (width <= 0 || height <= 0 || depth < 0 || depth > kMaxSplitDepth || g.nodes != node_count(depth))
     throw Error("cannot encode a G-buffer of size " + std::to_string(width) + "x" + std::to_string(height) +
                 " depth " + std::to_string(depth) + " with " + std::to_string(g.nodes) + " nodes");
-  const std::size_t lights = g.tiles.empty() ? 0 : g.tiles.front().shadow.size();
+  const std::size_t lights = static_cast<std::size_t>(std::max(0, g.light_count));
   const FrameShape shape = shape_of(width, height, g.nodes, lights);
   const std::array<std::size_t, kLayerCount> have{
       g.radiance.size_bytes(),
@@ -678,20 +652,12 @@ std::vector<std::uint8_t> encode_frame(const GBuffer& g, std::uint64_t state_ver
       g.visible.size_bytes(),
       g.dir_oct.size_bytes(),
       g.t_half.size_bytes(),
-      g.tiles.size() * (1 + lights) * kBeamFloats * sizeof(float)};
-  bool ok = g.tiles.size() == shape.tiles && lights <= static_cast<std::size_t>(kMaxLights) &&
+      g.tile_beams.size_bytes()};
+  bool ok = g.tiles() == shape.tiles && lights <= static_cast<std::size_t>(kMaxLights) &&
             g.tiles_x == (width + kTileSize - 1) / kTileSize &&
             g.tiles_y == (height + kTileSize - 1) / kTileSize;
-  for (const TileBounds& t : g.tiles) ok = ok && t.shadow.size() == lights;
   for (int i = 0; i < kLayerCount; ++i) ok = ok && have[i] == shape.raw_bytes(i);
   if (!ok) throw Error("cannot encode an inconsistent G-buffer (layer or tile sizes do not match its size)");
-
-  Layer<float> tile_floats(shape.raw_bytes(kTiles) / sizeof(float));
-  float* t = tile_floats.data();
-  for (const TileBounds& tile : g.tiles) {
-    t = put_beam(t, tile.secondary);
-    for (const Beam& b : tile.shadow) t = put_beam(t, b);
-  }
 
   std::array<Packed, kLayerCount> packed;
   packed[kRadiance].raw = as_bytes_of(g.radiance);
@@ -700,7 +666,8 @@ std::vector<std::uint8_t> encode_frame(const GBuffer& g, std::uint64_t state_ver
   packed[kVisible].raw = as_bytes_of(g.visible);
   packed[kDirOct].raw = as_bytes_of(g.dir_oct);
   packed[kTHalf].raw = as_bytes_of(g.t_half);
-  packed[kTiles].raw = as_bytes_of(std::span<const float>(tile_floats));
+  // A Beam is its 19 wire floats in order: origin, dir, box (lo then hi each), tmax.
+  packed[kTiles].raw = as_bytes_of(g.tile_beams);
   tbb::parallel_for(0, static_cast<int>(kLayerCount), [&](int i) { pack(packed[i], compression); });
 
   std::size_t size = 1024;

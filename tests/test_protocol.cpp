@@ -170,20 +170,8 @@ void expect_same_layers(const GBuffer& a, const GBuffer& b) {
   EXPECT_TRUE(same(a.visible, b.visible));
   EXPECT_TRUE(same(a.dir_oct, b.dir_oct));
   EXPECT_TRUE(same(a.t_half, b.t_half));
-  ASSERT_EQ(a.tiles.size(), b.tiles.size());
-  auto same_beam = [](const Beam& x, const Beam& y) {
-    return std::memcmp(&x.origin, &y.origin, sizeof(Bounds)) == 0 &&
-           std::memcmp(&x.dir, &y.dir, sizeof(Bounds)) == 0 &&
-           std::memcmp(&x.box, &y.box, sizeof(Bounds)) == 0 &&
-           std::memcmp(&x.tmax, &y.tmax, sizeof(float)) == 0;
-  };
-  for (std::size_t i = 0; i < a.tiles.size(); ++i) {
-    EXPECT_TRUE(same_beam(a.tiles[i].secondary, b.tiles[i].secondary)) << "tile " << i;
-    ASSERT_EQ(a.tiles[i].shadow.size(), b.tiles[i].shadow.size());
-    for (std::size_t l = 0; l < a.tiles[i].shadow.size(); ++l)
-      EXPECT_TRUE(same_beam(a.tiles[i].shadow[l], b.tiles[i].shadow[l])) << "tile " << i << " light " << l;
-  }
-  EXPECT_EQ(a.nodes, b.nodes);
+  EXPECT_TRUE(same(a.tile_beams, b.tile_beams));
+  EXPECT_EQ(a.light_count, b.light_count);
   EXPECT_EQ(a.tiles_x, b.tiles_x);
   EXPECT_EQ(a.tiles_y, b.tiles_y);
   EXPECT_EQ(a.state.camera, b.state.camera);
@@ -393,10 +381,7 @@ RawFrame raw_frame(const GBuffer& g, std::uint32_t light_count) {
     put(tiles, b.box);
     tiles.push_back(b.tmax);
   };
-  for (const TileBounds& t : g.tiles) {
-    beam(t.secondary);
-    for (const Beam& b : t.shadow) beam(b);
-  }
+  for (const Beam& b : g.tile_beams) beam(b);
   f.layers.push_back(raw_layer("tiles", 0, std::span<const float>(tiles)));
   return f;
 }
@@ -576,7 +561,7 @@ bool survive(const Bytes& bytes, const Limits& limits) {
       EXPECT_EQ(g.pixels(), n);
       EXPECT_EQ(g.object.size(), n * g.nodes);
       EXPECT_EQ(g.dir_oct.size(), n * (g.nodes - 1));
-      EXPECT_EQ(g.tiles.size(), static_cast<std::size_t>(g.tiles_x) * g.tiles_y);
+      EXPECT_EQ(g.tiles(), static_cast<std::size_t>(g.tiles_x) * g.tiles_y);
     }
     return true;
   } catch (const DecodeError& e) {

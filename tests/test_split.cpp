@@ -223,7 +223,8 @@ TEST(GBufferLayout, BytesPerPixelAndNodes) {
   EXPECT_LT(g->bytes_per_pixel(), 42.0);
   EXPECT_EQ(g->object.size(), 3u * 64 * 48);
   EXPECT_EQ(g->dir_oct.size(), 2u * 64 * 48);
-  EXPECT_EQ(g->tiles.size(), 4u * 3u);
+  EXPECT_EQ(g->tiles(), 4u * 3u);
+  EXPECT_EQ(g->tile_beams.size(), 4u * 3u * 3u);  // secondary + 2 lights per tile
   EXPECT_THROW(precompute(scene, scene.camera(), 8, 8, kMaxSplitDepth + 1, {}), Error);
 }
 
