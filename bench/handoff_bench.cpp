@@ -50,7 +50,7 @@ int main(int argc, char** argv) {
       std::vector<std::uint8_t> bytes;
       for (int f = 0; f < std::max(3, opt.frames / 3); ++f) {
         auto t0 = Clock::now();
-        bytes = protocol::encode_frame(*g, 1, 0, c, 0.0f, 0);
+        bytes = protocol::encode_frame(*g, 1, 0, c, 0.0f, 0, std::move(bytes));
         enc.push_back(ms_since(t0));
         t0 = Clock::now();
         const auto msg = protocol::decode(bytes, limits);

@@ -235,7 +235,8 @@ class Service {
       ready.serial = ++ready_serial_;
       ready.state_version = s.version;
       ready.bytes = protocol::encode_frame(*recycle, s.version, view.id,
-                                           ring_name() ? protocol::Compression::None : options_.compression, ms, now_ns());
+                                           ring_name() ? protocol::Compression::None : options_.compression, ms, now_ns(),
+                                           std::move(ready.bytes));
       ++frames_computed_;
     }
     computed_serial_ = serial;

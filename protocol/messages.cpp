@@ -202,7 +202,17 @@ Camera from_wire(const wire::Camera& c) {
 // of a frame's size costs its page faults, as much as compressing it, so there is one.
 class VectorAllocator : public fb::Allocator {
  public:
-  std::uint8_t* allocate(std::size_t size) override { return buffers_.emplace_back(size).data(); }
+  VectorAllocator() = default;
+  // `spare`, an earlier message's buffer, serves the first allocation it is big enough
+  // for: its pages are already mapped (fresh ones cost more than the encoding).
+  explicit VectorAllocator(std::vector<std::uint8_t> spare) : spare_(std::move(spare)) {}
+  std::uint8_t* allocate(std::size_t size) override {
+    if (spare_.capacity() >= size) {
+      spare_.resize(std::max(spare_.size(), size));
+      return buffers_.emplace_back(std::move(spare_)).data();
+    }
+    return buffers_.emplace_back(size).data();
+  }
   void deallocate(std::uint8_t* p, std::size_t) override {
     std::erase_if(buffers_, [p](const std::vector<std::uint8_t>& b) { return b.data() == p; });
   }
@@ -221,6 +231,7 @@ class VectorAllocator : public fb::Allocator {
 
  private:
   std::vector<std::vector<std::uint8_t>> buffers_;
+  std::vector<std::uint8_t> spare_;
 };
 
 template <class T>
@@ -638,7 +649,8 @@ std::vector<std::uint8_t> encode(const ErrorMsg& m) {
 }
 
 std::vector<std::uint8_t> encode_frame(const GBuffer& g, std::uint64_t state_version, std::uint32_t view_id,
-                                       Compression compression, float compute_ms, std::uint64_t sent_ns) {
+                                       Compression compression, float compute_ms, std::uint64_t sent_ns,
+                                       std::vector<std::uint8_t> reuse) {
   const int width = g.width(), height = g.height(), depth = g.state.depth;
   if (width <= 0 || height <= 0 || depth < 0 || depth > kMaxSplitDepth || g.nodes != node_count(depth))
     throw Error("cannot encode a G-buffer of size " + std::to_string(width) + "x" + std::to_string(height) +
@@ -674,7 +686,7 @@ std::vector<std::uint8_t> encode_frame(const GBuffer& g, std::uint64_t state_ver
   for (const Packed& p : packed) size += p.bytes().size() + 64;
   if (size >= FLATBUFFERS_MAX_BUFFER_SIZE)
     throw Error("frame too large for one message: " + std::to_string(size) + " bytes");
-  VectorAllocator allocator;  // outlives the builder, which returns its memory to it
+  VectorAllocator allocator(std::move(reuse));  // outlives the builder, which returns its memory to it
   fb::FlatBufferBuilder b(size, &allocator);
   std::vector<fb::Offset<wire::Layer>> layers;
   for (int i = 0; i < kLayerCount; ++i) {

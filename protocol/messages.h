@@ -134,9 +134,10 @@ std::vector<std::uint8_t> encode(const ErrorMsg& m);
 // zstd at level 1: a frame must leave soon). Layers that the compressor cannot take (over
 // 2 GiB) or that would not shrink go uncompressed. Its selection and transforms are not
 // sent. Throws splitray::Error if the G-buffer is inconsistent or too large for one message.
+// `reuse`: an earlier frame's bytes, whose memory the new frame takes over.
 std::vector<std::uint8_t> encode_frame(const GBuffer& gbuffer, std::uint64_t state_version,
                                        std::uint32_t view_id, Compression compression, float compute_ms,
-                                       std::uint64_t sent_ns);
+                                       std::uint64_t sent_ns, std::vector<std::uint8_t> reuse = {});
 std::vector<std::uint8_t> encode(const FrameMsg& m, Compression compression);
 
 // What decode() accepts. object_count, light_count and scene_hash are the receiver's scene's.
