@@ -15,6 +15,7 @@ packages=(
   liblz4-dev libzstd-dev
   libgtest-dev
   python3-flatbuffers python3-zmq
+  iproute2
 )
 
 missing=()

@@ -245,3 +245,46 @@ TEST(TwoProcess, LinkWithLatency) {
 
 }  // namespace
 }  // namespace splitray
+
+namespace splitray {
+namespace {
+
+// Runs a command, quietly; true if it exited 0.
+bool sh(const std::vector<std::string>& argv) { return test::run_process(argv, {}, 30.0).exit_code == 0; }
+
+// A network namespace of the test's own, loopback only, removed at the end.
+struct Namespace {
+  std::string name = "splitray-test-" + std::to_string(::getpid());
+  bool made = false;
+  Namespace() { made = ::geteuid() == 0 && sh({"/usr/sbin/ip", "netns", "add", name}); }
+  ~Namespace() {
+    if (made) sh({"/usr/sbin/ip", "netns", "del", name});
+  }
+  std::vector<std::string> exec(std::vector<std::string> argv) const {
+    argv.insert(argv.begin(), {"/usr/sbin/ip", "netns", "exec", name});
+    return argv;
+  }
+};
+
+TEST(TwoProcess, BandwidthLimitedLinkInANamespace) {
+  Namespace ns;
+  if (!ns.made) GTEST_SKIP() << "needs root and ip netns";
+  // tbf limits loopback inside the namespace; its burst must exceed the 64 KiB MTU.
+  ASSERT_TRUE(sh(ns.exec({"/usr/sbin/ip", "link", "set", "lo", "up"})));
+  ASSERT_TRUE(sh(ns.exec({"/usr/sbin/tc", "qdisc", "add", "dev", "lo", "root", "tbf", "rate", "200mbit", "burst",
+                          "256kb", "latency", "100ms"})));
+  test::TempDir tmp;
+  const std::string script = tmp.file("s.json"), out = tmp.file("o");
+  test::write_text(script, door_script(12));
+  const std::string endpoint = "tcp://127.0.0.1:" + std::to_string(test::free_port());
+  test::Background pre(ns.exec(precompute_args(endpoint)));
+  const auto r = test::run_process(ns.exec(interact_args(endpoint, script, out, 40)));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  stop(pre);
+  const auto stats = stats_of(out);
+  EXPECT_GT(count_source(stats, "tcp"), 10) << stats.dump();
+  expect_frames_exact(tmp, script, out, static_cast<int>(stats["frames"].size()));
+}
+
+}  // namespace
+}  // namespace splitray
