@@ -7,3 +7,6 @@ target_link_libraries(frame_bench PRIVATE splitray_core)
 
 add_executable(handoff_bench handoff_bench.cpp)
 target_link_libraries(handoff_bench PRIVATE splitray_protocol)
+
+add_executable(warp_bench warp_bench.cpp)
+target_link_libraries(warp_bench PRIVATE splitray_core)

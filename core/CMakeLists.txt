@@ -9,6 +9,7 @@ add_library(splitray_core
   obj_loader.cpp
   precompute.cpp
   split_update.cpp
+  warp.cpp
   query.cpp
   scene.cpp
   scene_builders.cpp

@@ -55,7 +55,11 @@ void add_shadow_ray(Beam& beam, const Light& light, const glm::vec3& origin) {
 
 bool ViewState::serves(const Scene& scene, const Camera& cam, int w, int h, int d,
                        const std::vector<ObjectId>& sel) const {
-  if (!(camera == cam) || width != w || height != h || depth != d || selection != sel) return false;
+  return camera == cam && serves_another_camera(scene, w, h, d, sel);
+}
+
+bool ViewState::serves_another_camera(const Scene& scene, int w, int h, int d, const std::vector<ObjectId>& sel) const {
+  if (width != w || height != h || depth != d || selection != sel) return false;
   if (transforms.size() != scene.object_count()) return false;
   for (ObjectId id = 0; id < scene.object_count(); ++id) {
     if (std::binary_search(selection.begin(), selection.end(), id)) continue;

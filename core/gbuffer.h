@@ -73,6 +73,9 @@ struct ViewState {
   // Whether a G-buffer of this state serves `scene` now, seen from `camera`.
   bool serves(const Scene& scene, const Camera& camera, int width, int height, int depth,
               const std::vector<ObjectId>& selection) const;
+  // The same but for the camera: a G-buffer that may be warped to another camera.
+  bool serves_another_camera(const Scene& scene, int width, int height, int depth,
+                             const std::vector<ObjectId>& selection) const;
 };
 
 // A bundle of ray segments, bounded conservatively: the points origin + s * dir for some

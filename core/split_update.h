@@ -46,6 +46,7 @@ class SplitFrame {
   const Image& image() const { return frame_; }
   const std::vector<PixelClass>& classes() const { return classes_; }
   const GBuffer* gbuffer() const { return g_.get(); }
+  const InstanceSet& o_set() const { return *o_set_; }
   // The figure 3a view: O's pixels, R's updated pixels, R's reused pixels in three colours.
   Image debug_image() const;
 

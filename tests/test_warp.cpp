@@ -1,0 +1,95 @@
+// Depth-image warping approximates, so its error is measured against the full trace.
+#include <glm/gtc/matrix_transform.hpp>
+#include <gtest/gtest.h>
+
+#include "precompute.h"
+#include "scene_builders.h"
+#include "split_update.h"
+#include "warp.h"
+
+namespace splitray {
+namespace {
+
+constexpr int kW = 160, kH = 90;
+
+Camera turned(const Camera& c, float deg) {
+  Camera out = c;
+  const glm::mat4 r = glm::rotate(glm::mat4(1.0f), glm::radians(deg), c.up);
+  out.target = c.eye + glm::vec3(r * glm::vec4(c.target - c.eye, 0.0f));
+  return out;
+}
+
+struct Fixture {
+  Scene scene{demo_scene()};
+  std::shared_ptr<GBuffer> g = precompute(scene, scene.camera(), kW, kH, 1, scene.desc().resolve("door"));
+  SplitFrame frame{scene, g};
+  Fixture() { frame.update(); }
+};
+
+TEST(Warp, TheSameCameraGivesTheSourceBack) {
+  Fixture f;
+  Warper warper(f.scene, 1, kW * kH);
+  Image out;
+  const WarpStats st = warper.warp(*f.g, f.frame.image(), f.frame.classes(), f.frame.o_set(), f.scene.camera(), out);
+  // Every pixel lands on itself; O's own pixels are traced again, exactly.
+  EXPECT_LE(max_abs_diff(out, f.frame.image()), 1e-4f);
+  EXPECT_EQ(st.filled, 0u);
+  EXPECT_GT(st.warped, static_cast<std::uint64_t>(kW * kH * 0.95));
+}
+
+TEST(Warp, ErrorGrowsWithTheTurnAndStaysBounded) {
+  Fixture f;
+  Warper warper(f.scene, 1, kW * kH);  // every hole traced
+  const Tracer full(f.scene, 1);
+  double last = std::numeric_limits<double>::infinity();
+  for (auto [deg, at_least] : {std::pair{1.0f, 30.0}, std::pair{5.0f, 25.0}}) {
+    const Camera c = turned(f.scene.camera(), deg);
+    Image out;
+    const WarpStats st = warper.warp(*f.g, f.frame.image(), f.frame.classes(), f.frame.o_set(), c, out);
+    const double db = psnr(out, full.render(c, kW, kH));
+    SCOPED_TRACE(deg);
+    EXPECT_GT(st.holes, 0u);  // the new strip at the screen's edge at least
+    EXPECT_EQ(st.retraced, st.holes);
+    EXPECT_GT(db, at_least);  // view-dependent shading on warped pixels is the error
+    EXPECT_LE(db, last);
+    last = db;
+  }
+}
+
+TEST(Warp, BudgetLimitsTheRetraceAndFillsTheRest) {
+  Fixture f;
+  Warper warper(f.scene, 1, 50);
+  Image out;
+  const WarpStats st =
+      warper.warp(*f.g, f.frame.image(), f.frame.classes(), f.frame.o_set(), turned(f.scene.camera(), 5.0f), out);
+  EXPECT_EQ(st.retraced, 50u);
+  EXPECT_EQ(st.filled, st.holes - 50u);
+  for (const auto& p : out.pixels()) ASSERT_TRUE(std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z));
+}
+
+TEST(Warp, OIsTracedAtTheNewCamera) {
+  Fixture f;
+  const auto door = f.scene.desc().resolve("door");
+  for (ObjectId id : door) f.scene.set_transform(id, glm::translate(glm::mat4(1.0f), {0.0f, 0.4f, 0.3f}) * f.scene.transform(id));
+  f.frame.update();
+  Warper warper(f.scene, 1, kW * kH);
+  Image out;
+  const Camera c = turned(f.scene.camera(), 1.0f);
+  const WarpStats st = warper.warp(*f.g, f.frame.image(), f.frame.classes(), f.frame.o_set(), c, out);
+  EXPECT_GT(st.o_pixels, 0u);
+  // O's pixels are exact: compare them with the full trace where O is in front.
+  const Image want = Tracer(f.scene, 1).render(c, kW, kH);
+  const CameraRays rays(c, kW, kH);
+  int checked = 0;
+  for (int y = 0; y < kH; ++y)
+    for (int x = 0; x < kW; ++x) {
+      const auto hit = intersect(f.scene.all().handle(), rays.primary(x, y));
+      if (!hit || std::find(door.begin(), door.end(), hit->object) == door.end()) continue;
+      ++checked;
+      EXPECT_LE(glm::length(out.at(x, y) - want.at(x, y)), 1e-3f) << x << "," << y;
+    }
+  EXPECT_GT(checked, 20);
+}
+
+}  // namespace
+}  // namespace splitray
