@@ -529,27 +529,6 @@ TEST_F(ProtocolRaw, RefusesPayloadsOfTheWrongSize) {
 
 // ---- Whatever the bytes, decode returns or throws DecodeError ----
 
-// The precompute leaves dir_oct and t_half of untraced nodes as the heap had them; zeroed,
-// the inputs made from a G-buffer, and so a run of the loop below, are the same every time.
-std::shared_ptr<GBuffer> canonical(const GBuffer& g) {
-  auto out = std::make_shared<GBuffer>(g);
-  out->layers = std::make_shared<GBufferLayers>(*g.layers);
-  GBufferLayers& l = *out->layers;
-  for (int node = 1; node < g.nodes; ++node)
-    for (std::size_t p = 0; p < g.pixels(); ++p)
-      if (g.object[g.at(node, p)] == GBuffer::kUntraced) {
-        l.dir_oct[g.at_secondary(node, p)] = 0;
-        l.t_half[g.at_secondary(node, p)] = 0;
-      }
-  out->radiance = l.radiance;
-  out->primary_t = l.primary_t;
-  out->object = l.object;
-  out->visible = l.visible;
-  out->dir_oct = l.dir_oct;
-  out->t_half = l.t_half;
-  return out;
-}
-
 // One decode of untrusted bytes; fails the test on anything but a clean refusal.
 // Returns whether it decoded.
 bool survive(const Bytes& bytes, const Limits& limits) {
@@ -626,7 +605,8 @@ TEST(ProtocolMalformed, RandomBytesAndBitFlipsNeverCrash) {
       encode(Stats{1, 2, 3, 4, 5, 6, 7, 8, 9, 1.0f}),
       encode(ErrorMsg{2, "version"}),
   };
-  const auto g = canonical(*precompute(scene, scene.camera(), 24, 20, 2, scene.desc().resolve("door")));
+  // The precompute writes every entry (untraced nodes as zeros): the same inputs every run.
+  const auto g = precompute(scene, scene.camera(), 24, 20, 2, scene.desc().resolve("door"));
   for (const Compression c : {Compression::None, Compression::Lz4, Compression::Zstd})
     seeds.push_back(encode_frame(*g, 1, 0, c, 0.0f, 0));
   for (const Bytes& s : seeds) ASSERT_TRUE(survive(s, limits));
