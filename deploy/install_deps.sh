@@ -14,6 +14,8 @@ packages=(
   libzmq3-dev cppzmq-dev
   liblz4-dev libzstd-dev
   libgtest-dev
+  libglfw3-dev libgl-dev libgl1-mesa-dri libimgui-dev libstb-dev
+  xvfb xauth
   python3-flatbuffers python3-zmq
   iproute2
 )

@@ -1,8 +1,15 @@
 # interact_node: the library holds everything testable (options, scripts, the interaction
-# loop); main.cpp only parses and runs.
-add_library(splitray_interact interact_app.cpp options.cpp remote.cpp script.cpp session.cpp)
+# loop, the window's controls); main.cpp only parses and runs.
+find_package(glfw3 REQUIRED)
+find_package(OpenGL REQUIRED)
+find_package(PkgConfig REQUIRED)
+# Dear ImGui with its GLFW and OpenGL 2 backends, as Debian builds it (needs stb).
+pkg_check_modules(IMGUI REQUIRED IMPORTED_TARGET imgui)
+add_library(splitray_interact interact_app.cpp controls.cpp options.cpp remote.cpp script.cpp session.cpp
+  window.cpp)
 target_include_directories(splitray_interact PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(splitray_interact PUBLIC splitray_core splitray_protocol PRIVATE nlohmann_json::nlohmann_json)
+target_link_libraries(splitray_interact PUBLIC splitray_core splitray_protocol
+  PRIVATE nlohmann_json::nlohmann_json glfw OpenGL::GL PkgConfig::IMGUI)
 
 add_executable(interact_node main.cpp)
 target_link_libraries(interact_node PRIVATE splitray_interact)

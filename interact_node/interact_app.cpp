@@ -20,6 +20,7 @@
 #include "script.h"
 #include "remote.h"
 #include "session.h"
+#include "window.h"
 
 namespace splitray {
 
@@ -55,8 +56,18 @@ nlohmann::json rays_json(const RayCounts& c) {
 }
 
 nlohmann::json stats_json(int index, const FrameStats& s) {
-  nlohmann::json j = {{"frame", index}, {"mode", s.mode == RenderMode::Split ? "split" : "full"}, {"source", s.source}};
+  const char* mode = s.mode == RenderMode::Split ? "split" : s.mode == RenderMode::Full ? "full" : "warped";
+  nlohmann::json j = {{"frame", index}, {"mode", mode}, {"source", s.source}};
   if (s.source != "self") j["frame_age_ms"] = s.frame_age_ms;
+  if (s.mode == RenderMode::Warped) {
+    j["warp_ms"] = s.warp_ms;
+    j["holes"] = s.warp.holes;
+    j["retraced"] = s.warp.retraced;
+    j["filled"] = s.warp.filled;
+    j["cracks"] = s.warp.cracks;
+    j["frames_since_precompute"] = s.frames_since_precompute;
+    return j;
+  }
   if (s.mode == RenderMode::Full) {
     j["full_ms"] = s.full_ms;
     j["rays"] = rays_json(s.full_rays);
@@ -99,7 +110,7 @@ int run_interact(const InteractOptions& o, std::ostream& out) {
 
   if (!o.headless && !o.list_objects && o.export_scene.empty()) {
     if (!have_display()) throw Error("no display found (DISPLAY is not set); run with --headless --out FILE");
-    throw Error("the interactive window is not available yet; run with --headless --out FILE");
+    if (!o.script.empty()) throw Error("--script needs --headless (the window takes --input-script)");
   }
   if (o.headless && o.out.empty()) throw Error("--headless needs --out (a .exr or .png file; a folder with --script)");
   if (o.full_mode && (!o.gbuffer_out.empty() || !o.debug_out.empty()))
@@ -122,7 +133,10 @@ int run_interact(const InteractOptions& o, std::ostream& out) {
   if (!o.connect.empty() && o.full_mode) throw Error("--connect needs --mode split");
   std::unique_ptr<RemoteSource> remote;
   if (!o.connect.empty()) remote = std::make_unique<RemoteSource>(scene, o.connect, o.shm, std::cerr);
+  if (!o.headless) return run_window(o, scene, remote.get(), out);
   Session session(scene, o.width, o.height, o.depth, o.full_mode ? RenderMode::Full : RenderMode::Split, remote.get());
+  session.set_frames_per_precompute(o.frames_per_precompute);
+  session.set_warp_budget(o.warp_budget);
 
   if (o.script.empty()) {
     session.render();

@@ -1,17 +1,19 @@
 #include "options.h"
 
 #include <charconv>
+#include <cstdlib>
 #include <cstring>
 
+#include "controls.h"
 #include "error.h"
 
 namespace splitray {
 
 const char* interact_usage() {
-  return R"(usage: interact_node [options]
+  static const std::string usage = std::string(R"(usage: interact_node [options]
 
-Renders a scene with splitray. Without --headless it opens a window (not yet available:
-use --headless).
+Renders a scene with splitray. Without --headless it opens a window of --size pixels
+and renders at the window's size (a resize starts a new view state).
 
 options:
   --scene PATH|demo      scene file (.gltf, .glb, .obj) or a built-in scene (default: demo)
@@ -30,6 +32,12 @@ options:
   --min-frame-ms N       scripts: give each frame at least N ms (an interactive pace;
                          a precompute node's frames arrive meanwhile)
   --stats-only           scripts: write only stats.json, not the frames (benchmarks)
+  --frames-per-precompute K
+                         split mode without a precompute node: precompute at most every
+                         K frames; camera changes in between show the last exact frame
+                         warped to the new camera (default 1: always exact)
+  --warp-budget F        the fraction of a warped frame's pixels that holes may re-trace
+                         exactly; the rest are filled from neighbours (default 0.03)
   --gbuffer-out FILE.exr write the last frame's G-buffer as a multi-layer EXR (split)
   --debug-out FILE.png   write the last frame's figure-3a view (split): orange = O,
                          blue = R updated (reflection, refraction or shadow of O),
@@ -43,8 +51,18 @@ options:
   --list-objects         print each object's name, id, triangle count and bounds, and the
                          groups (names that select several objects), then exit
   --export-scene FILE    write the loaded scene as glTF (.gltf, buffers embedded) and exit
+  --input-script FILE    window: play input events from FILE.json, one a frame, through
+                         the same controls as the mouse and keys (see docs/window.md)
+  --auto-exit-after-frames N
+                         window: close N frames after the input script has played
+  --window-dump FILE.png window: at exit, write the last frame as the window showed it
+  --state-out FILE.json  window: at exit, write the selections, moves and camera changes
+                         made, as a --script that --headless replays to the same state
+  --no-overlay           window: no selection highlight and no text overlay
   -h, --help             show this help
-)";
+
+)") + window_controls_help();
+  return usage.c_str();
 }
 
 namespace {
@@ -99,6 +117,14 @@ InteractOptions parse_interact_options(int argc, const char* const* argv) {
       o.connect = value();
     } else if (arg == "--shm") {
       o.shm = value();
+    } else if (arg == "--frames-per-precompute") {
+      o.frames_per_precompute = parse_int(arg, value(), 1, 100000);
+    } else if (arg == "--warp-budget") {
+      const std::string v = value();
+      char* end = nullptr;
+      o.warp_budget = std::strtod(v.c_str(), &end);
+      if (end != v.c_str() + v.size() || !(o.warp_budget >= 0.0 && o.warp_budget <= 1.0))
+        throw Error("--warp-budget expects a fraction in [0, 1], got '" + v + "'");
     } else if (arg == "--stats-only") {
       o.stats_only = true;
     } else if (arg == "--min-frame-ms") {
@@ -111,6 +137,16 @@ InteractOptions parse_interact_options(int argc, const char* const* argv) {
       o.list_objects = true;
     } else if (arg == "--export-scene") {
       o.export_scene = value();
+    } else if (arg == "--input-script") {
+      o.input_script = value();
+    } else if (arg == "--auto-exit-after-frames") {
+      o.auto_exit_after_frames = parse_int(arg, value(), 1, 1000000);
+    } else if (arg == "--window-dump") {
+      o.window_dump = value();
+    } else if (arg == "--state-out") {
+      o.state_out = value();
+    } else if (arg == "--no-overlay") {
+      o.overlay = false;
     } else {
       throw Error("unknown option '" + arg + "' (see --help)");
     }

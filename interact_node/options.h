@@ -26,7 +26,15 @@ struct InteractOptions {
   std::string shm;         // same host: read its frames from this shared-memory ring
   int min_frame_ms = 0;    // scripts: each frame takes at least this long (an interactive pace)
   bool stats_only = false; // scripts: write stats.json, not the frames
+  int frames_per_precompute = 1;  // split, embedded: camera changes warp between precomputes
+  double warp_budget = 0.03;      // fraction of a warped frame's pixels that may be re-traced
   ExrPixel exr_pixel = ExrPixel::Float;
+  // The window (no --headless).
+  std::string input_script;     // input events applied one a frame, as if typed and clicked
+  int auto_exit_after_frames = 0;  // > 0: close this many frames after the input script
+  std::string window_dump;      // at exit: the window's last frame as shown, a PNG
+  std::string state_out;        // at exit: the Session calls made, as a --script to replay
+  bool overlay = true;          // the selection's highlight and the text overlay
 };
 
 // Throws splitray::Error with a one-line message on a bad command line.

@@ -71,17 +71,48 @@ FrameStats Session::render_full(FrameStats s) {
   return s;
 }
 
+void Session::set_warp_budget(double fraction) {
+  warp_budget_ = std::clamp(fraction, 0.0, 1.0);
+  warper_.reset();
+}
+
+std::optional<FrameStats> Session::render_warped(FrameStats s) {
+  if (!frame_ || !gbuffer_ || frame_->gbuffer() != gbuffer_.get()) return std::nullopt;
+  if (!gbuffer_->state.serves_another_camera(scene_, width_, height_, depth_, selection_)) return std::nullopt;
+  if (!warper_)
+    warper_ = std::make_unique<Warper>(
+        scene_, depth_, static_cast<std::size_t>(warp_budget_ * static_cast<double>(gbuffer_->pixels())));
+  if (full_image_.width() != width_ || full_image_.height() != height_) full_image_ = Image(width_, height_);
+  const auto t0 = std::chrono::steady_clock::now();
+  s.warp = warper_->warp(*gbuffer_, frame_->image(), frame_->classes(), frame_->o_set(), camera_, full_image_);
+  s.warp_ms = ms_since(t0);
+  s.mode = RenderMode::Warped;
+  s.frames_since_precompute = frames_since_precompute_;
+  last_full_ = true;
+  return s;
+}
+
 FrameStats Session::render() {
   FrameStats s;
   s.mode = mode_;
   if (mode_ == RenderMode::Full) return render_full(s);
+  ++frames_since_precompute_;
   if (remote_) {
     remote_->set_state(camera_, width_, height_, depth_, selection_);
     remote_->poll(std::chrono::milliseconds(0));
     const RemoteFrame* f = remote_->current();
-    if (!f) return render_full(s);
+    if (!f) {
+      // Until the precompute node's frame for this camera arrives: the last one warped.
+      if (auto w = render_warped(s)) {
+        w->source = source_;
+        return *w;
+      }
+      return render_full(s);
+    }
     if (f->gbuffer != gbuffer_) {
       gbuffer_ = f->gbuffer;
+      source_ = f->via;
+      frames_since_precompute_ = 0;
       if (frame_)
         frame_->reset(gbuffer_);
       else
@@ -109,6 +140,9 @@ FrameStats Session::render() {
   // A G-buffer serves only the state it was computed for: camera, selection and R where
   // it was. Anything else needs a new precompute (a selection change: the paper's lag).
   if (!gbuffer_ || !gbuffer_->state.serves(scene_, camera_, width_, height_, depth_, selection_)) {
+    if (frames_since_precompute_ < frames_per_precompute_)
+      if (auto w = render_warped(s)) return *w;
+    frames_since_precompute_ = 0;
     if (frame_) frame_->detach();
     gbuffer_.reset();
     const auto t0 = std::chrono::steady_clock::now();

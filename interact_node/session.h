@@ -11,10 +11,11 @@
 #include "script.h"
 #include "split_update.h"
 #include "tracer.h"
+#include "warp.h"
 
 namespace splitray {
 
-enum class RenderMode { Split, Full };
+enum class RenderMode { Split, Full, Warped };  // Warped: only ever a frame's, never a session's
 
 struct FrameStats {
   RenderMode mode = RenderMode::Split;  // what rendered this frame
@@ -25,6 +26,9 @@ struct FrameStats {
   double update_ms = 0.0;     // split: trace O, test R's rays against O, merge, composite (one pass)
   double full_ms = 0.0;       // full
   double o_coverage = 0.0;    // split: fraction of pixels where O is in front
+  double warp_ms = 0.0;       // warped: the warp with its holes and O
+  int frames_since_precompute = 0;  // warped, embedded: the source's age in frames
+  WarpStats warp;
   UpdateStats update;
   RayCounts precompute_rays, full_rays;
 };
@@ -36,6 +40,14 @@ class Session {
   // With `remote`, split mode takes R's G-buffers from a precompute node; until one for
   // the current state has arrived, frames are traced fully here (never waiting for it).
   Session(Scene& scene, int width, int height, int depth, RenderMode mode, RemoteSource* remote = nullptr);
+
+  // Split mode: while the camera moves, frames between precomputes are the last exact
+  // frame warped to the current camera. Embedded, a precompute happens at most every
+  // `frames` frames (1: every camera change precomputes, nothing is warped); with a
+  // precompute node, frames are warped until its frame for the new camera arrives.
+  void set_frames_per_precompute(int frames) { frames_per_precompute_ = std::max(1, frames); }
+  // How many holes a warped frame may ray-trace, as a fraction of its pixels.
+  void set_warp_budget(double fraction);
 
   void set_camera(const Camera& camera) { camera_ = camera; }
   const Camera& camera() const { return camera_; }
@@ -65,9 +77,16 @@ class Session {
   std::shared_ptr<const GBuffer> gbuffer_;    // the one in use (own_ or a received one)
   std::unique_ptr<SplitFrame> frame_;
   Image full_image_;
-  bool last_full_ = false;  // the last frame was a full trace
+  bool last_full_ = false;  // the last frame was a full trace (or a warp, into full_image_)
+  int frames_per_precompute_ = 1;
+  int frames_since_precompute_ = 0;
+  std::string source_ = "self";  // where the G-buffer in use came from
+  double warp_budget_ = 0.03;
+  std::unique_ptr<Warper> warper_;
 
   FrameStats render_full(FrameStats s);
+  // Warps the last exact frame if it may serve the current state but for the camera.
+  std::optional<FrameStats> render_warped(FrameStats s);
 };
 
 }  // namespace splitray

@@ -1,6 +1,12 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
+# The window tests run interact_node under a virtual X server; without one they skip.
+find_program(SPLITRAY_XVFB_RUN xvfb-run)
+if(NOT SPLITRAY_XVFB_RUN)
+  set(SPLITRAY_XVFB_RUN "")
+endif()
+
 # One test binary for the libraries; each TEST is its own ctest entry.
 file(GLOB test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
 add_executable(splitray_tests ${test_sources} test_util.cpp)
@@ -10,7 +16,8 @@ target_compile_definitions(splitray_tests PRIVATE
   SPLITRAY_SCENES_DIR="${SPLITRAY_SCENES_DIR}"
   SPLITRAY_INTERACT_NODE="$<TARGET_FILE:interact_node>"
   SPLITRAY_PRECOMPUTE_NODE="$<TARGET_FILE:precompute_node>"
-  SPLITRAY_DELAY_PROXY="$<TARGET_FILE:delay_proxy>")
+  SPLITRAY_DELAY_PROXY="$<TARGET_FILE:delay_proxy>"
+  SPLITRAY_XVFB_RUN="${SPLITRAY_XVFB_RUN}")
 add_dependencies(splitray_tests interact_node precompute_node delay_proxy)
 
 # A TCP proxy that adds latency (the kernel has no netem), for the two-process tests.

@@ -3,6 +3,7 @@
 #include <cstdio>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include "image.h"
 #include "scene.h"
@@ -163,6 +164,44 @@ TEST(CliScript, BadScriptsNameTheEntry) {
     EXPECT_TRUE(one_line(r.err)) << r.err;
     EXPECT_NE(r.err.find(cases[i].second), std::string::npos) << r.err;
     EXPECT_NE(r.err.find(path), std::string::npos) << r.err;
+  }
+}
+
+}  // namespace
+}  // namespace splitray
+
+namespace splitray {
+namespace {
+
+TEST(CliScript, CameraMovesWarpBetweenPrecomputes) {
+  test::TempDir dir;
+  test::write_text(dir.file("s.json"), R"({"frames": [
+    {"select": ["door"]},
+    {"camera": {"target": [0.05, 0.9, 0.0]}},
+    {"camera": {"target": [0.10, 0.9, 0.0]}},
+    {"camera": {"target": [0.15, 0.9, 0.0]}},
+    {"camera": {"target": [0.20, 0.9, 0.0]}},
+    {}
+  ]})");
+  const auto r = node({"--headless", "--size", "96x54", "--script", dir.file("s.json"), "--out", dir.file("o"),
+                       "--frames-per-precompute", "4"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto stats = nlohmann::json::parse(test::read_text(dir.file("o") + "/stats.json"));
+  std::vector<std::string> modes;
+  for (const auto& f : stats["frames"]) modes.push_back(f["mode"]);
+  // Precompute, three warped camera moves, then a precompute again, and an exact frame.
+  EXPECT_EQ(modes, (std::vector<std::string>{"split", "warped", "warped", "warped", "split", "split"}));
+  EXPECT_TRUE(stats["frames"][1].contains("holes"));
+  EXPECT_EQ(stats["frames"][3]["frames_since_precompute"], 3);
+  // Exact frames still equal the full trace.
+  ASSERT_EQ(node({"--headless", "--size", "96x54", "--script", dir.file("s.json"), "--out", dir.file("f"), "--mode",
+                  "full"})
+                .exit_code,
+            0);
+  for (int i : {0, 4, 5}) {
+    char name[32];
+    std::snprintf(name, sizeof name, "/frame_%04d.exr", i);
+    EXPECT_LE(max_abs_diff(read_exr(dir.file("o") + name), read_exr(dir.file("f") + name)), 1e-4f) << i;
   }
 }
 

@@ -57,14 +57,22 @@ int count_source(const nlohmann::json& stats, const std::string& source) {
   return n;
 }
 
-// Runs the script fully (the reference) and compares every frame of `dir` with it.
+// Runs the script fully (the reference) and compares every exact frame of `dir` with it:
+// the split frames and the full traces (warped frames, while the camera waits for its
+// precompute, approximate; their error is the warp benchmark's business).
 void expect_frames_exact(const test::TempDir& tmp, const std::string& script, const std::string& dir, int frames) {
   const std::string full = tmp.file("full");
   const auto r = test::run_process({kInteract, "--headless", "--size", kSize, "--script", script, "--out", full,
                                     "--mode", "full"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  for (int i = 0; i < frames; ++i)
+  const auto stats = nlohmann::json::parse(test::read_text(dir + "/stats.json"))["frames"];
+  int exact = 0;
+  for (int i = 0; i < frames; ++i) {
+    if (stats[i]["mode"] == "warped") continue;
+    ++exact;
     EXPECT_LE(max_abs_diff(read_exr(frame_file(dir, i)), read_exr(frame_file(full, i))), 1e-4f) << "frame " << i;
+  }
+  EXPECT_GT(exact, frames / 2);
 }
 
 std::vector<std::string> precompute_args(const std::string& endpoint, const std::string& shm = {}) {

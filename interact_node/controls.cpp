@@ -1,0 +1,505 @@
+#include "controls.h"
+
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <glm/gtc/matrix_transform.hpp>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "camera.h"
+#include "error.h"
+#include "precompute.h"
+#include "query.h"
+
+namespace splitray {
+
+const char* window_controls_help() {
+  return R"(window controls:
+  left click             select the object under the cursor (with its smallest group,
+                         e.g. door + door_handle); on nothing: release all
+  shift + left click     add the object (and its group) to the selection
+  left drag              on a selected object: move the selection in the view plane
+  right drag, ctrl+left  on an object: rotate the selection about its bounds centre
+  wheel                  on a selected object (or while dragging it): move it along the
+                         view axis; elsewhere: dolly the camera
+  middle drag, alt+left  orbit the camera about its target
+  W A S D, Q E           fly: forward, left, back, right, down, up
+  p                      save the frame as frame_NNNN.exr and .png (in --out, or here)
+  g                      save the G-buffer as gbuffer_NNNN.exr (split mode)
+  h                      print these controls (and show them in the window)
+  Esc                    quit
+)";
+}
+
+namespace {
+
+struct Basis {
+  glm::vec3 forward, right, up;
+};
+
+// The camera's axes, as CameraRays builds them.
+Basis basis_of(const Camera& c) {
+  Basis b;
+  b.forward = glm::normalize(c.target - c.eye);
+  b.right = glm::normalize(glm::cross(b.forward, c.up));
+  b.up = glm::cross(b.right, b.forward);
+  return b;
+}
+
+}  // namespace
+
+Controls::Controls(const Scene& scene, Session& session, int width, int height)
+    : scene_(scene), session_(&session), width_(width), height_(height) {}
+
+void Controls::set_session(Session& session, int width, int height) {
+  session_ = &session;
+  width_ = width;
+  height_ = height;
+  grab_ = Grab::None;
+}
+
+std::optional<Controls::Hit> Controls::trace(glm::vec2 pos) const {
+  const int x = static_cast<int>(std::floor(pos.x)), y = static_cast<int>(std::floor(pos.y));
+  if (x < 0 || y < 0 || x >= width_ || y >= height_) return std::nullopt;
+  const Ray ray = CameraRays(session_->camera(), width_, height_).primary(x, y);
+  const std::optional<splitray::Hit> h = intersect(scene_.all().handle(), ray);
+  if (!h) return std::nullopt;
+  return Hit{h->object, ray.org + h->t * ray.dir};
+}
+
+std::optional<ObjectId> Controls::pick(glm::vec2 pos) const {
+  const auto h = trace(pos);
+  if (!h) return std::nullopt;
+  return h->object;
+}
+
+std::vector<ObjectId> Controls::pick_set(ObjectId id) const {
+  const Group* best = nullptr;
+  for (const Group& g : scene_.desc().groups)
+    if (std::find(g.objects.begin(), g.objects.end(), id) != g.objects.end() &&
+        (!best || g.objects.size() < best->objects.size()))
+      best = &g;
+  return best ? best->objects : std::vector<ObjectId>{id};
+}
+
+bool Controls::selected(ObjectId id) const {
+  const auto& s = session_->selection();
+  return std::find(s.begin(), s.end(), id) != s.end();
+}
+
+float Controls::pixel_size(float depth) const {
+  return 2.0f * depth * std::tan(glm::radians(session_->camera().fov_deg) * 0.5f) /
+         static_cast<float>(height_);
+}
+
+WindowAction Controls::handle(const InputEvent& e) {
+  switch (e.kind) {
+    case InputEvent::Kind::Press:
+      press(e);
+      return WindowAction::None;
+    case InputEvent::Kind::Release:
+      // A click (no drag) on an object of a larger selection selects its set alone.
+      if (click_set_ && !dragged_ && *click_set_ != session_->selection()) select(*click_set_);
+      click_set_.reset();
+      grab_ = Grab::None;
+      return WindowAction::None;
+    case InputEvent::Kind::Move:
+      move(e.pos);
+      return WindowAction::None;
+    case InputEvent::Kind::Scroll:
+      wheel(e);
+      return WindowAction::None;
+    case InputEvent::Kind::Key:
+      return key(e);
+  }
+  return WindowAction::None;
+}
+
+void Controls::press(const InputEvent& e) {
+  last_ = e.pos;
+  dragged_ = false;
+  click_set_.reset();
+  if (e.button == MouseButton::Middle || (e.button == MouseButton::Left && e.mods.alt)) {
+    grab_ = Grab::Orbit;
+    return;
+  }
+  const bool rotate = e.button == MouseButton::Right || e.mods.ctrl;
+  const auto hit = trace(e.pos);
+  if (!hit) {
+    // A plain left click on nothing releases all; shift or the right button keep it.
+    if (!rotate && !e.mods.shift && !session_->selection().empty()) select({});
+    grab_ = Grab::None;
+    return;
+  }
+  const std::vector<ObjectId> set = pick_set(hit->object);
+  if (e.mods.shift) {
+    std::vector<ObjectId> ids = session_->selection();
+    const bool all_in = std::all_of(set.begin(), set.end(), [&](ObjectId id) { return selected(id); });
+    if (!all_in) {
+      ids.insert(ids.end(), set.begin(), set.end());
+      select(ids);
+    }
+  } else if (!selected(hit->object)) {
+    select(set);
+  } else if (!rotate) {
+    click_set_ = normalise_selection(scene_, set);
+  }
+  if (rotate) {
+    Bounds b;
+    for (ObjectId id : session_->selection()) b.add(scene_.world_bounds(id));
+    pivot_ = b.center();
+    grab_ = Grab::Rotate;
+  } else {
+    grab_depth_ =
+        std::max(glm::dot(hit->point - session_->camera().eye, basis_of(session_->camera()).forward), 1e-3f);
+    grab_ = Grab::Translate;
+  }
+}
+
+void Controls::move(glm::vec2 pos) {
+  const glm::vec2 d = pos - last_;
+  last_ = pos;
+  if (grab_ == Grab::None || (d.x == 0.0f && d.y == 0.0f)) return;
+  dragged_ = true;
+  const Camera& cam = session_->camera();
+  const Basis b = basis_of(cam);
+  switch (grab_) {
+    case Grab::Translate: {
+      // In the view plane at the grabbed point's depth: it stays under the cursor.
+      const float s = pixel_size(grab_depth_);
+      translate((d.x * b.right - d.y * b.up) * s);
+      break;
+    }
+    case Grab::Rotate:
+      // Dragging right turns the side facing the camera to the right, down turns it down.
+      if (d.x != 0.0f) rotate(b.up, d.x * kRotateDegPerPixel, pivot_);
+      if (d.y != 0.0f) rotate(b.right, d.y * kRotateDegPerPixel, pivot_);
+      break;
+    case Grab::Orbit: {
+      // The scene turns with the mouse: the eye goes the other way about the target,
+      // never over the poles of the camera's up axis.
+      const glm::vec3 up = glm::normalize(cam.up);
+      glm::vec3 offset = cam.eye - cam.target;
+      glm::mat4 yaw = glm::rotate(glm::mat4(1.0f), glm::radians(-d.x * kOrbitDegPerPixel), up);
+      offset = glm::vec3(yaw * glm::vec4(offset, 0.0f));
+      const float len = glm::length(offset);
+      const float polar = std::acos(std::clamp(glm::dot(offset / len, up), -1.0f, 1.0f));
+      const float want =
+          std::clamp(polar - glm::radians(d.y * kOrbitDegPerPixel), glm::radians(5.0f), glm::radians(175.0f));
+      const glm::vec3 right = glm::normalize(glm::cross(up, offset));
+      offset = glm::vec3(glm::rotate(glm::mat4(1.0f), polar - want, right) * glm::vec4(offset, 0.0f));
+      Camera c = cam;
+      c.eye = cam.target + offset;
+      set_camera(c);
+      break;
+    }
+    case Grab::None:
+      break;
+  }
+}
+
+void Controls::wheel(const InputEvent& e) {
+  if (e.scroll == 0.0f) return;
+  const Camera& cam = session_->camera();
+  const Basis b = basis_of(cam);
+  float depth = 0.0f;
+  if (grab_ == Grab::Translate) {
+    depth = grab_depth_;
+  } else if (const auto hit = trace(e.pos); hit && selected(hit->object)) {
+    depth = glm::dot(hit->point - cam.eye, b.forward);
+  }
+  if (depth > 0.0f) {
+    // Wheel up pushes the selection away, in steps proportional to its distance.
+    const float by = e.scroll * kWheelStep * depth;
+    translate(b.forward * by);
+    if (grab_ == Grab::Translate) grab_depth_ = std::max(grab_depth_ + by, 1e-3f);
+    return;
+  }
+  // Dolly: wheel up moves the eye toward the target, never onto it.
+  Camera c = cam;
+  const float dist = glm::length(cam.eye - cam.target);
+  const float next = std::max(dist * std::pow(1.0f - kWheelStep, e.scroll), 1e-3f);
+  c.eye = cam.target - b.forward * next;
+  set_camera(c);
+}
+
+WindowAction Controls::key(const InputEvent& e) {
+  const Camera& cam = session_->camera();
+  const Basis b = basis_of(cam);
+  const float step = kFlyStep * glm::length(cam.target - cam.eye);
+  glm::vec3 by(0.0f);
+  switch (e.key) {
+    case 'w':
+      by = b.forward * step;
+      break;
+    case 's':
+      by = -b.forward * step;
+      break;
+    case 'd':
+      by = b.right * step;
+      break;
+    case 'a':
+      by = -b.right * step;
+      break;
+    case 'e':
+      by = b.up * step;
+      break;
+    case 'q':
+      by = -b.up * step;
+      break;
+    case 'p':
+      return WindowAction::SaveFrame;
+    case 'g':
+      return WindowAction::SaveGBuffer;
+    case 'h':
+      return WindowAction::ShowHelp;
+    case kEscape:
+      return WindowAction::Quit;
+    default:
+      return WindowAction::None;
+  }
+  Camera c = cam;
+  c.eye += by;
+  c.target += by;
+  set_camera(c);
+  return WindowAction::None;
+}
+
+void Controls::select(std::vector<ObjectId> ids) {
+  session_->select(ids);
+  ScriptFrame f;
+  f.select = session_->selection();
+  log_.push_back(std::move(f));
+}
+
+void Controls::translate(const glm::vec3& by) {
+  const std::vector<ObjectId> sel = session_->selection();
+  session_->translate(sel, by);
+  ScriptFrame f;
+  f.translate = ScriptFrame::Translate{sel, by};
+  log_.push_back(std::move(f));
+}
+
+void Controls::rotate(const glm::vec3& axis, float deg, const glm::vec3& pivot) {
+  const std::vector<ObjectId> sel = session_->selection();
+  session_->rotate(sel, axis, deg, pivot);
+  ScriptFrame f;
+  f.rotate = ScriptFrame::Rotate{sel, axis, deg, pivot};
+  log_.push_back(std::move(f));
+}
+
+void Controls::set_camera(const Camera& c) {
+  session_->set_camera(c);
+  ScriptFrame f;
+  f.camera = c;
+  log_.push_back(std::move(f));
+}
+
+// Names whose objects (SceneDesc::resolve) are exactly `ids`, each object once: an
+// object's own name where that resolves to it alone, else the group of that name when
+// it lies inside `ids` (an object that is also a node with children names its subtree).
+std::vector<std::string> Controls::names_of(const std::vector<ObjectId>& ids) const {
+  std::vector<std::string> names;
+  std::vector<ObjectId> covered;
+  auto in = [](const std::vector<ObjectId>& v, ObjectId id) {
+    return std::find(v.begin(), v.end(), id) != v.end();
+  };
+  for (ObjectId id : ids) {
+    if (in(covered, id)) continue;
+    const std::string& name = scene_.object(id).name;
+    const std::vector<ObjectId> set = scene_.desc().resolve(name);
+    for (ObjectId m : set)
+      if (!in(ids, m) || in(covered, m))
+        throw Error("--state-out: '" + name + "' names a group, so it cannot be named alone in a script");
+    names.push_back(name);
+    covered.insert(covered.end(), set.begin(), set.end());
+  }
+  return names;
+}
+
+std::string Controls::log_json() const {
+  using nlohmann::json;
+  // Floats go out as doubles with round-trip precision, so a replay is bit-exact.
+  auto vec = [](const glm::vec3& v) { return json::array({v.x, v.y, v.z}); };
+  json frames = json::array();
+  for (const ScriptFrame& f : log_) {
+    if (f.camera)
+      frames.push_back({{"camera",
+                         {{"eye", vec(f.camera->eye)},
+                          {"target", vec(f.camera->target)},
+                          {"up", vec(f.camera->up)},
+                          {"fov_deg", f.camera->fov_deg}}}});
+    if (f.select) frames.push_back({{"select", names_of(*f.select)}});
+    // A script moves one name a frame; moving objects one by one gives the same
+    // transforms as moving them together.
+    if (f.translate)
+      for (const std::string& name : names_of(f.translate->objects))
+        frames.push_back({{"translate", {{"object", name}, {"by", vec(f.translate->by)}}}});
+    if (f.rotate)
+      for (const std::string& name : names_of(f.rotate->objects)) {
+        json r = {{"object", name}, {"axis", vec(f.rotate->axis)}, {"deg", f.rotate->deg}};
+        if (f.rotate->pivot) r["pivot"] = vec(*f.rotate->pivot);
+        frames.push_back({{"rotate", r}});
+      }
+  }
+  return json{{"frames", frames}}.dump(1) + "\n";
+}
+
+std::vector<std::uint8_t> Controls::selection_mask() const {
+  std::vector<std::uint8_t> mask(static_cast<std::size_t>(width_) * height_, 0);
+  const auto& sel = session_->selection();
+  if (sel.empty()) return mask;
+  const CameraRays rays(session_->camera(), width_, height_);
+  // Only the pixels inside the selection's projected bounds can see it.
+  Bounds b;
+  for (ObjectId id : sel) b.add(scene_.world_bounds(id));
+  int x0 = 0, y0 = 0, x1 = width_, y1 = height_;
+  bool in_front = true;
+  glm::vec2 lo(std::numeric_limits<float>::infinity()), hi(-std::numeric_limits<float>::infinity());
+  for (int i = 0; i < 8; ++i) {
+    const glm::vec3 corner((i & 1) ? b.hi.x : b.lo.x, (i & 2) ? b.hi.y : b.lo.y, (i & 4) ? b.hi.z : b.lo.z);
+    const glm::vec3 p = rays.project(corner);
+    if (p.z <= 0.0f) in_front = false;
+    lo = glm::min(lo, glm::vec2(p));
+    hi = glm::max(hi, glm::vec2(p));
+  }
+  if (in_front) {
+    x0 = std::clamp(static_cast<int>(std::floor(lo.x)) - 1, 0, width_);
+    y0 = std::clamp(static_cast<int>(std::floor(lo.y)) - 1, 0, height_);
+    x1 = std::clamp(static_cast<int>(std::ceil(hi.x)) + 1, 0, width_);
+    y1 = std::clamp(static_cast<int>(std::ceil(hi.y)) + 1, 0, height_);
+  }
+  if (x0 >= x1 || y0 >= y1) return mask;
+  std::vector<bool> is_selected(scene_.object_count(), false);
+  for (ObjectId id : sel) is_selected[id] = true;
+  tbb::parallel_for(y0, y1, [&](int y) {
+    for (int x = x0; x < x1; ++x) {
+      const auto h = intersect(scene_.all().handle(), rays.primary(x, y));
+      if (h && is_selected[h->object]) mask[static_cast<std::size_t>(y) * width_ + x] = 1;
+    }
+  });
+  return mask;
+}
+
+namespace {
+
+using nlohmann::json;
+
+struct Where {
+  std::string where;
+  [[noreturn]] void fail(const std::string& what) const { throw Error(where + ": " + what); }
+};
+
+glm::vec2 vec2_of(const Where& w, const json& j, const char* key) {
+  if (!j.is_array() || j.size() != 2 || !j[0].is_number() || !j[1].is_number())
+    w.fail(std::string("'") + key + "' must be [x, y]");
+  return {j[0].get<float>(), j[1].get<float>()};
+}
+
+MouseButton button_of(const Where& w, const json& e) {
+  if (!e.contains("button")) return MouseButton::Left;
+  const std::string b = e["button"].is_string() ? e["button"].get<std::string>() : "";
+  if (b == "left") return MouseButton::Left;
+  if (b == "right") return MouseButton::Right;
+  if (b == "middle") return MouseButton::Middle;
+  w.fail("'button' must be left, right or middle");
+}
+
+Modifiers mods_of(const json& e) {
+  Modifiers m;
+  m.shift = e.value("shift", false);
+  m.ctrl = e.value("ctrl", false);
+  m.alt = e.value("alt", false);
+  return m;
+}
+
+}  // namespace
+
+std::vector<std::optional<InputEvent>> parse_input_script(const std::string& text, const std::string& where) {
+  json root;
+  try {
+    root = json::parse(text);
+  } catch (const json::exception& e) {
+    throw Error(where + ": not valid JSON: " + one_line(e.what()));
+  }
+  if (!root.is_object() || !root.contains("events") || !root["events"].is_array())
+    throw Error(where + ": expected an object {\"events\": [...]}");
+  std::vector<std::optional<InputEvent>> out;
+  for (std::size_t i = 0; i < root["events"].size(); ++i) {
+    const json& e = root["events"][i];
+    const Where w{where + ": event " + std::to_string(i)};
+    if (!e.is_object() || e.size() == 0) w.fail("an event must be an object");
+    InputEvent ev;
+    if (e.contains("click")) {
+      ev.pos = vec2_of(w, e["click"], "click");
+      ev.button = button_of(w, e);
+      ev.mods = mods_of(e);
+      ev.kind = InputEvent::Kind::Move;
+      out.push_back(ev);
+      ev.kind = InputEvent::Kind::Press;
+      out.push_back(ev);
+      ev.kind = InputEvent::Kind::Release;
+      out.push_back(ev);
+    } else if (e.contains("drag")) {
+      const json& d = e["drag"];
+      if (!d.is_object()) w.fail("'drag' must be an object");
+      const glm::vec2 from = vec2_of(w, d.contains("from") ? d["from"] : json(), "from");
+      const glm::vec2 to = vec2_of(w, d.contains("to") ? d["to"] : json(), "to");
+      const int steps = d.value("steps", 4);
+      if (steps < 1 || steps > 1000) w.fail("'steps' must be in 1..1000");
+      ev.button = button_of(w, d);
+      ev.mods = mods_of(d);
+      ev.pos = from;
+      ev.kind = InputEvent::Kind::Move;
+      out.push_back(ev);
+      ev.kind = InputEvent::Kind::Press;
+      out.push_back(ev);
+      ev.kind = InputEvent::Kind::Move;
+      for (int s = 1; s <= steps; ++s) {
+        // Whole pixels, as a real pointer reports them.
+        ev.pos = glm::round(from + (to - from) * (static_cast<float>(s) / static_cast<float>(steps)));
+        out.push_back(ev);
+      }
+      ev.kind = InputEvent::Kind::Release;
+      out.push_back(ev);
+    } else if (e.contains("scroll")) {
+      const json& s = e["scroll"];
+      if (!s.is_object() || !s.contains("dy") || !s["dy"].is_number())
+        w.fail("'scroll' needs {\"at\", \"dy\"}");
+      ev.kind = InputEvent::Kind::Scroll;
+      ev.pos = vec2_of(w, s.contains("at") ? s["at"] : json(), "at");
+      ev.scroll = s["dy"].get<float>();
+      out.push_back(ev);
+    } else if (e.contains("key")) {
+      const std::string k = e["key"].is_string() ? e["key"].get<std::string>() : "";
+      ev.kind = InputEvent::Kind::Key;
+      if (k == "escape")
+        ev.key = kEscape;
+      else if (k.size() == 1 && std::isalpha(static_cast<unsigned char>(k[0])))
+        ev.key = static_cast<char>(std::tolower(static_cast<unsigned char>(k[0])));
+      else
+        w.fail("'key' must be one letter or \"escape\"");
+      out.push_back(ev);
+    } else if (e.contains("wait")) {
+      if (!e["wait"].is_number_integer() || e["wait"].get<int>() < 0 || e["wait"].get<int>() > 100000)
+        w.fail("'wait' must be a number of frames");
+      for (int n = e["wait"].get<int>(); n > 0; --n) out.emplace_back(std::nullopt);
+    } else {
+      w.fail("unknown event (click, drag, scroll, key or wait)");
+    }
+  }
+  return out;
+}
+
+std::vector<std::optional<InputEvent>> load_input_script(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) throw Error(path + ": cannot open the input script");
+  std::stringstream text;
+  text << f.rdbuf();
+  return parse_input_script(text.str(), path);
+}
+
+}  // namespace splitray
