@@ -41,7 +41,11 @@ WarpStats Warper::warp(const GBuffer& g, const Image& source, std::span<const Pi
   if (source.width() != w || source.height() != h) throw Error("warp: the source frame is not the G-buffer's size");
   if (!classes.empty() && classes.size() != n) throw Error("warp: pixel classes of another size");
   if (out.width() != w || out.height() != h) out = Image(w, h);
-  if (zbuffer_.size() != n) zbuffer_ = std::vector<std::atomic<std::uint64_t>>(n);
+  if (zbuffer_.size() != n) {
+    // Empty from here on: each warp empties it again as it finishes (the fill pass).
+    zbuffer_ = std::vector<std::atomic<std::uint64_t>>(n);
+    for (auto& z : zbuffer_) z.store(kEmpty, std::memory_order_relaxed);
+  }
   const CameraRays from(g.state.camera, w, h), to(camera, w, h);
   // Rays that left the scene are splatted as points very far along them.
   const Bounds scene_box = scene_.desc().bounds();
@@ -62,15 +66,22 @@ WarpStats Warper::warp(const GBuffer& g, const Image& source, std::span<const Pi
   }
 
   // 1. Forward splat with a z-test, each source pixel to the target pixel it lands in.
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 8192), [&](const auto& r) {
-    for (std::size_t q = r.begin(); q != r.end(); ++q) zbuffer_[q].store(kEmpty, std::memory_order_relaxed);
-  });
+  // CameraRays::project with its constants folded: one reciprocal a point.
+  const glm::vec3 eye = camera.eye, forward = glm::normalize(camera.target - camera.eye);
+  const glm::vec3 right = glm::normalize(glm::cross(forward, camera.up)), up = glm::cross(right, forward);
+  const float tan_y = std::tan(glm::radians(camera.fov_deg) * 0.5f);
+  const float tan_x = tan_y * static_cast<float>(w) / static_cast<float>(h);
+  const glm::vec3 to_x = right * (0.5f * static_cast<float>(w) / tan_x), to_y = up * (0.5f * static_cast<float>(h) / tan_y);
+  const float cx = 0.5f * static_cast<float>(w), cy = 0.5f * static_cast<float>(h);
   tbb::parallel_for(tbb::blocked_range<int>(0, h, 8), [&](const tbb::blocked_range<int>& rows) {
     for (int y = rows.begin(); y != rows.end(); ++y)
       for (int x = 0; x < w; ++x) {
         const std::size_t p = static_cast<std::size_t>(y) * w + x;
         if (!classes.empty() && classes[p] == PixelClass::Object) continue;
-        const glm::vec3 s = to.project(positions_[p]);
+        const glm::vec3 d = positions_[p] - eye;
+        const float z = glm::dot(d, forward);
+        const float inv = 1.0f / z;
+        const glm::vec3 s{cx + glm::dot(d, to_x) * inv, cy - glm::dot(d, to_y) * inv, z};
         if (!(s.z > 0.0f) || !(s.x >= 0.0f && s.x < static_cast<float>(w) && s.y >= 0.0f && s.y < static_cast<float>(h)))
           continue;
         const std::size_t q = static_cast<std::size_t>(s.y) * w + static_cast<std::size_t>(s.x);
@@ -193,24 +204,33 @@ WarpStats Warper::warp(const GBuffer& g, const Image& source, std::span<const Pi
   });
   total.holes = holes_.size();
   total.retraced = traced;
-  for (int y = 0; y < h; ++y) {
-    const std::size_t row = static_cast<std::size_t>(y) * w;
-    int last = -1;
-    for (int x = 0; x < w; ++x) {
-      if (hole[row + x] != 1) {
-        last = x;
-        continue;
+  // Rows are independent: filled side by side; the z-buffer is emptied for the next warp
+  // on the way (nothing reads it any more).
+  std::atomic<std::uint64_t> filled_count{0};
+  tbb::parallel_for(tbb::blocked_range<int>(0, h, 8), [&](const tbb::blocked_range<int>& rows) {
+    std::uint64_t count = 0;
+    for (int y = rows.begin(); y != rows.end(); ++y) {
+      const std::size_t row = static_cast<std::size_t>(y) * w;
+      for (int x = 0; x < w; ++x) zbuffer_[row + x].store(kEmpty, std::memory_order_relaxed);
+      int last = -1;
+      for (int x = 0; x < w; ++x) {
+        if (hole[row + x] != 1) {
+          last = x;
+          continue;
+        }
+        int next = x;
+        while (next < w && hole[row + next] == 1) ++next;
+        const int from_x = last >= 0 ? last : (next < w ? next : -1);
+        for (int f = x; f < next; ++f) {
+          out.pixels()[row + f] = from_x >= 0 ? out.pixels()[row + from_x] : scene_.desc().background;
+          ++count;
+        }
+        x = next - 1;
       }
-      int next = x;
-      while (next < w && hole[row + next] == 1) ++next;
-      const int from_x = last >= 0 ? last : (next < w ? next : -1);
-      for (int f = x; f < next; ++f) {
-        out.pixels()[row + f] = from_x >= 0 ? out.pixels()[row + from_x] : scene_.desc().background;
-        ++total.filled;
-      }
-      x = next - 1;
     }
-  }
+    filled_count += count;
+  });
+  total.filled = filled_count.load();
 
   for (const WarpStats& s : local) {
     total.warped += s.warped;
