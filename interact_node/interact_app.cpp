@@ -170,10 +170,23 @@ int run_interact(const InteractOptions& o, std::ostream& out) {
   if (!script.empty()) write_last_outputs(o, scene, session);
   const std::string stats_path = (std::filesystem::path(o.out) / "stats.json").string();
   std::ofstream f(stats_path);
-  f << nlohmann::json{{"scene", o.scene}, {"width", o.width}, {"height", o.height}, {"depth", o.depth},
-                      {"frames", frames}}
-           .dump(2)
-    << '\n';
+  nlohmann::json report{{"scene", o.scene}, {"width", o.width}, {"height", o.height}, {"depth", o.depth},
+                        {"frames", frames}};
+  if (remote) {
+    // What crossed the link, both ends' counters: the precompute node's as it last sent them.
+    const RemoteCounters& c = remote->counters();
+    nlohmann::json link{{"endpoint", o.connect},        {"shm", o.shm},
+                        {"received", c.received},       {"dropped_invalid", c.dropped_invalid},
+                        {"frames", c.frames},           {"frames_stale", c.frames_stale},
+                        {"states_sent", c.states_sent}};
+    if (const auto& p = remote->peer_stats())
+      link["precompute_node"] = {{"received", p->received},         {"dropped_invalid", p->dropped_invalid},
+                                 {"frames_sent", p->frames_sent},   {"frames_skipped", p->frames_skipped},
+                                 {"bytes_sent", p->bytes_sent},     {"precomputes", p->precomputes},
+                                 {"last_compute_ms", p->last_compute_ms}};
+    report["link"] = link;
+  }
+  f << report.dump(2) << '\n';
   if (!f) throw Error(stats_path + ": cannot write");
   return 0;
 }

@@ -140,6 +140,8 @@ void RemoteSource::handle(std::span<const std::uint8_t> bytes, std::shared_ptr<c
     g->state.selection = it->selection;
     g->state.transforms = it->transforms;
     current_ = RemoteFrame{std::move(g), via, f->state_version, f->compute_ms, f->sent_ns};
+  } else if (auto* st = std::get_if<protocol::Stats>(&msg)) {
+    peer_stats_ = *st;
   } else if (auto* e = std::get_if<protocol::ErrorMsg>(&msg)) {
     log_once("error:" + e->message, "the precompute node reports: " + e->message);
   }

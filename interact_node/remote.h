@@ -57,6 +57,8 @@ class RemoteSource {
   // Heard from the precompute node within the last second.
   bool connected() const;
   const RemoteCounters& counters() const { return counters_; }
+  // The precompute node's counters, as it last sent them (once a second).
+  const std::optional<protocol::Stats>& peer_stats() const { return peer_stats_; }
 
  private:
   void send_hello();
@@ -83,6 +85,7 @@ class RemoteSource {
   std::uint64_t beat_seq_ = 0;
   std::optional<RemoteFrame> current_;
   RemoteCounters counters_;
+  std::optional<protocol::Stats> peer_stats_;
   std::set<std::string> logged_;
 };
 

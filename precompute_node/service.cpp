@@ -151,6 +151,7 @@ class Service {
   }
 
   void handle(const protocol::Received& r) {
+    ++received_;
     Peer& peer = peers_[r.peer];
     const bool known = peer.hello;
     peer.last_seen = Clock::now();
@@ -207,13 +208,21 @@ class Service {
     if (now - last_beat_ < std::chrono::milliseconds(250)) return;
     last_beat_ = now;
     const auto beat = protocol::encode(protocol::Heartbeat{++beat_seq_, now_ns()});
+    // Every second, the counters too: the interact node shows them.
+    std::vector<std::uint8_t> stats;
+    if (beat_seq_ % 4 == 0)
+      stats = protocol::encode(protocol::Stats{now_ns(), received_, dropped_, frames_sent_, frames_skipped_, 0,
+                                               bytes_sent_, 0, frames_computed_, last_compute_ms_});
     for (auto it = peers_.begin(); it != peers_.end();) {
       if (now - it->second.last_seen > std::chrono::seconds(3)) {
         if (it->second.hello) log_ << "precompute_node: an interact node went silent; dropped it" << std::endl;
         it = peers_.erase(it);
         continue;
       }
-      if (it->second.hello) send(it->first, beat);
+      if (it->second.hello) {
+        send(it->first, beat);
+        if (!stats.empty()) send(it->first, stats);
+      }
       ++it;
     }
   }
@@ -231,7 +240,11 @@ class Service {
       auto& recycle = recycle_[view.id];
       recycle = precompute(scene_, view.camera, view.width, view.height, s.depth, s.selection, nullptr, std::move(recycle));
       const float ms = std::chrono::duration<float, std::milli>(Clock::now() - t0).count();
+      last_compute_ms_ = ms;
       Ready& ready = ready_[view.id];
+      // A frame nobody took before this one replaces it: skipped, not queued.
+      if (ready.serial > published_serial_ && !ready.bytes.empty() && !sent_to_anyone(view.id, ready.serial))
+        ++frames_skipped_;
       ready.serial = ++ready_serial_;
       ready.state_version = s.version;
       ready.bytes = protocol::encode_frame(*recycle, s.version, view.id,
@@ -257,6 +270,8 @@ class Service {
         std::memcpy(out.data(), ready.bytes.data(), ready.bytes.size());
         ring_->publish(ready.bytes.size());
         published_serial_ = ready.serial;
+        ++frames_sent_;
+        bytes_sent_ += ready.bytes.size();
       }
       return;
     }
@@ -269,6 +284,8 @@ class Service {
         if (link_.send(peer_id, ready.bytes)) {
           --peer.credit;
           sent = ready.serial;
+          ++frames_sent_;
+          bytes_sent_ += ready.bytes.size();
         }
       }
     }
@@ -288,7 +305,17 @@ class Service {
   std::map<std::uint32_t, Ready> ready_;
   std::set<std::string> logged_;
   Clock::time_point last_beat_;
-  std::uint64_t beat_seq_ = 0, frames_computed_ = 0, dropped_ = 0;
+  std::uint64_t beat_seq_ = 0, frames_computed_ = 0, dropped_ = 0, received_ = 0;
+  std::uint64_t frames_sent_ = 0, frames_skipped_ = 0, bytes_sent_ = 0;
+  float last_compute_ms_ = 0.0f;
+
+  bool sent_to_anyone(std::uint32_t view, std::uint64_t serial) const {
+    for (const auto& [id, peer] : peers_) {
+      const auto it = peer.sent.find(view);
+      if (it != peer.sent.end() && it->second >= serial) return true;
+    }
+    return false;
+  }
 };
 
 }  // namespace

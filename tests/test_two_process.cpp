@@ -107,6 +107,11 @@ TEST(TwoProcess, TcpSessionFramesEqualTheFullTrace) {
   EXPECT_GT(count_source(stats, "tcp"), 10) << stats.dump();
   expect_frames_exact(tmp, script, out, static_cast<int>(stats["frames"].size()));
   EXPECT_NE(pre.err().find("joined"), std::string::npos) << pre.err();
+  // Both ends counted what crossed: the precompute node's counters arrived in its stats.
+  EXPECT_GT(stats["link"]["frames"].get<int>(), 0);
+  EXPECT_EQ(stats["link"]["dropped_invalid"], 0);
+  ASSERT_TRUE(stats["link"].contains("precompute_node")) << stats["link"].dump();
+  EXPECT_GT(stats["link"]["precompute_node"]["frames_sent"].get<int>(), 0);
 }
 
 TEST(TwoProcess, ShmSessionFramesEqualTheFullTrace) {
