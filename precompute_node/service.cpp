@@ -93,6 +93,9 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
+// The most memory the G-buffers (and their encoded frames) of one view state may take.
+constexpr std::size_t kMaxStateBytes = std::size_t{4} << 30;
+
 std::uint64_t now_ns() {
   return static_cast<std::uint64_t>(
       std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now().time_since_epoch()).count());
@@ -229,10 +232,32 @@ class Service {
 
   // Precomputes the newest state, every view of it; newer states that arrive meanwhile
   // wait in the link and replace this one when it is done.
+  // A state too big to hold, or a precompute that fails, is refused with one line to the
+  // peer and the log; the service carries on with the next state.
   void compute() {
     if (!work_waiting()) return;
-    const protocol::ViewStateMsg s = *state_;
     const std::uint64_t serial = state_serial_;
+    try {
+      compute_state(*state_);
+    } catch (const std::exception& e) {
+      log_once(std::string("compute:") + e.what(), std::string("cannot precompute a view state: ") + e.what());
+      const auto error = protocol::encode(
+          protocol::ErrorMsg{static_cast<std::uint32_t>(protocol::ErrorCode::Internal), one_line(e.what())});
+      for (const auto& [id, peer] : peers_)
+        if (peer.hello) send(id, error);
+    }
+    computed_serial_ = serial;
+  }
+
+  void compute_state(const protocol::ViewStateMsg& s) {
+    // G-buffer bytes a pixel at this depth, about; the state's views must fit the budget.
+    const std::size_t nodes = static_cast<std::size_t>(node_count(s.depth));
+    std::size_t bytes = 0;
+    for (const auto& view : s.views)
+      bytes += static_cast<std::size_t>(view.width) * view.height * (16 + 4 * nodes + 6 * (nodes - 1)) * 2;
+    if (bytes > kMaxStateBytes)
+      throw Error("its views need about " + std::to_string(bytes >> 20) + " MiB, more than the " +
+                  std::to_string(kMaxStateBytes >> 20) + " MiB a precompute node holds");
     for (ObjectId id = 0; id < scene_.object_count() && id < s.transforms.size(); ++id)
       if (scene_.transform(id) != s.transforms[id]) scene_.set_transform(id, s.transforms[id]);
     for (const auto& view : s.views) {
@@ -252,7 +277,6 @@ class Service {
                                            std::move(ready.bytes));
       ++frames_computed_;
     }
-    computed_serial_ = serial;
   }
 
   const std::string* ring_name() const { return options_.shm.empty() ? nullptr : &options_.shm; }

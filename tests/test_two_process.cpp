@@ -301,3 +301,45 @@ TEST(TwoProcess, BandwidthLimitedLinkInANamespace) {
 
 }  // namespace
 }  // namespace splitray
+
+namespace splitray {
+namespace {
+
+TEST(TwoProcess, AViewStateTooBigIsRefusedAndThePrecomputeNodeCarriesOn) {
+  test::TempDir tmp;
+  const std::string endpoint = "tcp://127.0.0.1:" + std::to_string(test::free_port());
+  test::Background pre(precompute_args(endpoint));
+  const SceneDesc demo = demo_scene();
+  protocol::DealerLink raw(endpoint);
+  const auto hello =
+      protocol::encode(protocol::Hello{protocol::kVersion, protocol::Role::Interact, protocol::scene_hash(demo), "t"});
+  protocol::ViewStateMsg huge;
+  huge.version = 1;
+  huge.views.push_back({0, demo.camera, 16384, 16384});
+  huge.depth = kMaxSplitDepth;
+  for (const auto& o : demo.objects) huge.transforms.push_back(o.transform);
+  bool refused = false;
+  for (int attempt = 0; attempt < 200 && !refused; ++attempt) {
+    raw.send(hello);
+    raw.send(protocol::encode(huge));
+    for (auto r = raw.receive(std::chrono::milliseconds(20)); r; r = raw.receive(std::chrono::milliseconds(0))) {
+      const auto msg = protocol::decode(r->bytes, {.object_count = demo.objects.size(),
+                                                   .light_count = static_cast<int>(demo.lights.size()),
+                                                   .scene_hash = protocol::scene_hash(demo)});
+      if (const auto* e = std::get_if<protocol::ErrorMsg>(&msg)) refused = e->message.find("MiB") != std::string::npos;
+    }
+  }
+  EXPECT_TRUE(refused) << pre.err();
+  EXPECT_TRUE(pre.running());
+  // And a real session still works.
+  const std::string script = tmp.file("s.json"), out = tmp.file("o");
+  test::write_text(script, door_script(8));
+  const auto r = test::run_process(interact_args(endpoint, script, out, 40));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_GT(count_source(stats_of(out), "tcp"), 5);
+  stop(pre);
+  EXPECT_NE(pre.err().find("cannot precompute a view state"), std::string::npos) << pre.err();
+}
+
+}  // namespace
+}  // namespace splitray
