@@ -29,6 +29,9 @@ options:
                          are traced fully here: it never waits for the precompute node
   --shm NAME             with --connect, on the same host: read frames from the
                          precompute node's shared-memory ring NAME (zero copy)
+  --curve-keys FILE      with --connect: authenticate and encrypt the link with CURVE,
+                         with this node's key pair (precompute_node --make-keys makes one)
+  --curve-server FILE    with --curve-keys: the precompute node's public key file
   --min-frame-ms N       scripts: give each frame at least N ms (an interactive pace;
                          a precompute node's frames arrive meanwhile)
   --stats-only           scripts: write only stats.json, not the frames (benchmarks)
@@ -115,6 +118,10 @@ InteractOptions parse_interact_options(int argc, const char* const* argv) {
       o.full_mode = m == "full";
     } else if (arg == "--connect") {
       o.connect = value();
+    } else if (arg == "--curve-keys") {
+      o.curve_keys = value();
+    } else if (arg == "--curve-server") {
+      o.curve_server = value();
     } else if (arg == "--shm") {
       o.shm = value();
     } else if (arg == "--frames-per-precompute") {

@@ -24,12 +24,12 @@ constexpr std::size_t kStatesKept = 16;
 }  // namespace
 
 RemoteSource::RemoteSource(const Scene& scene, const std::string& endpoint, const std::string& shm_name,
-                           std::ostream& log)
+                           std::ostream& log, const protocol::CurveClient* curve)
     : scene_(scene), log_(log), shm_name_(shm_name) {
   limits_.object_count = scene.object_count();
   limits_.light_count = static_cast<int>(scene.lights().size());
   limits_.scene_hash = protocol::scene_hash(scene.desc());
-  link_ = std::make_unique<protocol::DealerLink>(endpoint);
+  link_ = std::make_unique<protocol::DealerLink>(endpoint, curve);
   link_kind_ = endpoint.rfind("ipc://", 0) == 0 ? "ipc" : "tcp";
 }
 

@@ -22,6 +22,7 @@ namespace splitray {
 
 namespace protocol {
 class DealerLink;
+struct CurveClient;
 }  // namespace protocol
 
 struct RemoteFrame {
@@ -38,7 +39,9 @@ struct RemoteCounters {
 
 class RemoteSource {
  public:
-  RemoteSource(const Scene& scene, const std::string& endpoint, const std::string& shm_name, std::ostream& log);
+  // With `curve`, the link is authenticated and encrypted.
+  RemoteSource(const Scene& scene, const std::string& endpoint, const std::string& shm_name, std::ostream& log,
+               const protocol::CurveClient* curve = nullptr);
   ~RemoteSource();
 
   // Sends the state (a new version) if it differs from the last one sent.

@@ -7,6 +7,7 @@
 #include "error.h"
 #include "messages.h"
 #include "scene_builders.h"
+#include "zmq_link.h"
 #include "service.h"
 
 namespace {
@@ -19,6 +20,13 @@ int main(int argc, char** argv) {
     const splitray::PrecomputeOptions options = splitray::parse_precompute_options(argc, argv);
     if (options.help) {
       std::cout << splitray::precompute_usage();
+      return 0;
+    }
+    if (!options.make_keys.empty()) {
+      const auto keys = splitray::protocol::make_curve_keys();
+      splitray::protocol::write_curve_keys(options.make_keys, keys, true);
+      splitray::protocol::write_curve_keys(options.make_keys + ".pub", keys, false);
+      std::printf("wrote %s (keep it secret) and %s.pub\n", options.make_keys.c_str(), options.make_keys.c_str());
       return 0;
     }
     if (options.print_scene) {

@@ -37,6 +37,13 @@ options:
                          side; the ring's sequence numbers already catch torn frames)
   --compression C        lz4 (default), zstd or none, for frames sent over the link
   --threads N            worker threads (default: all cores)
+  --curve-keys FILE      authenticate and encrypt the link with CURVE, with this node's
+                         key pair (made by --make-keys); clients need its .pub file
+  --curve-allow FILE     with --curve-keys: let in only the interact nodes whose public
+                         key files are given (repeat the option); others are refused and
+                         the refusal logged
+  --make-keys PATH       write a new CURVE key pair to PATH (secret: keep it) and its
+                         public half to PATH.pub, and exit
   --scene-hash           print the scene's protocol hash (hex) and object count, and
                          exit: what a client in another language sends in its hello
   -h, --help             show this help
@@ -57,6 +64,12 @@ PrecomputeOptions parse_precompute_options(int argc, const char* const* argv) {
       o.scene = value();
     } else if (arg == "--listen") {
       o.listen = value();
+    } else if (arg == "--curve-keys") {
+      o.curve_keys = value();
+    } else if (arg == "--curve-allow") {
+      o.curve_allow.push_back(value());
+    } else if (arg == "--make-keys") {
+      o.make_keys = value();
     } else if (arg == "--scene-hash") {
       o.print_scene = true;
     } else if (arg == "--allow-remote") {
@@ -86,6 +99,7 @@ PrecomputeOptions parse_precompute_options(int argc, const char* const* argv) {
     }
   }
   protocol::check_endpoint(o.listen, o.allow_remote);
+  if (!o.curve_allow.empty() && o.curve_keys.empty()) throw Error("--curve-allow needs --curve-keys");
   return o;
 }
 
@@ -119,7 +133,10 @@ struct Ready {
 class Service {
  public:
   Service(const PrecomputeOptions& o, std::ostream& log)
-      : options_(o), log_(log), desc_(load_scene(o.scene)), scene_(desc_), link_(o.listen, o.allow_remote) {
+      : options_(o), log_(log), desc_(load_scene(o.scene)), scene_(desc_),
+        curve_(curve_of(o)),
+        link_(o.listen, o.allow_remote, curve_ ? &*curve_ : nullptr,
+              [this](const std::string& why) { log_ << "precompute_node: " << why << std::endl; }) {
     limits_.object_count = scene_.object_count();
     limits_.light_count = static_cast<int>(scene_.lights().size());
     limits_.scene_hash = protocol::scene_hash(desc_);
@@ -320,7 +337,16 @@ class Service {
   SceneDesc desc_;
   Scene scene_;
   protocol::Limits limits_;
+  std::optional<protocol::CurveServer> curve_;
   protocol::RouterLink link_;
+
+  static std::optional<protocol::CurveServer> curve_of(const PrecomputeOptions& o) {
+    if (o.curve_keys.empty()) return std::nullopt;
+    protocol::CurveServer c{protocol::read_curve_keys(o.curve_keys), {}};
+    if (c.own.secret_key.empty()) throw Error(o.curve_keys + ": no secret key (is this the .pub file?)");
+    for (const auto& f : o.curve_allow) c.allowed_clients.push_back(protocol::read_curve_keys(f).public_key);
+    return c;
+  }
   std::optional<protocol::ShmRing> ring_;
   std::map<std::string, Peer> peers_;
   std::optional<protocol::ViewStateMsg> state_;

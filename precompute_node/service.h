@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <iosfwd>
 #include <string>
+#include <vector>
 
 #include "messages.h"
 
@@ -23,6 +24,9 @@ struct PrecomputeOptions {
   int threads = 0;
   bool help = false;
   bool print_scene = false;  // print the scene's hash and object count, and exit
+  std::string curve_keys;                 // this node's CURVE key pair: the link authenticates and encrypts
+  std::vector<std::string> curve_allow;   // public key files of the interact nodes let in (none: any with our key)
+  std::string make_keys;                  // write a new key pair to this path (+ .pub) and exit
 };
 
 PrecomputeOptions parse_precompute_options(int argc, const char* const* argv);

@@ -1,5 +1,16 @@
 #include "zmq_link.h"
 
+#include <algorithm>
+#include <atomic>
+#include <cstring>
+#include <set>
+#include <fstream>
+#include <map>
+#include <mutex>
+#include <sstream>
+#include <thread>
+#include <utility>
+
 #include <zmq.hpp>
 
 #include "error.h"
@@ -56,6 +67,104 @@ void drain_more(zmq::socket_t& s) {
   while (s.get(zmq::sockopt::rcvmore)) recv_part(s);
 }
 
+// ZeroMQ asks this handler (ZAP) whether a client that completed the CURVE handshake may
+// connect. One per process, serving every RouterLink by its ZAP domain; it stops before
+// the context does (statics die in reverse order of construction).
+class ZapHandler {
+ public:
+  static ZapHandler& get() {
+    static ZapHandler handler;
+    return handler;
+  }
+
+  std::string add_domain(std::vector<std::string> allowed) {
+    std::lock_guard lock(mutex_);
+    const std::string domain = "splitray-" + std::to_string(++next_);
+    domains_[domain].allowed = std::move(allowed);
+    return domain;
+  }
+  void remove_domain(const std::string& domain) {
+    std::lock_guard lock(mutex_);
+    domains_.erase(domain);
+  }
+  std::vector<std::string> take_refusals(const std::string& domain) {
+    std::lock_guard lock(mutex_);
+    auto it = domains_.find(domain);
+    if (it == domains_.end()) return {};
+    return std::exchange(it->second.refusals, {});
+  }
+
+ private:
+  struct Domain {
+    std::vector<std::string> allowed;  // Z85 public keys; empty: any
+    std::vector<std::string> refusals;
+  };
+
+  ZapHandler() : socket_(context(), zmq::socket_type::rep) {
+    socket_.set(zmq::sockopt::linger, 0);
+    socket_.bind("inproc://zeromq.zap.01");
+    thread_ = std::thread([this] { serve(); });
+  }
+  ~ZapHandler() {
+    stop_ = true;
+    thread_.join();
+  }
+
+  void serve() {
+    while (!stop_) {
+      zmq::pollitem_t item{socket_.handle(), 0, ZMQ_POLLIN, 0};
+      try {
+        if (zmq::poll(&item, 1, std::chrono::milliseconds(100)) <= 0) continue;
+      } catch (const zmq::error_t&) {
+        continue;
+      }
+      // version, request id, domain, address, identity, mechanism, credentials...
+      std::vector<zmq::message_t> parts;
+      do {
+        parts.emplace_back();
+        if (!socket_.recv(parts.back(), zmq::recv_flags::dontwait)) break;
+      } while (socket_.get(zmq::sockopt::rcvmore));
+      if (parts.size() < 6) continue;
+      const std::string domain = parts[2].to_string(), address = parts[3].to_string(), mechanism = parts[5].to_string();
+      bool ok = false;
+      std::string why = "an unknown CURVE key";
+      if (mechanism == "CURVE" && parts.size() >= 7 && parts[6].size() == 32) {
+        char z85[41];
+        zmq_z85_encode(z85, static_cast<const std::uint8_t*>(parts[6].data()), 32);
+        std::lock_guard lock(mutex_);
+        auto it = domains_.find(domain);
+        if (it != domains_.end()) {
+          ok = it->second.allowed.empty() ||
+               std::find(it->second.allowed.begin(), it->second.allowed.end(), z85) != it->second.allowed.end();
+          if (!ok) it->second.refusals.push_back("refused a client from " + address + ": " + why);
+        }
+      } else {
+        why = "no CURVE credentials";
+      }
+      const std::string status = ok ? "200" : "400";
+      socket_.send(zmq::buffer(std::string("1.0")), zmq::send_flags::sndmore);
+      socket_.send(parts[1], zmq::send_flags::sndmore);
+      socket_.send(zmq::buffer(status), zmq::send_flags::sndmore);
+      socket_.send(zmq::buffer(ok ? std::string("OK") : why), zmq::send_flags::sndmore);
+      socket_.send(zmq::buffer(std::string()), zmq::send_flags::sndmore);
+      socket_.send(zmq::buffer(std::string()), zmq::send_flags::none);
+    }
+  }
+
+  zmq::socket_t socket_;
+  std::thread thread_;
+  std::atomic<bool> stop_{false};
+  std::mutex mutex_;
+  std::map<std::string, Domain> domains_;
+  int next_ = 0;
+};
+
+void check_key(const std::string& key, const std::string& what) {
+  std::uint8_t raw[32];
+  if (key.size() != 40 || !zmq_z85_decode(raw, key.c_str()))
+    throw Error(what + " is not a CURVE key (40 characters of Z85)");
+}
+
 }  // namespace
 
 void check_endpoint(const std::string& e, bool allow_remote) {
@@ -74,13 +183,94 @@ void check_endpoint(const std::string& e, bool allow_remote) {
     throw Error("endpoint '" + e + "' is not on loopback; binding to another address needs --allow-remote");
 }
 
+CurveKeys make_curve_keys() {
+  char pub[41], sec[41];
+  if (zmq_curve_keypair(pub, sec) != 0) throw Error("cannot make CURVE keys: this ZeroMQ has no CURVE support");
+  return {pub, sec};
+}
+
+CurveKeys read_curve_keys(const std::string& path) {
+  std::ifstream f(path);
+  if (!f) throw Error(path + ": cannot open the key file");
+  CurveKeys keys;
+  std::string line;
+  while (std::getline(f, line)) {
+    std::istringstream words(line);
+    std::string name, value;
+    if (!(words >> name)) continue;
+    if (!(words >> value)) throw Error(path + ": '" + name + "' has no key");
+    if (name == "public")
+      keys.public_key = value;
+    else if (name == "secret")
+      keys.secret_key = value;
+    else
+      throw Error(path + ": unknown entry '" + name + "' (expected public or secret)");
+  }
+  if (keys.public_key.empty()) throw Error(path + ": no public key");
+  check_key(keys.public_key, path + ": the public key");
+  if (!keys.secret_key.empty()) check_key(keys.secret_key, path + ": the secret key");
+  return keys;
+}
+
+void write_curve_keys(const std::string& path, const CurveKeys& keys, bool with_secret) {
+  std::ofstream f(path);
+  f << "public " << keys.public_key << '\n';
+  if (with_secret) f << "secret " << keys.secret_key << '\n';
+  if (!f) throw Error(path + ": cannot write the key file");
+}
+
 struct RouterLink::Impl {
   zmq::socket_t socket{context(), zmq::socket_type::router};
+  std::string zap_domain;  // with CURVE
+  std::unique_ptr<zmq::socket_t> monitor;
+  std::function<void(const std::string&)> on_refusal;
+  std::set<std::string> told;
+
+  void refuse(const std::string& why) {
+    if (on_refusal && told.insert(why).second) on_refusal(why);
+  }
+  // Handshake failures (a client without CURVE, or with the wrong server key) and the
+  // ZAP handler's refusals.
+  void poll_refusals() {
+    if (!zap_domain.empty())
+      for (const std::string& r : ZapHandler::get().take_refusals(zap_domain)) refuse(r);
+    if (!monitor) return;
+    for (;;) {
+      zmq::message_t event, address;
+      if (!monitor->recv(event, zmq::recv_flags::dontwait)) return;
+      if (monitor->get(zmq::sockopt::rcvmore)) (void)monitor->recv(address, zmq::recv_flags::dontwait);
+      std::uint16_t id = 0;
+      if (event.size() >= 2) std::memcpy(&id, event.data(), 2);
+      if (id & (ZMQ_EVENT_HANDSHAKE_FAILED_NO_DETAIL | ZMQ_EVENT_HANDSHAKE_FAILED_PROTOCOL))
+        refuse("refused a client that failed the CURVE handshake (no key, or not this server's)");
+    }
+  }
 };
 
-RouterLink::RouterLink(const std::string& endpoint, bool allow_remote) : impl_(std::make_unique<Impl>()) {
+RouterLink::RouterLink(const std::string& endpoint, bool allow_remote, const CurveServer* curve,
+                       std::function<void(const std::string&)> on_refusal)
+    : impl_(std::make_unique<Impl>()) {
   check_endpoint(endpoint, allow_remote);
   common_options(impl_->socket);
+  impl_->on_refusal = std::move(on_refusal);
+  if (curve) {
+    check_key(curve->own.public_key, "the server's public key");
+    check_key(curve->own.secret_key, "the server's secret key");
+    for (const auto& k : curve->allowed_clients) check_key(k, "an allowed client's key");
+    impl_->zap_domain = ZapHandler::get().add_domain(curve->allowed_clients);
+    impl_->socket.set(zmq::sockopt::zap_domain, impl_->zap_domain);
+    impl_->socket.set(zmq::sockopt::curve_server, 1);
+    impl_->socket.set(zmq::sockopt::curve_secretkey, curve->own.secret_key);
+    static std::atomic<int> monitors{0};
+    const std::string monitor = "inproc://splitray-monitor-" + std::to_string(++monitors);
+    // Authentication failures are the ZAP handler's to tell; the monitor tells the rest.
+    if (zmq_socket_monitor(impl_->socket.handle(), monitor.c_str(),
+                           ZMQ_EVENT_HANDSHAKE_FAILED_NO_DETAIL | ZMQ_EVENT_HANDSHAKE_FAILED_PROTOCOL) == 0) {
+      impl_->monitor = std::make_unique<zmq::socket_t>(context(), zmq::socket_type::pair);
+      impl_->monitor->set(zmq::sockopt::linger, 0);
+      impl_->monitor->connect(monitor);
+    }
+  }
   // An unknown peer is an error to send to, not a silent drop.
   impl_->socket.set(zmq::sockopt::router_mandatory, 1);
   if (endpoint.rfind("tcp://[", 0) == 0 || endpoint.find("::1") != std::string::npos)
@@ -92,9 +282,13 @@ RouterLink::RouterLink(const std::string& endpoint, bool allow_remote) : impl_(s
   }
 }
 
-RouterLink::~RouterLink() = default;
+RouterLink::~RouterLink() {
+  if (!impl_->zap_domain.empty()) ZapHandler::get().remove_domain(impl_->zap_domain);
+  if (impl_->monitor) zmq_socket_monitor(impl_->socket.handle(), nullptr, 0);
+}
 
 std::optional<Received> RouterLink::receive(std::chrono::milliseconds wait) {
+  impl_->poll_refusals();
   auto& s = impl_->socket;
   if (!wait_readable(s, wait)) return std::nullopt;
   for (;;) {
@@ -122,9 +316,17 @@ struct DealerLink::Impl {
   zmq::socket_t socket{context(), zmq::socket_type::dealer};
 };
 
-DealerLink::DealerLink(const std::string& endpoint) : impl_(std::make_unique<Impl>()) {
+DealerLink::DealerLink(const std::string& endpoint, const CurveClient* curve) : impl_(std::make_unique<Impl>()) {
   check_endpoint(endpoint, true);
   common_options(impl_->socket);
+  if (curve) {
+    check_key(curve->server_key, "the server's public key");
+    check_key(curve->own.public_key, "the client's public key");
+    check_key(curve->own.secret_key, "the client's secret key");
+    impl_->socket.set(zmq::sockopt::curve_serverkey, curve->server_key);
+    impl_->socket.set(zmq::sockopt::curve_publickey, curve->own.public_key);
+    impl_->socket.set(zmq::sockopt::curve_secretkey, curve->own.secret_key);
+  }
   // Queue nothing for a peer that is not there: the state is sent whole on (re)connect.
   impl_->socket.set(zmq::sockopt::immediate, 1);
   if (endpoint.rfind("tcp://[", 0) == 0 || endpoint.find("::1") != std::string::npos)

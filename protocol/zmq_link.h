@@ -8,7 +8,9 @@
 #include <memory>
 #include <optional>
 #include <span>
+#include <functional>
 #include <string>
+#include <vector>
 
 namespace splitray::protocol {
 
@@ -19,13 +21,38 @@ struct Received {
   std::span<const std::uint8_t> bytes;
 };
 
+// CURVE (authentication and encryption over tcp): keys as 40-character Z85 text.
+struct CurveKeys {
+  std::string public_key, secret_key;
+};
+CurveKeys make_curve_keys();
+// A key file: two lines, "public KEY" and "secret KEY" (or only the first, for a
+// public key handed to the other side). Throws Error naming the file.
+CurveKeys read_curve_keys(const std::string& path);
+void write_curve_keys(const std::string& path, const CurveKeys& keys, bool with_secret);
+
+// The server's side: its key pair, and the clients' public keys it lets in (none: any
+// client that knows the server's public key).
+struct CurveServer {
+  CurveKeys own;
+  std::vector<std::string> allowed_clients;
+};
+// The client's side: its own key pair and the server's public key.
+struct CurveClient {
+  CurveKeys own;
+  std::string server_key;
+};
+
 // Checks an endpoint: tcp://HOST:PORT or ipc://PATH. A tcp host other than loopback
 // needs allow_remote (binding to another address is an explicit choice). Throws Error.
 void check_endpoint(const std::string& endpoint, bool allow_remote);
 
 class RouterLink {
  public:
-  explicit RouterLink(const std::string& endpoint, bool allow_remote = false);
+  // With `curve`, only clients that complete a CURVE handshake (and whose key is allowed)
+  // get through; each refusal is told to `on_refusal`, once per kind of refusal.
+  explicit RouterLink(const std::string& endpoint, bool allow_remote = false, const CurveServer* curve = nullptr,
+                      std::function<void(const std::string&)> on_refusal = {});
   ~RouterLink();
   RouterLink(const RouterLink&) = delete;
   RouterLink& operator=(const RouterLink&) = delete;
@@ -42,7 +69,7 @@ class RouterLink {
 
 class DealerLink {
  public:
-  explicit DealerLink(const std::string& endpoint);
+  explicit DealerLink(const std::string& endpoint, const CurveClient* curve = nullptr);
   ~DealerLink();
   DealerLink(const DealerLink&) = delete;
   DealerLink& operator=(const DealerLink&) = delete;

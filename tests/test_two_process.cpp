@@ -343,3 +343,37 @@ TEST(TwoProcess, AViewStateTooBigIsRefusedAndThePrecomputeNodeCarriesOn) {
 
 }  // namespace
 }  // namespace splitray
+
+namespace splitray {
+namespace {
+
+TEST(TwoProcess, CurveAuthenticatesTheLink) {
+  test::TempDir tmp;
+  for (const char* who : {"server", "client", "stranger"})
+    ASSERT_EQ(test::run_process({kPrecompute, "--make-keys", tmp.file(who)}).exit_code, 0);
+  const std::string endpoint = "tcp://127.0.0.1:" + std::to_string(test::free_port());
+  auto args = precompute_args(endpoint);
+  args.insert(args.end(), {"--curve-keys", tmp.file("server"), "--curve-allow", tmp.file("client.pub")});
+  test::Background pre(args);
+  const std::string script = tmp.file("s.json");
+  test::write_text(script, door_script(8));
+  auto run = [&](const std::string& out, const std::vector<std::string>& extra) {
+    auto a = interact_args(endpoint, script, tmp.file(out), 40);
+    a.insert(a.end(), extra.begin(), extra.end());
+    const auto r = test::run_process(a);
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    return count_source(stats_of(tmp.file(out)), "tcp");
+  };
+  EXPECT_GT(run("out_ok", {"--curve-keys", tmp.file("client"), "--curve-server", tmp.file("server.pub")}), 5);
+  // Keys the server does not know, or none: refused, and the session renders on its own.
+  EXPECT_EQ(run("out_stranger", {"--curve-keys", tmp.file("stranger"), "--curve-server", tmp.file("server.pub")}), 0);
+  EXPECT_EQ(run("out_plain", {}), 0);
+  stop(pre);
+  EXPECT_NE(pre.err().find("unknown CURVE key"), std::string::npos) << pre.err();
+  EXPECT_NE(pre.err().find("handshake"), std::string::npos) << pre.err();
+  // The secret stays out of the public file.
+  EXPECT_EQ(test::read_text(tmp.file("server.pub")).find("secret"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace splitray
