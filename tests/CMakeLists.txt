@@ -17,7 +17,9 @@ target_compile_definitions(splitray_tests PRIVATE
   SPLITRAY_INTERACT_NODE="$<TARGET_FILE:interact_node>"
   SPLITRAY_PRECOMPUTE_NODE="$<TARGET_FILE:precompute_node>"
   SPLITRAY_DELAY_PROXY="$<TARGET_FILE:delay_proxy>"
-  SPLITRAY_XVFB_RUN="${SPLITRAY_XVFB_RUN}")
+  SPLITRAY_XVFB_RUN="${SPLITRAY_XVFB_RUN}"
+  SPLITRAY_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+  SPLITRAY_BINARY_DIR="${CMAKE_BINARY_DIR}")
 add_dependencies(splitray_tests interact_node precompute_node delay_proxy)
 
 # A TCP proxy that adds latency (the kernel has no netem), for the two-process tests.
