@@ -267,9 +267,13 @@ bool sh(const std::vector<std::string>& argv) { return test::run_process(argv, {
 
 // A network namespace of the test's own, loopback only, removed at the end.
 struct Namespace {
-  std::string name = "splitray-test-" + std::to_string(::getpid());
+  std::string name;
   bool made = false;
-  Namespace() { made = ::geteuid() == 0 && sh({"/usr/sbin/ip", "netns", "add", name}); }
+  explicit Namespace(std::string n = "splitray-test-" + std::to_string(::getpid())) : name(std::move(n)) {
+    made = ::geteuid() == 0 && sh({"/usr/sbin/ip", "netns", "add", name});
+  }
+  Namespace(const Namespace&) = delete;
+  Namespace& operator=(const Namespace&) = delete;
   ~Namespace() {
     if (made) sh({"/usr/sbin/ip", "netns", "del", name});
   }
@@ -373,6 +377,62 @@ TEST(TwoProcess, CurveAuthenticatesTheLink) {
   EXPECT_NE(pre.err().find("handshake"), std::string::npos) << pre.err();
   // The secret stays out of the public file.
   EXPECT_EQ(test::read_text(tmp.file("server.pub")).find("secret"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace splitray
+
+namespace splitray {
+namespace {
+
+// Two hosts of the test's own: network namespaces joined by a veth pair with addresses
+// that exist only inside them, the precompute side's link limited by tbf.
+struct TwoHosts {
+  const std::string tag = std::to_string(::getpid() % 100000);
+  Namespace a{"srhost-a-" + tag}, b{"srhost-b-" + tag};
+  bool up = false;
+  TwoHosts() {
+    const std::string va = "sra" + tag, vb = "srb" + tag;
+    up = a.made && b.made && sh({"/usr/sbin/ip", "link", "add", va, "type", "veth", "peer", "name", vb}) &&
+         sh({"/usr/sbin/ip", "link", "set", va, "netns", a.name}) &&
+         sh({"/usr/sbin/ip", "link", "set", vb, "netns", b.name}) &&
+         sh(a.exec({"/usr/sbin/ip", "addr", "add", "10.213.0.1/24", "dev", va})) &&
+         sh(b.exec({"/usr/sbin/ip", "addr", "add", "10.213.0.2/24", "dev", vb})) &&
+         sh(a.exec({"/usr/sbin/ip", "link", "set", va, "up"})) && sh(b.exec({"/usr/sbin/ip", "link", "set", vb, "up"})) &&
+         sh(a.exec({"/usr/sbin/ip", "link", "set", "lo", "up"})) && sh(b.exec({"/usr/sbin/ip", "link", "set", "lo", "up"})) &&
+         sh(a.exec({"/usr/sbin/tc", "qdisc", "add", "dev", va, "root", "tbf", "rate", "500mbit", "burst", "256kb",
+                    "latency", "100ms"}));
+  }
+};
+
+TEST(TwoProcess, TwoHostsInNamespacesWithCurveTbfAndDelay) {
+  TwoHosts hosts;
+  if (!hosts.up) GTEST_SKIP() << "needs root, ip netns and veth";
+  test::TempDir tmp;
+  for (const char* who : {"server", "client"})
+    ASSERT_EQ(test::run_process({kPrecompute, "--make-keys", tmp.file(who)}).exit_code, 0);
+  auto pre_args = precompute_args("tcp://10.213.0.1:5560");
+  pre_args.insert(pre_args.end(), {"--allow-remote", "--curve-keys", tmp.file("server"), "--curve-allow",
+                                   tmp.file("client.pub")});
+  test::Background pre(hosts.a.exec(pre_args));
+  // On the interact host, a delay proxy in front of the link: 20 ms each way.
+  test::Background proxy(hosts.b.exec({kProxy, "--listen", "7000", "--to", "10.213.0.1:5560", "--delay-ms", "20",
+                                       "--max-seconds", "120"}));
+  const std::string script = tmp.file("s.json");
+  test::write_text(script, door_script(10));
+  auto run = [&](const std::string& out, const std::vector<std::string>& extra) {
+    auto a = interact_args("tcp://127.0.0.1:7000", script, tmp.file(out), 40);
+    a.insert(a.end(), extra.begin(), extra.end());
+    const auto r = test::run_process(hosts.b.exec(a));
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    return stats_of(tmp.file(out));
+  };
+  const auto with_key = run("out_key", {"--curve-keys", tmp.file("client"), "--curve-server", tmp.file("server.pub")});
+  EXPECT_GT(count_source(with_key, "tcp"), 5) << with_key.dump();
+  expect_frames_exact(tmp, script, tmp.file("out_key"), static_cast<int>(with_key["frames"].size()));
+  EXPECT_EQ(count_source(run("out_nokey", {}), "tcp"), 0);
+  stop(pre);
+  EXPECT_NE(pre.err().find("handshake"), std::string::npos) << pre.err();
 }
 
 }  // namespace

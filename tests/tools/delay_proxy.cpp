@@ -57,12 +57,15 @@ int listen_on(int port) {
   return s;
 }
 
-int connect_to(int port) {
+int connect_to(const std::string& host, int port) {
   int s = socket(AF_INET, SOCK_STREAM, 0);
   sockaddr_in a{};
   a.sin_family = AF_INET;
   a.sin_port = htons(static_cast<uint16_t>(port));
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  if (inet_pton(AF_INET, host.c_str(), &a.sin_addr) != 1) {
+    std::cerr << "delay_proxy: '" << host << "' is not an IPv4 address\n";
+    std::exit(1);
+  }
   if (connect(s, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) {
     close(s);
     return -1;
@@ -73,8 +76,9 @@ int connect_to(int port) {
   return s;
 }
 
-const char* kUsage = R"(usage: delay_proxy --listen PORT --to PORT [--delay-ms D] [--rate-mbps R] [--max-seconds S]
-Forwards TCP connections from 127.0.0.1:PORT to 127.0.0.1:TO, delaying every byte by D
+const char* kUsage = R"(usage: delay_proxy --listen PORT --to [HOST:]PORT [--delay-ms D] [--rate-mbps R] [--max-seconds S]
+Forwards TCP connections from 127.0.0.1:PORT to HOST:TO (default 127.0.0.1; a test's own
+host in a network namespace, never anything else), delaying every byte by D
 ms each way (default 50) and limiting each direction to R megabits/s (default: none).
 Exits after S seconds (default 600).
 )";
@@ -83,6 +87,7 @@ Exits after S seconds (default 600).
 
 int main(int argc, char** argv) {
   int listen_port = 0, to_port = 0;
+  std::string to_host = "127.0.0.1";
   double delay_ms = 50.0, rate_mbps = 0.0, max_seconds = 600.0;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -99,7 +104,10 @@ int main(int argc, char** argv) {
     } else if (a == "--listen") {
       listen_port = std::stoi(next());
     } else if (a == "--to") {
-      to_port = std::stoi(next());
+      const std::string to = next();
+      const auto colon = to.rfind(':');
+      if (colon != std::string::npos) to_host = to.substr(0, colon);
+      to_port = std::stoi(colon == std::string::npos ? to : to.substr(colon + 1));
     } else if (a == "--delay-ms") {
       delay_ms = std::stod(next());
     } else if (a == "--rate-mbps") {
@@ -136,7 +144,7 @@ int main(int argc, char** argv) {
     if (fds[0].revents & POLLIN) {
       int client = accept(server, nullptr, nullptr);
       if (client >= 0) {
-        int upstream = connect_to(to_port);
+        int upstream = connect_to(to_host, to_port);
         if (upstream < 0) {
           close(client);
         } else {
