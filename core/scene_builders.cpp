@@ -5,6 +5,7 @@
 #include <glm/gtc/matrix_transform.hpp>
 
 #include "error.h"
+#include "scene_io.h"
 
 namespace splitray {
 
@@ -193,12 +194,6 @@ SceneDesc builtin_scene(const std::string& name) {
   if (name == "stress") return stress_scene();
   throw Error("no built-in scene named '" + name + "'");
 }
-
-}  // namespace splitray
-
-#include "scene_io.h"
-
-namespace splitray {
 
 SceneDesc load_scene(const std::string& name_or_path) {
   if (is_builtin_scene(name_or_path)) return builtin_scene(name_or_path);

@@ -38,10 +38,6 @@ SceneDesc stress_scene();
 bool is_builtin_scene(const std::string& name);
 SceneDesc builtin_scene(const std::string& name);
 
-}  // namespace splitray
-
-namespace splitray {
-
 // A scene named on a command line: a built-in name ("demo") or a scene file's path.
 SceneDesc load_scene(const std::string& name_or_path);
 

@@ -89,6 +89,15 @@ std::vector<std::string> interact_args(const std::string& endpoint, const std::s
   return a;
 }
 
+// After whatever a test threw at the precompute node: a real session still gets frames.
+void expect_a_session_works(const test::TempDir& tmp, const std::string& endpoint) {
+  const std::string script = tmp.file("session.json"), out = tmp.file("session");
+  test::write_text(script, door_script(8));
+  const auto r = test::run_process(interact_args(endpoint, script, out, 40));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_GT(count_source(stats_of(out), "tcp"), 5);
+}
+
 void stop(test::Background& p) {
   p.signal(SIGTERM);
   EXPECT_EQ(p.wait(10.0), 0) << p.err();
@@ -196,12 +205,7 @@ TEST(TwoProcess, BadMessagesAreDroppedAndThePrecomputeNodeCarriesOn) {
     std::this_thread::sleep_for(std::chrono::milliseconds(300));
   }
   ASSERT_TRUE(pre.running()) << pre.err();
-  // A real session still works.
-  const std::string script = tmp.file("s.json"), out = tmp.file("o");
-  test::write_text(script, door_script(8));
-  const auto r = test::run_process(interact_args(endpoint, script, out, 40));
-  ASSERT_EQ(r.exit_code, 0) << r.err;
-  EXPECT_GT(count_source(stats_of(out), "tcp"), 5);
+  expect_a_session_works(tmp, endpoint);
   stop(pre);
   const std::string log = pre.err();
   EXPECT_NE(log.find("dropped"), std::string::npos) << log;
@@ -335,12 +339,7 @@ TEST(TwoProcess, AViewStateTooBigIsRefusedAndThePrecomputeNodeCarriesOn) {
   }
   EXPECT_TRUE(refused) << pre.err();
   EXPECT_TRUE(pre.running());
-  // And a real session still works.
-  const std::string script = tmp.file("s.json"), out = tmp.file("o");
-  test::write_text(script, door_script(8));
-  const auto r = test::run_process(interact_args(endpoint, script, out, 40));
-  ASSERT_EQ(r.exit_code, 0) << r.err;
-  EXPECT_GT(count_source(stats_of(out), "tcp"), 5);
+  expect_a_session_works(tmp, endpoint);
   stop(pre);
   EXPECT_NE(pre.err().find("cannot precompute a view state"), std::string::npos) << pre.err();
 }
