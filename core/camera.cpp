@@ -6,33 +6,66 @@
 
 namespace splitray {
 
+namespace {
+
+bool finite(const glm::vec3& v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); }
+
+}  // namespace
+
+std::string camera_problem(const Camera& c) {
+  if (!finite(c.eye) || !finite(c.target) || !finite(c.up) || !std::isfinite(c.fov_deg)) return "is NaN or infinite";
+  if (c.screen) {
+    const Screen& s = *c.screen;
+    if (!finite(s.lower_left) || !finite(s.lower_right) || !finite(s.upper_left)) return "has a NaN or infinite screen";
+    const glm::vec3 u = s.lower_right - s.lower_left, v = s.upper_left - s.lower_left;
+    const float lu = glm::length(u), lv = glm::length(v);
+    if (!(lu > 1e-6f && lv > 1e-6f)) return "has a screen of no area";
+    // Corners measured in a room are not perfectly square: allow about 0.5 degrees.
+    if (std::abs(glm::dot(u, v)) > 0.01f * lu * lv) return "has a screen that is not a rectangle";
+    const glm::vec3 n = glm::cross(u, v) / (lu * lv);
+    if (!(std::abs(glm::dot(c.eye - s.lower_left, n)) > 1e-6f * std::max(lu, lv)))
+      return "has its eye in its screen's plane";
+    return {};
+  }
+  if (!(c.fov_deg > 0.0f && c.fov_deg < 180.0f)) return "has a field of view outside (0, 180) degrees";
+  if (c.eye == c.target) return "has its eye at its target";
+  const glm::vec3 forward = glm::normalize(c.target - c.eye);
+  const glm::vec3 right = glm::cross(forward, c.up);
+  if (!finite(forward) || !(glm::dot(right, right) >= 1e-12f)) return "has its up vector parallel to its view";
+  return {};
+}
+
 CameraRays::CameraRays(const Camera& c, int width, int height) : width_(width), height_(height), eye_(c.eye) {
   if (width <= 0 || height <= 0) throw Error("image size must be positive");
-  forward_ = glm::normalize(c.target - c.eye);
-  right_ = glm::cross(forward_, c.up);
-  if (glm::dot(right_, right_) < 1e-12f) throw Error("camera up vector is parallel to the view direction");
-  right_ = glm::normalize(right_);
-  up_ = glm::cross(right_, forward_);
-  tan_half_y_ = std::tan(glm::radians(c.fov_deg) * 0.5f);
-  tan_half_x_ = tan_half_y_ * static_cast<float>(width) / static_cast<float>(height);
-}
-
-Ray CameraRays::primary(int x, int y) const {
-  float sx = (2.0f * (static_cast<float>(x) + 0.5f) / static_cast<float>(width_) - 1.0f) * tan_half_x_;
-  float sy = (1.0f - 2.0f * (static_cast<float>(y) + 0.5f) / static_cast<float>(height_)) * tan_half_y_;
-  Ray r;
-  r.org = eye_;
-  r.dir = glm::normalize(forward_ + sx * right_ + sy * up_);
-  return r;
-}
-
-glm::vec3 CameraRays::project(const glm::vec3& world) const {
-  glm::vec3 d = world - eye_;
-  float z = glm::dot(d, forward_);
-  if (z <= 0.0f) return {0.0f, 0.0f, z};
-  float sx = glm::dot(d, right_) / (z * tan_half_x_);
-  float sy = glm::dot(d, up_) / (z * tan_half_y_);
-  return {(sx + 1.0f) * 0.5f * static_cast<float>(width_), (1.0f - sy) * 0.5f * static_cast<float>(height_), z};
+  if (const std::string problem = camera_problem(c); !problem.empty()) throw Error("camera " + problem);
+  const float w = static_cast<float>(width), h = static_cast<float>(height);
+  glm::vec3 lower_left, across, upward;  // the image rectangle: its corner and its sides
+  if (c.screen) {
+    lower_left = c.screen->lower_left;
+    across = c.screen->lower_right - c.screen->lower_left;
+    upward = c.screen->upper_left - c.screen->lower_left;
+  } else {
+    // The pinhole's image is the rectangle one unit in front of the eye.
+    const glm::vec3 forward = glm::normalize(c.target - c.eye);
+    const glm::vec3 right = glm::normalize(glm::cross(forward, c.up));
+    const glm::vec3 up = glm::cross(right, forward);
+    const float tan_y = std::tan(glm::radians(c.fov_deg) * 0.5f), tan_x = tan_y * w / h;
+    lower_left = c.eye + forward - tan_x * right - tan_y * up;
+    across = 2.0f * tan_x * right;
+    upward = 2.0f * tan_y * up;
+  }
+  corner_ = lower_left + upward - eye_;
+  du_ = across / w;
+  dv_ = -upward / h;
+  forward_ = glm::normalize(glm::cross(upward, across));  // the plane's normal, turned away from the eye
+  if (glm::dot(forward_, corner_) < 0.0f) forward_ = -forward_;
+  // project(): the point eye + d meets the plane at eye + d * distance / depth; its pixel
+  // coordinates there are its offsets from the corner along du and dv, per pixel.
+  const float distance = glm::dot(corner_, forward_);
+  to_x_ = du_ * (distance / glm::dot(du_, du_));
+  to_y_ = dv_ * (distance / glm::dot(dv_, dv_));
+  offset_x_ = glm::dot(corner_, du_) / glm::dot(du_, du_);
+  offset_y_ = glm::dot(corner_, dv_) / glm::dot(dv_, dv_);
 }
 
 }  // namespace splitray

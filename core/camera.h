@@ -1,5 +1,9 @@
-// Primary rays of a pinhole camera, one through each pixel's centre.
+// Primary rays of a camera, one through each pixel's centre: a pinhole looking at its
+// target, or off-axis through a screen rectangle (a projection wall's view). Both are
+// one construction: the image is a rectangle in the world seen from the eye.
 #pragma once
+
+#include <string>
 
 #include <glm/glm.hpp>
 
@@ -8,22 +12,44 @@
 
 namespace splitray {
 
+// What makes `camera` unusable ("is NaN or infinite", "has a screen that is not a
+// rectangle", ...), or empty. Scenes, the wire and CameraRays refuse by this one rule.
+std::string camera_problem(const Camera& camera);
+
 class CameraRays {
  public:
+  // Throws splitray::Error if camera_problem() names a problem or the size is empty.
   CameraRays(const Camera& camera, int width, int height);
 
-  Ray primary(int x, int y) const;
-  // Pixel coordinates (x right, y down, continuous) and the view depth of a world point;
-  // depth <= 0 means behind the camera.
-  glm::vec3 project(const glm::vec3& world) const;
+  Ray primary(int x, int y) const {
+    Ray r;
+    r.org = eye_;
+    r.dir = glm::normalize(corner_ + (static_cast<float>(x) + 0.5f) * du_ + (static_cast<float>(y) + 0.5f) * dv_);
+    return r;
+  }
+  // Pixel coordinates (x right, y down, continuous) and the view depth (along forward())
+  // of a world point; depth <= 0 means behind the camera.
+  glm::vec3 project(const glm::vec3& world) const {
+    const glm::vec3 d = world - eye_;
+    const float z = glm::dot(d, forward_);
+    if (z <= 0.0f) return {0.0f, 0.0f, z};
+    const float inv = 1.0f / z;
+    return {glm::dot(d, to_x_) * inv - offset_x_, glm::dot(d, to_y_) * inv - offset_y_, z};
+  }
+  // The unit normal of the image plane, away from the eye: depths are measured along it.
+  const glm::vec3& forward() const { return forward_; }
 
   int width() const { return width_; }
   int height() const { return height_; }
 
  private:
   int width_, height_;
-  glm::vec3 eye_, forward_, right_, up_;
-  float tan_half_y_, tan_half_x_;
+  glm::vec3 eye_;
+  glm::vec3 corner_;  // from the eye to the image's upper left corner
+  glm::vec3 du_, dv_; // one pixel right, one pixel down, in the image plane
+  glm::vec3 forward_;
+  glm::vec3 to_x_, to_y_;  // project(): pixel coordinates are dot(d, to) / depth - offset
+  float offset_x_, offset_y_;
 };
 
 }  // namespace splitray

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <unordered_set>
 
+#include "camera.h"
 #include "error.h"
 
 namespace splitray {
@@ -79,10 +80,7 @@ void SceneDesc::validate() const {
   for (const Light& l : lights)
     if (l.type == Light::Type::Directional && glm::dot(l.direction, l.direction) == 0.0f)
       throw Error("directional light '" + l.name + "' has no direction");
-  if (!finite(camera.eye) || !finite(camera.target) || !finite(camera.up) || !std::isfinite(camera.fov_deg))
-    throw Error("camera is NaN or infinite");
-  if (!(camera.fov_deg > 0.0f && camera.fov_deg < 180.0f)) throw Error("camera field of view must be in (0, 180) degrees");
-  if (camera.eye == camera.target) throw Error("camera eye and target coincide");
+  if (const std::string problem = camera_problem(camera); !problem.empty()) throw Error("camera " + problem);
 }
 
 Bounds SceneDesc::bounds() const {

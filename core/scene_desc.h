@@ -4,6 +4,7 @@
 
 #include <cstdint>
 #include <limits>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -62,12 +63,25 @@ struct Light {
   bool operator==(const Light&) const = default;
 };
 
-// Pinhole camera; fov_deg is the vertical field of view.
+// A rectangle in the world that an off-axis camera looks through: a projection wall's
+// screen. upper_right is lower_right + upper_left - lower_left.
+struct Screen {
+  glm::vec3 lower_left{-1, -1, 0};
+  glm::vec3 lower_right{1, -1, 0};
+  glm::vec3 upper_left{-1, 1, 0};
+
+  bool operator==(const Screen&) const = default;
+};
+
+// Pinhole camera; fov_deg is the vertical field of view. With a screen, it is off-axis
+// (a projection wall's view): rays go from the eye through the screen's rectangle, the
+// image spans it exactly, and target, up and fov_deg are not used.
 struct Camera {
   glm::vec3 eye{0, 0, 5};
   glm::vec3 target{0, 0, 0};
   glm::vec3 up{0, 1, 0};
   float fov_deg = 45.0f;
+  std::optional<Screen> screen;
 
   bool operator==(const Camera&) const = default;
 };

@@ -66,22 +66,12 @@ WarpStats Warper::warp(const GBuffer& g, const Image& source, std::span<const Pi
   }
 
   // 1. Forward splat with a z-test, each source pixel to the target pixel it lands in.
-  // CameraRays::project with its constants folded: one reciprocal a point.
-  const glm::vec3 eye = camera.eye, forward = glm::normalize(camera.target - camera.eye);
-  const glm::vec3 right = glm::normalize(glm::cross(forward, camera.up)), up = glm::cross(right, forward);
-  const float tan_y = std::tan(glm::radians(camera.fov_deg) * 0.5f);
-  const float tan_x = tan_y * static_cast<float>(w) / static_cast<float>(h);
-  const glm::vec3 to_x = right * (0.5f * static_cast<float>(w) / tan_x), to_y = up * (0.5f * static_cast<float>(h) / tan_y);
-  const float cx = 0.5f * static_cast<float>(w), cy = 0.5f * static_cast<float>(h);
   tbb::parallel_for(tbb::blocked_range<int>(0, h, 8), [&](const tbb::blocked_range<int>& rows) {
     for (int y = rows.begin(); y != rows.end(); ++y)
       for (int x = 0; x < w; ++x) {
         const std::size_t p = static_cast<std::size_t>(y) * w + x;
         if (!classes.empty() && classes[p] == PixelClass::Object) continue;
-        const glm::vec3 d = positions_[p] - eye;
-        const float z = glm::dot(d, forward);
-        const float inv = 1.0f / z;
-        const glm::vec3 s{cx + glm::dot(d, to_x) * inv, cy - glm::dot(d, to_y) * inv, z};
+        const glm::vec3 s = to.project(positions_[p]);
         if (!(s.z > 0.0f) || !(s.x >= 0.0f && s.x < static_cast<float>(w) && s.y >= 0.0f && s.y < static_cast<float>(h)))
           continue;
         const std::size_t q = static_cast<std::size_t>(s.y) * w + static_cast<std::size_t>(s.x);
@@ -178,7 +168,7 @@ WarpStats Warper::warp(const GBuffer& g, const Image& source, std::span<const Pi
           if (!hit) continue;
           // The warped sample's distance along this ray (its view depth over the cosine).
           const std::uint64_t k = zbuffer_[q].load(std::memory_order_relaxed);
-          const float behind = k == kEmpty ? kInf : depth_of(q) / glm::dot(ray.dir, glm::normalize(camera.target - camera.eye));
+          const float behind = k == kEmpty ? kInf : depth_of(q) / glm::dot(ray.dir, to.forward());
           if (hit->t >= behind) continue;
           out.pixels()[q] = full_.shade(ray, hit, 0, st.rays);
           hole[q] = 3;  // O's

@@ -21,6 +21,7 @@
 #include "remote.h"
 #include "zmq_link.h"
 #include "session.h"
+#include "wall_app.h"
 #include "window.h"
 
 namespace splitray {
@@ -109,6 +110,17 @@ int run_interact(const InteractOptions& o, std::ostream& out) {
   if (o.threads > 0)
     threads = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, o.threads);
 
+  if (!o.publish.empty() || !o.subscribe.empty() || !o.view.empty()) {
+    if (o.wall.empty()) throw Error("--publish, --subscribe and --view need --wall (the wall file)");
+    if (!o.publish.empty() && !o.subscribe.empty()) throw Error("--publish and --subscribe are two nodes' roles");
+    if (!o.subscribe.empty() && o.view.empty()) throw Error("--subscribe needs --view (the view to render)");
+    if (!o.view.empty() && o.subscribe.empty()) throw Error("--view needs --subscribe (the state owner's endpoint)");
+    if (!o.subscribe.empty() && !o.headless) throw Error("a wall's view renders headless for now: add --headless");
+    Scene scene(load_scene(o.scene));
+    return o.publish.empty() ? run_wall_view(o, scene, std::cerr) : run_wall_owner(o, scene, std::cerr);
+  }
+  if (!o.wall.empty()) throw Error("--wall needs --publish (the state owner) or --subscribe and --view (a view)");
+
   if (!o.headless && !o.list_objects && o.export_scene.empty()) {
     if (!have_display()) throw Error("no display found (DISPLAY is not set); run with --headless --out FILE");
     if (!o.script.empty()) throw Error("--script needs --headless (the window takes --input-script)");
@@ -129,6 +141,9 @@ int run_interact(const InteractOptions& o, std::ostream& out) {
 
   std::vector<ScriptFrame> script;
   if (!o.script.empty()) script = load_script(o.script, desc, desc.camera);
+  for (std::size_t i = 0; i < script.size(); ++i)
+    if (script[i].head)
+      throw Error(o.script + ": frame " + std::to_string(i) + ": 'head' moves a projection wall's head; it needs --wall");
   Scene scene(std::move(desc));
   if (!o.shm.empty() && o.connect.empty()) throw Error("--shm needs --connect (the precompute node's endpoint)");
   if (!o.connect.empty() && o.full_mode) throw Error("--connect needs --mode split");

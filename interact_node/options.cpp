@@ -62,6 +62,21 @@ options:
   --state-out FILE.json  window: at exit, write the selections, moves and camera changes
                          made, as a --script that --headless replays to the same state
   --no-overlay           window: no selection highlight and no text overlay
+
+projection walls (see docs/walls.md):
+  --wall FILE.json       the wall: its screens' corners, stereo, the starting head pose
+  --publish ENDPOINT     with --wall: be the wall's state owner: play --script (its
+                         "head" moves the tracked head), and publish every view's state
+                         on ENDPOINT (tcp://HOST:PORT or ipc://PATH) until stopped
+  --allow-remote         with --publish: allow a tcp address other than loopback
+  --wait-subscribers N   with --publish: start the script once N views have subscribed
+  --subscribe ENDPOINT   with --wall and --view: render one view of the state owner's
+                         states (headless: DIR/frame_vNNNN.exr, the last frame rendered
+                         for each state version, and DIR/stats.json at exit)
+  --view NAME            the wall's view to render: a screen's name, or NAME.left and
+                         NAME.right in stereo
+  --until-version N      with --subscribe: exit once state version N has been rendered
+                         exactly (from a precompute node's G-buffer, with --connect)
   -h, --help             show this help
 
 )") + window_controls_help();
@@ -154,6 +169,20 @@ InteractOptions parse_interact_options(int argc, const char* const* argv) {
       o.state_out = value();
     } else if (arg == "--no-overlay") {
       o.overlay = false;
+    } else if (arg == "--wall") {
+      o.wall = value();
+    } else if (arg == "--publish") {
+      o.publish = value();
+    } else if (arg == "--subscribe") {
+      o.subscribe = value();
+    } else if (arg == "--view") {
+      o.view = value();
+    } else if (arg == "--allow-remote") {
+      o.allow_remote = true;
+    } else if (arg == "--wait-subscribers") {
+      o.wait_subscribers = parse_int(arg, value(), 0, 1024);
+    } else if (arg == "--until-version") {
+      o.until_version = parse_int(arg, value(), 1, 1000000000);
     } else {
       throw Error("unknown option '" + arg + "' (see --help)");
     }

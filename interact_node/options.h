@@ -37,6 +37,14 @@ struct InteractOptions {
   std::string window_dump;      // at exit: the window's last frame as shown, a PNG
   std::string state_out;        // at exit: the Session calls made, as a --script to replay
   bool overlay = true;          // the selection's highlight and the text overlay
+  // Projection walls (wall.h).
+  std::string wall;             // the wall file: screens, stereo, starting head pose
+  std::string publish;          // the state owner: runs --script, publishes every view's state
+  std::string subscribe;        // a wall's view: takes the state owner's states from here
+  std::string view;             // the view this node renders ("front.left", ...)
+  bool allow_remote = false;    // --publish on an address other than loopback
+  int wait_subscribers = 0;     // the state owner: wait for this many views before the script
+  long until_version = 0;       // a view: exit once this state version has been rendered exactly
 };
 
 // Throws splitray::Error with a one-line message on a bad command line.

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <ostream>
+#include <random>
 
 #include "error.h"
 #include "precompute.h"
@@ -25,7 +26,10 @@ constexpr std::size_t kStatesKept = 16;
 
 RemoteSource::RemoteSource(const Scene& scene, const std::string& endpoint, const std::string& shm_name,
                            std::ostream& log, const protocol::CurveClient* curve)
-    : scene_(scene), log_(log), shm_name_(shm_name) {
+    : scene_(scene), log_(log), shm_name_(shm_name),
+      // Versions of every session from a random base: a frame for an earlier session's
+      // state (still in the shared-memory ring, or in flight) never names one of ours.
+      version_((std::uint64_t{std::random_device{}()} | 1u) << 32) {
   limits_.object_count = scene.object_count();
   limits_.light_count = static_cast<int>(scene.lights().size());
   limits_.scene_hash = protocol::scene_hash(scene.desc());
@@ -55,7 +59,8 @@ void RemoteSource::set_state(const Camera& camera, int width, int height, int de
     }
     return true;
   };
-  if (version_ != 0 && same_for_r(state_)) return;
+  if (has_state_ && same_for_r(state_)) return;
+  has_state_ = true;
   s.version = ++version_;
   state_ = s;
   sent_.push_back(s);
@@ -71,7 +76,7 @@ void RemoteSource::send_hello() {
 }
 
 void RemoteSource::send_state() {
-  if (version_ == 0 || !peer_hello_) return;
+  if (!has_state_ || !peer_hello_) return;
   if (link_->send(protocol::encode(state_))) ++counters_.states_sent;
 }
 
@@ -131,7 +136,7 @@ void RemoteSource::handle(std::span<const std::uint8_t> bytes, std::shared_ptr<c
     if (via != "shm") link_->send(protocol::encode(protocol::Credit{1}));
     const auto it = std::find_if(sent_.begin(), sent_.end(),
                                  [&](const protocol::ViewStateMsg& s) { return s.version == f->state_version; });
-    if (f->state_version != version_ || it == sent_.end() || f->view_id != 0) {
+    if (it == sent_.end() || f->view_id != 0) {
       ++counters_.frames_stale;
       return;
     }
@@ -139,7 +144,16 @@ void RemoteSource::handle(std::span<const std::uint8_t> bytes, std::shared_ptr<c
     auto g = std::make_shared<GBuffer>(*f->gbuffer);
     g->state.selection = it->selection;
     g->state.transforms = it->transforms;
-    current_ = RemoteFrame{std::move(g), via, f->state_version, f->compute_ms, f->sent_ns};
+    RemoteFrame frame{std::move(g), via, f->state_version, f->compute_ms, f->sent_ns};
+    if (f->state_version != version_) {
+      ++counters_.frames_stale;
+      // Of an earlier state: it may still be warped to the current camera. Not one read in
+      // place from the ring, whose slot is only kept for the current frame.
+      if (via != "shm" && (!newest_ || newest_->state_version < f->state_version)) newest_ = std::move(frame);
+      return;
+    }
+    current_ = std::move(frame);
+    newest_.reset();
   } else if (auto* st = std::get_if<protocol::Stats>(&msg)) {
     peer_stats_ = *st;
   } else if (auto* e = std::get_if<protocol::ErrorMsg>(&msg)) {
@@ -183,10 +197,13 @@ void RemoteSource::reject_current(const std::string& why) {
   ++counters_.dropped_invalid;
   log_once("reject:" + why, "dropped a frame from the precompute node: " + why);
   current_.reset();
+  newest_.reset();
   claim_.reset();
 }
 
 const RemoteFrame* RemoteSource::current() const { return current_ ? &*current_ : nullptr; }
+
+const RemoteFrame* RemoteSource::newest_earlier() const { return newest_ ? &*newest_ : nullptr; }
 
 bool RemoteSource::connected() const { return peer_hello_; }
 

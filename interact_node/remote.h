@@ -52,6 +52,9 @@ class RemoteSource {
   void poll(std::chrono::milliseconds wait);
   // The newest frame for the current version, if one has arrived.
   const RemoteFrame* current() const;
+  // The newest frame that arrived for an earlier version since the current one's last
+  // frame (the camera moved on meanwhile), if any: what to warp until current() comes.
+  const RemoteFrame* newest_earlier() const;
   // Whether the frame in use is still intact (a frame read in place from shared memory
   // may have been overwritten by a writer that lost track of the claim).
   bool still_valid(const RemoteFrame& frame) const;
@@ -83,10 +86,11 @@ class RemoteSource {
   protocol::ViewStateMsg state_;          // the current state (version_)
   std::deque<protocol::ViewStateMsg> sent_;  // recent states, for the frames that name them
   std::uint64_t version_ = 0;
+  bool has_state_ = false;  // set_state() has been called
   bool peer_hello_ = false;
   std::chrono::steady_clock::time_point last_heard_{}, last_beat_{}, last_hello_{};
   std::uint64_t beat_seq_ = 0;
-  std::optional<RemoteFrame> current_;
+  std::optional<RemoteFrame> current_, newest_;
   RemoteCounters counters_;
   std::optional<protocol::Stats> peer_stats_;
   std::set<std::string> logged_;

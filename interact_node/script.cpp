@@ -68,11 +68,12 @@ std::vector<ScriptFrame> parse_script(const std::string& text, const std::string
     top.fail("expected an object {\"frames\": [...]}");
   std::vector<ScriptFrame> frames;
   Camera camera = start;
+  HeadPose head;
   for (std::size_t i = 0; i < root["frames"].size(); ++i) {
     const json& f = root["frames"][i];
     const Context c{where + ": frame " + std::to_string(i)};
     if (!f.is_object()) c.fail("a frame must be an object");
-    only_keys(c, f, {"camera", "select", "translate", "rotate"}, "the frame");
+    only_keys(c, f, {"camera", "select", "translate", "rotate", "head"}, "the frame");
     ScriptFrame out;
     if (f.contains("camera")) {
       const json& j = f["camera"];
@@ -90,6 +91,18 @@ std::vector<ScriptFrame> parse_script(const std::string& text, const std::string
       if (glm::length(glm::cross(camera.target - camera.eye, camera.up)) == 0.0f)
         c.fail("camera up is parallel to the view direction");
       out.camera = camera;
+    }
+    if (f.contains("head")) {
+      const json& j = f["head"];
+      if (!j.is_object()) c.fail("'head' must be an object");
+      only_keys(c, j, {"position", "right"}, "'head'");
+      if (j.contains("position")) head.position = vec3_of(c, j["position"], "position");
+      if (j.contains("right")) {
+        const glm::vec3 right = vec3_of(c, j["right"], "right");
+        if (!(glm::length(right) > 0.0f)) c.fail("'right' must not be zero");
+        head.right = glm::normalize(right);
+      }
+      out.head = head;
     }
     if (f.contains("select")) {
       const json& j = f["select"];

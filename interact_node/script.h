@@ -3,7 +3,10 @@
 //   {"frames": [ {"camera": {"eye": [x,y,z], "target": [x,y,z], "up": [x,y,z], "fov_deg": 45},
 //                 "select": ["door", ...],
 //                 "translate": {"object": "door", "by": [dx,dy,dz]},
-//                 "rotate": {"object": "door", "axis": [x,y,z], "deg": 10, "pivot": [x,y,z]}}, ... ]}
+//                 "rotate": {"object": "door", "axis": [x,y,z], "deg": 10, "pivot": [x,y,z]},
+//                 "head": {"position": [x,y,z], "right": [x,y,z]}}, ... ]}
+// "head" is a projection wall's tracked head (see wall.h); "camera" and "head" persist
+// from frame to frame, each key of theirs separately.
 #pragma once
 
 #include <optional>
@@ -16,8 +19,17 @@
 
 namespace splitray {
 
+// A tracked head: where it is, and the direction from its left eye to its right eye.
+struct HeadPose {
+  glm::vec3 position{0.0f, 1.7f, 0.0f};
+  glm::vec3 right{1.0f, 0.0f, 0.0f};  // unit
+
+  bool operator==(const HeadPose&) const = default;
+};
+
 struct ScriptFrame {
   std::optional<Camera> camera;
+  std::optional<HeadPose> head;
   std::optional<std::vector<ObjectId>> select;  // resolved names; empty releases all
   struct Translate {
     std::vector<ObjectId> objects;

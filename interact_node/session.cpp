@@ -39,6 +39,14 @@ void Session::translate(const std::vector<ObjectId>& objects, const glm::vec3& b
   for (ObjectId id : objects) scene_.set_transform(id, t * scene_.transform(id));
 }
 
+void Session::set_transforms(const std::vector<glm::mat4>& transforms) {
+  if (transforms.size() != scene_.object_count())
+    throw Error("a state of " + std::to_string(transforms.size()) + " transforms for a scene of " +
+                std::to_string(scene_.object_count()) + " objects");
+  for (ObjectId id = 0; id < transforms.size(); ++id)
+    if (scene_.transform(id) != transforms[id]) scene_.set_transform(id, transforms[id]);
+}
+
 void Session::rotate(const std::vector<ObjectId>& objects, const glm::vec3& axis, float deg,
                      const std::optional<glm::vec3>& pivot) {
   glm::vec3 p;
@@ -92,6 +100,24 @@ std::optional<FrameStats> Session::render_warped(FrameStats s) {
   return s;
 }
 
+void Session::adopt(const RemoteFrame& f) {
+  gbuffer_ = f.gbuffer;
+  source_ = f.via;
+  frames_since_precompute_ = 0;
+  if (frame_)
+    frame_->reset(gbuffer_);
+  else
+    frame_ = std::make_unique<SplitFrame>(scene_, gbuffer_);
+}
+
+FrameStats Session::reject_received(const Error& e, FrameStats s) {
+  // A received frame that the scene contradicts: dropped, and this frame traced here.
+  remote_->reject_current(e.what());
+  gbuffer_.reset();
+  frame_->detach();
+  return render_full(s);
+}
+
 FrameStats Session::render() {
   FrameStats s;
   s.mode = mode_;
@@ -102,6 +128,18 @@ FrameStats Session::render() {
     remote_->poll(std::chrono::milliseconds(0));
     const RemoteFrame* f = remote_->current();
     if (!f) {
+      // A G-buffer of an earlier camera (the camera moves on faster than the precompute
+      // node): its exact frame there, warped, is nearer than the last one.
+      const RemoteFrame* e = remote_->newest_earlier();
+      if (e && e->gbuffer != gbuffer_ &&
+          e->gbuffer->state.serves_another_camera(scene_, width_, height_, depth_, selection_)) {
+        adopt(*e);
+        try {
+          frame_->update();
+        } catch (const Error& err) {
+          return reject_received(err, s);
+        }
+      }
       // Until the precompute node's frame for this camera arrives: the last one warped.
       if (auto w = render_warped(s)) {
         w->source = source_;
@@ -109,26 +147,14 @@ FrameStats Session::render() {
       }
       return render_full(s);
     }
-    if (f->gbuffer != gbuffer_) {
-      gbuffer_ = f->gbuffer;
-      source_ = f->via;
-      frames_since_precompute_ = 0;
-      if (frame_)
-        frame_->reset(gbuffer_);
-      else
-        frame_ = std::make_unique<SplitFrame>(scene_, gbuffer_);
-    }
+    if (f->gbuffer != gbuffer_) adopt(*f);
     s.source = f->via;
     s.frame_age_ms = f->compute_ms + (static_cast<double>(now_ns()) - static_cast<double>(f->sent_ns)) / 1e6;
     const auto t0 = std::chrono::steady_clock::now();
     try {
       s.update = frame_->update();
     } catch (const Error& e) {
-      // A received frame that the scene contradicts: dropped, and this frame traced here.
-      remote_->reject_current(e.what());
-      gbuffer_.reset();
-      frame_->detach();
-      return render_full(s);
+      return reject_received(e, s);
     }
     s.update_ms = ms_since(t0);
     s.o_coverage = static_cast<double>(s.update.o_pixels) / static_cast<double>(gbuffer_->pixels());

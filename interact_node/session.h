@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "error.h"
 #include "precompute.h"
 #include "script.h"
 #include "split_update.h"
@@ -34,6 +35,7 @@ struct FrameStats {
 };
 
 class RemoteSource;
+struct RemoteFrame;
 
 class Session {
  public:
@@ -55,6 +57,8 @@ class Session {
   void select(const std::vector<ObjectId>& objects);
   const std::vector<ObjectId>& selection() const { return selection_; }
   void translate(const std::vector<ObjectId>& objects, const glm::vec3& by);
+  // Every object's transform, by id (a projection wall's broadcast state).
+  void set_transforms(const std::vector<glm::mat4>& transforms);
   // About `pivot`, or the centre of the objects' bounds.
   void rotate(const std::vector<ObjectId>& objects, const glm::vec3& axis, float deg,
               const std::optional<glm::vec3>& pivot);
@@ -85,6 +89,9 @@ class Session {
   std::unique_ptr<Warper> warper_;
 
   FrameStats render_full(FrameStats s);
+  // Takes a G-buffer received from the precompute node into use.
+  void adopt(const RemoteFrame& frame);
+  FrameStats reject_received(const Error& e, FrameStats s);
   // Warps the last exact frame if it may serve the current state but for the camera.
   std::optional<FrameStats> render_warped(FrameStats s);
 };

@@ -115,19 +115,27 @@ std::uint64_t now_ns() {
       std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now().time_since_epoch()).count());
 }
 
-struct Peer {
-  bool hello = false;
-  Clock::time_point last_seen;
-  std::uint32_t credit = 0;
-  std::uint64_t last_state = 0;           // version of the last state it sent
-  std::map<std::uint32_t, std::uint64_t> sent;  // view -> ready-frame serial sent to it
-};
-
 // A frame ready to go: its encoded bytes, and a serial that grows with every new one.
 struct Ready {
   std::uint64_t serial = 0;
   std::uint64_t state_version = 0;
   std::vector<std::uint8_t> bytes;
+};
+
+// An interact node, the state it asked for and the frames computed for it. Each peer's
+// views are its own (every view of a projection wall is a peer), computed in turn.
+struct Peer {
+  bool hello = false;
+  Clock::time_point last_seen;
+  std::uint32_t credit = 0;
+  std::uint64_t last_state = 0;  // version of the last state it sent
+  std::optional<protocol::ViewStateMsg> state;
+  std::uint64_t state_serial = 0, computed_serial = 0;
+  std::map<std::uint32_t, std::shared_ptr<GBuffer>> recycle;  // view -> its last G-buffer's memory
+  std::map<std::uint32_t, Ready> ready;                       // view -> its newest frame
+  std::map<std::uint32_t, std::uint64_t> sent;                // view -> ready-frame serial sent to it
+
+  bool work_waiting() const { return state && state_serial != computed_serial; }
 };
 
 class Service {
@@ -140,6 +148,8 @@ class Service {
     limits_.object_count = scene_.object_count();
     limits_.light_count = static_cast<int>(scene_.lights().size());
     limits_.scene_hash = protocol::scene_hash(desc_);
+    if (!o.shm.empty() && protocol::ShmRing::remove_abandoned(o.shm))
+      log_ << "precompute_node: removed the ring " << o.shm << " that a stopped precompute node left" << std::endl;
     log_ << "precompute_node: listening on " << o.listen << (o.shm.empty() ? "" : ", frames into shared memory " + o.shm)
          << std::endl;
   }
@@ -156,7 +166,9 @@ class Service {
   }
 
  private:
-  bool work_waiting() const { return state_ && state_serial_ != computed_serial_; }
+  bool work_waiting() const {
+    return std::any_of(peers_.begin(), peers_.end(), [](const auto& p) { return p.second.work_waiting(); });
+  }
 
   void log_once(const std::string& kind, const std::string& line) {
     if (logged_.insert(kind).second) log_ << "precompute_node: " << line << std::endl;
@@ -206,8 +218,8 @@ class Service {
     if (auto* s = std::get_if<protocol::ViewStateMsg>(&msg)) {
       if (s->version != peer.last_state) {
         peer.last_state = s->version;
-        state_ = std::move(*s);
-        ++state_serial_;
+        peer.state = std::move(*s);
+        ++peer.state_serial;
       }
     } else if (auto* c = std::get_if<protocol::Credit>(&msg)) {
       peer.credit = std::min<std::uint32_t>(peer.credit + c->frames, 8);
@@ -247,26 +259,33 @@ class Service {
     }
   }
 
-  // Precomputes the newest state, every view of it; newer states that arrive meanwhile
-  // wait in the link and replace this one when it is done.
-  // A state too big to hold, or a precompute that fails, is refused with one line to the
-  // peer and the log; the service carries on with the next state.
+  // Precomputes one peer's newest state, every view of it, the peers with work in turn;
+  // newer states that arrive meanwhile wait in the link and replace the peer's when it is
+  // done. A state too big to hold, or a precompute that fails, is refused with one line
+  // to the peer and the log; the service carries on with the next state.
   void compute() {
-    if (!work_waiting()) return;
-    const std::uint64_t serial = state_serial_;
+    auto it = peers_.upper_bound(last_computed_);
+    for (std::size_t i = 0; i <= peers_.size(); ++i) {
+      if (it == peers_.end()) it = peers_.begin();
+      if (it == peers_.end() || it->second.work_waiting()) break;
+      ++it;
+    }
+    if (it == peers_.end() || !it->second.work_waiting()) return;
+    last_computed_ = it->first;
+    Peer& peer = it->second;
+    const std::uint64_t serial = peer.state_serial;
     try {
-      compute_state(*state_);
+      compute_state(peer);
     } catch (const std::exception& e) {
       log_once(std::string("compute:") + e.what(), std::string("cannot precompute a view state: ") + e.what());
-      const auto error = protocol::encode(
-          protocol::ErrorMsg{static_cast<std::uint32_t>(protocol::ErrorCode::Internal), one_line(e.what())});
-      for (const auto& [id, peer] : peers_)
-        if (peer.hello) send(id, error);
+      send(it->first, protocol::encode(protocol::ErrorMsg{static_cast<std::uint32_t>(protocol::ErrorCode::Internal),
+                                                          one_line(e.what())}));
     }
-    computed_serial_ = serial;
+    peer.computed_serial = serial;
   }
 
-  void compute_state(const protocol::ViewStateMsg& s) {
+  void compute_state(Peer& peer) {
+    const protocol::ViewStateMsg& s = *peer.state;
     // G-buffer bytes a pixel at this depth, about; the state's views must fit the budget.
     const std::size_t nodes = static_cast<std::size_t>(node_count(s.depth));
     std::size_t bytes = 0;
@@ -279,14 +298,13 @@ class Service {
       if (scene_.transform(id) != s.transforms[id]) scene_.set_transform(id, s.transforms[id]);
     for (const auto& view : s.views) {
       const auto t0 = Clock::now();
-      auto& recycle = recycle_[view.id];
+      auto& recycle = peer.recycle[view.id];
       recycle = precompute(scene_, view.camera, view.width, view.height, s.depth, s.selection, nullptr, std::move(recycle));
       const float ms = std::chrono::duration<float, std::milli>(Clock::now() - t0).count();
       last_compute_ms_ = ms;
-      Ready& ready = ready_[view.id];
-      // A frame nobody took before this one replaces it: skipped, not queued.
-      if (ready.serial > published_serial_ && !ready.bytes.empty() && !sent_to_anyone(view.id, ready.serial))
-        ++frames_skipped_;
+      Ready& ready = peer.ready[view.id];
+      // A frame the peer did not take before this one replaces it: skipped, not queued.
+      if (!ready.bytes.empty() && peer.sent[view.id] < ready.serial) ++frames_skipped_;
       ready.serial = ++ready_serial_;
       ready.state_version = s.version;
       ready.bytes = protocol::encode_frame(*recycle, s.version, view.id,
@@ -299,37 +317,35 @@ class Service {
   const std::string* ring_name() const { return options_.shm.empty() ? nullptr : &options_.shm; }
 
   void deliver() {
-    if (ring_name()) {
-      for (auto& [view, ready] : ready_) {
-        if (ready.serial <= published_serial_) continue;
-        if (!ring_ || ring_->slot_bytes() < ready.bytes.size()) {
-          ring_.reset();
-          ring_.emplace(protocol::ShmRing::create(options_.shm, ready.bytes.size() + ready.bytes.size() / 4, 3,
-                                                  options_.shm_checksum));
+    for (auto& [peer_id, peer] : peers_) {
+      if (!peer.hello) continue;
+      for (auto& [view, ready] : peer.ready) {
+        auto& sent = peer.sent[view];
+        if (ready.serial <= sent) continue;
+        if (ring_name()) {
+          // The ring serves the interact node on this host; it reads at its own pace.
+          publish_to_ring(ready);
+        } else {
+          if (peer.credit == 0) break;
+          if (!link_.send(peer_id, ready.bytes)) continue;
+          --peer.credit;
         }
-        auto out = ring_->begin_write(ready.bytes.size());
-        std::memcpy(out.data(), ready.bytes.data(), ready.bytes.size());
-        ring_->publish(ready.bytes.size());
-        published_serial_ = ready.serial;
+        sent = ready.serial;
         ++frames_sent_;
         bytes_sent_ += ready.bytes.size();
       }
-      return;
     }
-    for (auto& [peer_id, peer] : peers_) {
-      if (!peer.hello) continue;
-      for (auto& [view, ready] : ready_) {
-        if (peer.credit == 0) break;
-        auto& sent = peer.sent[view];
-        if (ready.serial <= sent) continue;
-        if (link_.send(peer_id, ready.bytes)) {
-          --peer.credit;
-          sent = ready.serial;
-          ++frames_sent_;
-          bytes_sent_ += ready.bytes.size();
-        }
-      }
+  }
+
+  void publish_to_ring(const Ready& ready) {
+    if (!ring_ || ring_->slot_bytes() < ready.bytes.size()) {
+      ring_.reset();
+      ring_.emplace(protocol::ShmRing::create(options_.shm, ready.bytes.size() + ready.bytes.size() / 4, 3,
+                                              options_.shm_checksum));
     }
+    auto out = ring_->begin_write(ready.bytes.size());
+    std::memcpy(out.data(), ready.bytes.data(), ready.bytes.size());
+    ring_->publish(ready.bytes.size());
   }
 
   PrecomputeOptions options_;
@@ -349,23 +365,13 @@ class Service {
   }
   std::optional<protocol::ShmRing> ring_;
   std::map<std::string, Peer> peers_;
-  std::optional<protocol::ViewStateMsg> state_;
-  std::uint64_t state_serial_ = 0, computed_serial_ = 0, ready_serial_ = 0, published_serial_ = 0;
-  std::map<std::uint32_t, std::shared_ptr<GBuffer>> recycle_;
-  std::map<std::uint32_t, Ready> ready_;
+  std::string last_computed_;  // the peer whose state was computed last
+  std::uint64_t ready_serial_ = 0;
   std::set<std::string> logged_;
   Clock::time_point last_beat_;
   std::uint64_t beat_seq_ = 0, frames_computed_ = 0, dropped_ = 0, received_ = 0;
   std::uint64_t frames_sent_ = 0, frames_skipped_ = 0, bytes_sent_ = 0;
   float last_compute_ms_ = 0.0f;
-
-  bool sent_to_anyone(std::uint32_t view, std::uint64_t serial) const {
-    for (const auto& [id, peer] : peers_) {
-      const auto it = peer.sent.find(view);
-      if (it != peer.sent.end() && it->second >= serial) return true;
-    }
-    return false;
-  }
 };
 
 }  // namespace

@@ -14,6 +14,7 @@
 #include <tbb/parallel_for.h>
 #include <zstd.h>
 
+#include "camera.h"
 #include "splitray_generated.h"
 #include "tracer.h"
 
@@ -192,10 +193,17 @@ glm::vec3 from_wire(const wire::Vec3& v) {
   return {v.x(), v.y(), v.z()};
 }
 wire::Camera to_wire(const Camera& c) {
-  return {to_wire(c.eye), to_wire(c.target), to_wire(c.up), c.fov_deg};
+  const Screen s = c.screen.value_or(Screen{});
+  return {to_wire(c.eye),         to_wire(c.target),        to_wire(c.up),
+          c.fov_deg,              c.screen.has_value(),     to_wire(s.lower_left),
+          to_wire(s.lower_right), to_wire(s.upper_left)};
 }
 Camera from_wire(const wire::Camera& c) {
-  return {from_wire(c.eye()), from_wire(c.target()), from_wire(c.up()), c.fov_deg()};
+  Camera out{from_wire(c.eye()), from_wire(c.target()), from_wire(c.up()), c.fov_deg(), std::nullopt};
+  if (c.off_axis())
+    out.screen = Screen{from_wire(c.screen_lower_left()), from_wire(c.screen_lower_right()),
+                        from_wire(c.screen_upper_left())};
+  return out;
 }
 
 // Lets a frame's builder write into the vector that encode_frame returns: a fresh buffer
@@ -252,22 +260,6 @@ std::uint32_t to_uint(int v, const char* what) {
 
 // ---- Decoding ----
 
-std::string camera_problem(const Camera& c) {
-  auto finite = [](const glm::vec3& v) {
-    return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z);
-  };
-  if (!finite(c.eye) || !finite(c.target) || !finite(c.up) || !std::isfinite(c.fov_deg))
-    return "is NaN or infinite";
-  if (!(c.fov_deg > 0.0f && c.fov_deg < 180.0f)) return "has a field of view outside (0, 180) degrees";
-  if (c.eye == c.target) return "has its eye at its target";
-  // As CameraRays builds its frame: refuse here what it would refuse later.
-  const glm::vec3 forward = glm::normalize(c.target - c.eye);
-  const glm::vec3 right = glm::cross(forward, c.up);
-  if (!finite(forward) || !(glm::dot(right, right) >= 1e-12f))
-    return "has its up vector parallel to its view";
-  return {};
-}
-
 void check_size(std::uint32_t width, std::uint32_t height, const Limits& limits, const std::string& what) {
   if (width == 0 || height == 0)
     fail(Kind::Inconsistent,
@@ -290,7 +282,7 @@ Hello decode_hello(const wire::Hello& h, const Limits& limits) {
       << limits.scene_hash << ": the two nodes loaded different scenes";
     fail(Kind::WrongScene, s.str());
   }
-  if (h.role() != wire::Role::Precompute && h.role() != wire::Role::Interact)
+  if (h.role() != wire::Role::Precompute && h.role() != wire::Role::Interact && h.role() != wire::Role::StateOwner)
     fail(Kind::Malformed, "hello with unknown role " + std::to_string(static_cast<int>(h.role())));
   Hello out;
   out.protocol_version = h.protocol_version();

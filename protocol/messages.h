@@ -24,11 +24,11 @@
 namespace splitray::protocol {
 
 // Peers must speak the same version; Hello carries it.
-inline constexpr std::uint32_t kVersion = 1;
+inline constexpr std::uint32_t kVersion = 2;
 // The most views one ViewState may hold.
 inline constexpr std::size_t kMaxViews = 64;
 
-enum class Role : std::uint8_t { Precompute = 0, Interact = 1 };
+enum class Role : std::uint8_t { Precompute = 0, Interact = 1, StateOwner = 2 };
 
 // Sent first by both sides.
 struct Hello {

@@ -405,6 +405,18 @@ std::uint64_t ShmRing::heartbeats() const {
   return header_of(base_)->heartbeat_count.load(std::memory_order_acquire);
 }
 
+bool ShmRing::remove_abandoned(const std::string& name) {
+  std::optional<ShmRing> old;
+  try {
+    old = open(name);
+  } catch (const Error&) {
+    return false;  // not a ring of ours: create() replaces it, or says why not
+  }
+  if (!old || old->writer_pid_ <= 0) return false;
+  if (kill(static_cast<pid_t>(old->writer_pid_), 0) == 0 || errno == EPERM) return false;
+  return shm_unlink(name.c_str()) == 0;
+}
+
 bool ShmRing::writer_alive(std::chrono::milliseconds stale_after) const {
   if (!base_) return false;
   const std::int64_t beat = header_of(base_)->heartbeat_ns.load(std::memory_order_acquire);

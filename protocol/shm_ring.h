@@ -41,6 +41,10 @@ class ShmRing {
   // For the reader: nullopt if `name` does not exist or its writer has not finished
   // initialising it (try again later); Error if it exists but is not a ring of this layout.
   static std::optional<ShmRing> open(const std::string& name);
+  // For a writer starting up: unlinks the segment `name` if its writer's process is gone
+  // (a crashed predecessor's), so that no reader takes it for a live ring meanwhile.
+  // Returns whether it did.
+  static bool remove_abandoned(const std::string& name);
 
   ShmRing(ShmRing&& other) noexcept;
   ShmRing& operator=(ShmRing&& other) noexcept;

@@ -11,6 +11,9 @@
 #include <thread>
 #include <utility>
 
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <zmq.hpp>
 
 #include "error.h"
@@ -65,6 +68,15 @@ bool wait_readable(zmq::socket_t& s, std::chrono::milliseconds wait) {
 
 void drain_more(zmq::socket_t& s) {
   while (s.get(zmq::sockopt::rcvmore)) recv_part(s);
+}
+
+// A message of one part from a socket without peer ids (DEALER, SUB).
+std::optional<Received> receive_one(zmq::socket_t& s, std::chrono::milliseconds wait) {
+  if (!wait_readable(s, wait)) return std::nullopt;
+  auto body = recv_part(s);
+  if (!body) return std::nullopt;
+  drain_more(s);  // extra parts are not part of the protocol
+  return owned({}, std::move(*body));
 }
 
 // ZeroMQ asks this handler (ZAP) whether a client that completed the CURVE handshake may
@@ -219,13 +231,40 @@ void write_curve_keys(const std::string& path, const CurveKeys& keys, bool with_
   if (!f) throw Error(path + ": cannot write the key file");
 }
 
-struct RouterLink::Impl {
-  zmq::socket_t socket{context(), zmq::socket_type::router};
+namespace {
+
+// A bound socket's CURVE server side: its ZAP domain, and the handshake failures and
+// refusals it tells once per kind. RouterLink and PublishLink share it.
+struct ServerSecurity {
   std::string zap_domain;  // with CURVE
   std::unique_ptr<zmq::socket_t> monitor;
   std::function<void(const std::string&)> on_refusal;
   std::set<std::string> told;
 
+  ServerSecurity(zmq::socket_t& socket, const CurveServer* curve, std::function<void(const std::string&)> tell)
+      : on_refusal(std::move(tell)) {
+    if (!curve) return;
+    check_key(curve->own.public_key, "the server's public key");
+    check_key(curve->own.secret_key, "the server's secret key");
+    for (const auto& k : curve->allowed_clients) check_key(k, "an allowed client's key");
+    zap_domain = ZapHandler::get().add_domain(curve->allowed_clients);
+    socket.set(zmq::sockopt::zap_domain, zap_domain);
+    socket.set(zmq::sockopt::curve_server, 1);
+    socket.set(zmq::sockopt::curve_secretkey, curve->own.secret_key);
+    static std::atomic<int> monitors{0};
+    const std::string address = "inproc://splitray-monitor-" + std::to_string(++monitors);
+    // Authentication failures are the ZAP handler's to tell; the monitor tells the rest.
+    if (zmq_socket_monitor(socket.handle(), address.c_str(),
+                           ZMQ_EVENT_HANDSHAKE_FAILED_NO_DETAIL | ZMQ_EVENT_HANDSHAKE_FAILED_PROTOCOL) == 0) {
+      monitor = std::make_unique<zmq::socket_t>(context(), zmq::socket_type::pair);
+      monitor->set(zmq::sockopt::linger, 0);
+      monitor->connect(address);
+    }
+  }
+  void close(zmq::socket_t& socket) {
+    if (!zap_domain.empty()) ZapHandler::get().remove_domain(zap_domain);
+    if (monitor) zmq_socket_monitor(socket.handle(), nullptr, 0);
+  }
   void refuse(const std::string& why) {
     if (on_refusal && told.insert(why).second) on_refusal(why);
   }
@@ -247,48 +286,80 @@ struct RouterLink::Impl {
   }
 };
 
+void set_client_curve(zmq::socket_t& socket, const CurveClient* curve) {
+  if (!curve) return;
+  check_key(curve->server_key, "the server's public key");
+  check_key(curve->own.public_key, "the client's public key");
+  check_key(curve->own.secret_key, "the client's secret key");
+  socket.set(zmq::sockopt::curve_serverkey, curve->server_key);
+  socket.set(zmq::sockopt::curve_publickey, curve->own.public_key);
+  socket.set(zmq::sockopt::curve_secretkey, curve->own.secret_key);
+}
+
+// The socket file an ipc endpoint binds: libzmq leaves it behind when the socket closes,
+// so the bound side removes it, if it is still the one it made (a successor may have
+// bound the name since). Declared before the socket in a link, so it goes after it.
+struct IpcFile {
+  std::string path;
+  ino_t inode = 0;
+
+  void bound(const std::string& endpoint) {
+    if (endpoint.rfind("ipc://", 0) != 0) return;
+    struct stat st{};
+    if (stat(endpoint.c_str() + 6, &st) != 0) return;
+    path = endpoint.substr(6);
+    inode = st.st_ino;
+  }
+  ~IpcFile() {
+    struct stat st{};
+    if (!path.empty() && stat(path.c_str(), &st) == 0 && st.st_ino == inode) unlink(path.c_str());
+  }
+};
+
+void bind_or_throw(zmq::socket_t& socket, const std::string& endpoint, IpcFile& file) {
+  if (endpoint.rfind("tcp://[", 0) == 0 || endpoint.find("::1") != std::string::npos)
+    socket.set(zmq::sockopt::ipv6, 1);
+  try {
+    socket.bind(endpoint);
+  } catch (const zmq::error_t& err) {
+    throw Error("cannot listen on " + endpoint + ": " + err.what());
+  }
+  file.bound(endpoint);
+}
+
+void connect_or_throw(zmq::socket_t& socket, const std::string& endpoint) {
+  if (endpoint.rfind("tcp://[", 0) == 0 || endpoint.find("::1") != std::string::npos)
+    socket.set(zmq::sockopt::ipv6, 1);
+  try {
+    socket.connect(endpoint);
+  } catch (const zmq::error_t& err) {
+    throw Error("cannot connect to " + endpoint + ": " + err.what());
+  }
+}
+
+}  // namespace
+
+struct RouterLink::Impl {
+  IpcFile ipc;
+  zmq::socket_t socket{context(), zmq::socket_type::router};
+  std::optional<ServerSecurity> security;
+};
+
 RouterLink::RouterLink(const std::string& endpoint, bool allow_remote, const CurveServer* curve,
                        std::function<void(const std::string&)> on_refusal)
     : impl_(std::make_unique<Impl>()) {
   check_endpoint(endpoint, allow_remote);
   common_options(impl_->socket);
-  impl_->on_refusal = std::move(on_refusal);
-  if (curve) {
-    check_key(curve->own.public_key, "the server's public key");
-    check_key(curve->own.secret_key, "the server's secret key");
-    for (const auto& k : curve->allowed_clients) check_key(k, "an allowed client's key");
-    impl_->zap_domain = ZapHandler::get().add_domain(curve->allowed_clients);
-    impl_->socket.set(zmq::sockopt::zap_domain, impl_->zap_domain);
-    impl_->socket.set(zmq::sockopt::curve_server, 1);
-    impl_->socket.set(zmq::sockopt::curve_secretkey, curve->own.secret_key);
-    static std::atomic<int> monitors{0};
-    const std::string monitor = "inproc://splitray-monitor-" + std::to_string(++monitors);
-    // Authentication failures are the ZAP handler's to tell; the monitor tells the rest.
-    if (zmq_socket_monitor(impl_->socket.handle(), monitor.c_str(),
-                           ZMQ_EVENT_HANDSHAKE_FAILED_NO_DETAIL | ZMQ_EVENT_HANDSHAKE_FAILED_PROTOCOL) == 0) {
-      impl_->monitor = std::make_unique<zmq::socket_t>(context(), zmq::socket_type::pair);
-      impl_->monitor->set(zmq::sockopt::linger, 0);
-      impl_->monitor->connect(monitor);
-    }
-  }
+  impl_->security.emplace(impl_->socket, curve, std::move(on_refusal));
   // An unknown peer is an error to send to, not a silent drop.
   impl_->socket.set(zmq::sockopt::router_mandatory, 1);
-  if (endpoint.rfind("tcp://[", 0) == 0 || endpoint.find("::1") != std::string::npos)
-    impl_->socket.set(zmq::sockopt::ipv6, 1);
-  try {
-    impl_->socket.bind(endpoint);
-  } catch (const zmq::error_t& err) {
-    throw Error("cannot listen on " + endpoint + ": " + err.what());
-  }
+  bind_or_throw(impl_->socket, endpoint, impl_->ipc);
 }
 
-RouterLink::~RouterLink() {
-  if (!impl_->zap_domain.empty()) ZapHandler::get().remove_domain(impl_->zap_domain);
-  if (impl_->monitor) zmq_socket_monitor(impl_->socket.handle(), nullptr, 0);
-}
+RouterLink::~RouterLink() { impl_->security->close(impl_->socket); }
 
 std::optional<Received> RouterLink::receive(std::chrono::milliseconds wait) {
-  impl_->poll_refusals();
+  impl_->security->poll_refusals();
   auto& s = impl_->socket;
   if (!wait_readable(s, wait)) return std::nullopt;
   for (;;) {
@@ -319,34 +390,16 @@ struct DealerLink::Impl {
 DealerLink::DealerLink(const std::string& endpoint, const CurveClient* curve) : impl_(std::make_unique<Impl>()) {
   check_endpoint(endpoint, true);
   common_options(impl_->socket);
-  if (curve) {
-    check_key(curve->server_key, "the server's public key");
-    check_key(curve->own.public_key, "the client's public key");
-    check_key(curve->own.secret_key, "the client's secret key");
-    impl_->socket.set(zmq::sockopt::curve_serverkey, curve->server_key);
-    impl_->socket.set(zmq::sockopt::curve_publickey, curve->own.public_key);
-    impl_->socket.set(zmq::sockopt::curve_secretkey, curve->own.secret_key);
-  }
+  set_client_curve(impl_->socket, curve);
   // Queue nothing for a peer that is not there: the state is sent whole on (re)connect.
   impl_->socket.set(zmq::sockopt::immediate, 1);
-  if (endpoint.rfind("tcp://[", 0) == 0 || endpoint.find("::1") != std::string::npos)
-    impl_->socket.set(zmq::sockopt::ipv6, 1);
-  try {
-    impl_->socket.connect(endpoint);
-  } catch (const zmq::error_t& err) {
-    throw Error("cannot connect to " + endpoint + ": " + err.what());
-  }
+  connect_or_throw(impl_->socket, endpoint);
 }
 
 DealerLink::~DealerLink() = default;
 
 std::optional<Received> DealerLink::receive(std::chrono::milliseconds wait) {
-  auto& s = impl_->socket;
-  if (!wait_readable(s, wait)) return std::nullopt;
-  auto body = recv_part(s);
-  if (!body) return std::nullopt;
-  drain_more(s);
-  return owned({}, std::move(*body));
+  return receive_one(impl_->socket, wait);
 }
 
 bool DealerLink::send(std::span<const std::uint8_t> bytes) {
@@ -355,6 +408,66 @@ bool DealerLink::send(std::span<const std::uint8_t> bytes) {
   } catch (const zmq::error_t&) {
     return false;
   }
+}
+
+struct PublishLink::Impl {
+  IpcFile ipc;
+  // XPUB: a PUB that also tells of its subscribers.
+  zmq::socket_t socket{context(), zmq::socket_type::xpub};
+  std::optional<ServerSecurity> security;
+  int subscriptions = 0;
+
+  void read_subscriptions() {
+    while (auto m = recv_part(socket))
+      if (m->size() > 0 && static_cast<const std::uint8_t*>(m->data())[0] == 1) ++subscriptions;
+  }
+};
+
+PublishLink::PublishLink(const std::string& endpoint, bool allow_remote, const CurveServer* curve,
+                         std::function<void(const std::string&)> on_refusal)
+    : impl_(std::make_unique<Impl>()) {
+  check_endpoint(endpoint, allow_remote);
+  common_options(impl_->socket);
+  impl_->security.emplace(impl_->socket, curve, std::move(on_refusal));
+  impl_->socket.set(zmq::sockopt::xpub_verbose, 1);  // every subscription, not only the first
+  bind_or_throw(impl_->socket, endpoint, impl_->ipc);
+}
+
+int PublishLink::subscriptions() {
+  impl_->security->poll_refusals();
+  impl_->read_subscriptions();
+  return impl_->subscriptions;
+}
+
+PublishLink::~PublishLink() { impl_->security->close(impl_->socket); }
+
+void PublishLink::publish(std::span<const std::uint8_t> bytes) {
+  impl_->security->poll_refusals();
+  impl_->read_subscriptions();
+  try {
+    (void)impl_->socket.send(zmq::buffer(bytes.data(), bytes.size()), zmq::send_flags::dontwait);
+  } catch (const zmq::error_t&) {
+    // A PUB socket drops for slow subscribers rather than fail; nothing else can go wrong.
+  }
+}
+
+struct SubscribeLink::Impl {
+  zmq::socket_t socket{context(), zmq::socket_type::sub};
+};
+
+SubscribeLink::SubscribeLink(const std::string& endpoint, const CurveClient* curve)
+    : impl_(std::make_unique<Impl>()) {
+  check_endpoint(endpoint, true);
+  common_options(impl_->socket);
+  set_client_curve(impl_->socket, curve);
+  impl_->socket.set(zmq::sockopt::subscribe, "");
+  connect_or_throw(impl_->socket, endpoint);
+}
+
+SubscribeLink::~SubscribeLink() = default;
+
+std::optional<Received> SubscribeLink::receive(std::chrono::milliseconds wait) {
+  return receive_one(impl_->socket, wait);
 }
 
 }  // namespace splitray::protocol

@@ -1,6 +1,7 @@
 // The ZeroMQ links between the nodes, over tcp or ipc: bytes in, bytes out, never
 // blocking. The precompute node binds a ROUTER (several interact nodes may connect); an
-// interact node connects a DEALER. What the bytes mean is messages.h's business.
+// interact node connects a DEALER. A projection wall's state owner binds a PUB that every
+// wall's interact node subscribes to. What the bytes mean is messages.h's business.
 #pragma once
 
 #include <chrono>
@@ -77,6 +78,40 @@ class DealerLink {
   std::optional<Received> receive(std::chrono::milliseconds wait);
   // False if not connected or the queue is full (the message is dropped).
   bool send(std::span<const std::uint8_t> bytes);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// One sender to many receivers (a wall's state to each of its views), newest first: a
+// receiver that falls behind loses messages rather than queueing them.
+class PublishLink {
+ public:
+  explicit PublishLink(const std::string& endpoint, bool allow_remote = false, const CurveServer* curve = nullptr,
+                       std::function<void(const std::string&)> on_refusal = {});
+  ~PublishLink();
+  PublishLink(const PublishLink&) = delete;
+  PublishLink& operator=(const PublishLink&) = delete;
+
+  // To every subscriber connected now; never blocks.
+  void publish(std::span<const std::uint8_t> bytes);
+  // Subscriptions seen so far (each subscriber's, again when it reconnects).
+  int subscriptions();
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+class SubscribeLink {
+ public:
+  explicit SubscribeLink(const std::string& endpoint, const CurveClient* curve = nullptr);
+  ~SubscribeLink();
+  SubscribeLink(const SubscribeLink&) = delete;
+  SubscribeLink& operator=(const SubscribeLink&) = delete;
+
+  std::optional<Received> receive(std::chrono::milliseconds wait);
 
  private:
   struct Impl;

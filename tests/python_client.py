@@ -15,6 +15,9 @@ import time
 import flatbuffers
 import zmq
 
+# protocol/messages.h kVersion: peers of another version refuse each other.
+PROTOCOL_VERSION = 2
+
 
 def fail(why):
     print(f"python_client: {why}", file=sys.stderr)
@@ -43,7 +46,7 @@ def main():
     def hello(b):
         name = b.CreateString("python")
         Hello.Start(b)
-        Hello.AddProtocolVersion(b, 1)
+        Hello.AddProtocolVersion(b, PROTOCOL_VERSION)
         Hello.AddRole(b, Role.Role.Interact)
         Hello.AddSceneHash(b, scene_hash)
         Hello.AddName(b, name)
@@ -52,7 +55,8 @@ def main():
     def view_state(b):
         View.Start(b)
         View.AddId(b, 0)
-        View.AddCamera(b, Camera.CreateCamera(b, 4.8, 3.0, 7.6, 0.0, 0.9, 0.0, 0.0, 1.0, 0.0, 45.0))
+        View.AddCamera(b, Camera.CreateCamera(b, 4.8, 3.0, 7.6, 0.0, 0.9, 0.0, 0.0, 1.0, 0.0, 45.0,
+                                                 False, 0, 0, 0, 0, 0, 0, 0, 0, 0))
         View.AddWidth(b, 64)
         View.AddHeight(b, 36)
         view = View.End(b)
@@ -104,7 +108,7 @@ def main():
                 if kind == Body.Body.Hello and not got_hello:
                     h = Hello.Hello()
                     h.Init(msg.Body().Bytes, msg.Body().Pos)
-                    if h.ProtocolVersion() != 1 or h.SceneHash() != scene_hash:
+                    if h.ProtocolVersion() != PROTOCOL_VERSION or h.SceneHash() != scene_hash:
                         fail("the precompute node speaks another version or scene")
                     got_hello = True
                     sock.send(message(Body.Body.ViewState, view_state))

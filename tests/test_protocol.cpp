@@ -321,12 +321,21 @@ Bytes write_raw(const RawFrame& f) {
     layers.push_back(flatbuffers::Offset<void>(b.EndTable(start)));
   }
   const auto layer_vector = b.CreateVector(layers);
+  // The schema's Camera struct: a bool padded to 4 bytes between the pinhole and the screen.
   struct WireCamera {
     float eye[3], target[3], up[3], fov_deg;
+    std::uint8_t off_axis, padding[3];
+    float screen[9];
   };
+  static_assert(sizeof(WireCamera) == 80);
   const Camera& c = f.camera;
-  const WireCamera camera{
-      {c.eye.x, c.eye.y, c.eye.z}, {c.target.x, c.target.y, c.target.z}, {c.up.x, c.up.y, c.up.z}, c.fov_deg};
+  const WireCamera camera{{c.eye.x, c.eye.y, c.eye.z},
+                          {c.target.x, c.target.y, c.target.z},
+                          {c.up.x, c.up.y, c.up.z},
+                          c.fov_deg,
+                          0,
+                          {},
+                          {}};
   auto start = b.StartTable();
   b.AddElement<std::uint64_t>(slot(0), f.state_version, 0);
   b.AddElement<std::uint32_t>(slot(1), f.view_id, 0);

@@ -98,6 +98,18 @@ TEST(Exactness, DemoDoorOpensAndMoves) {
   EXPECT_GT(t.updated, 0u);
 }
 
+// A projection wall's view: the eye off the screen's axis (an off-axis frustum), exact too.
+TEST(Exactness, OffAxisWallView) {
+  SceneDesc desc = demo_scene();
+  desc.camera = Camera{.eye = {0.9f, 1.6f, 6.5f},
+                       .screen = Screen{{-2.5f, -0.4f, 3.0f}, {2.5f, -0.4f, 3.0f}, {-2.5f, 2.6f, 3.0f}}};
+  const glm::vec3 hinge{0.7f, 0.4f, 0.9f};
+  const Totals t = expect_exact(desc, {"door"},
+                                {rotate_about(hinge, {0, 1, 0}, 30), translate_by({0.1f, 0.0f, 0.3f})}, {1, 2});
+  EXPECT_GT(t.o_pixels, 0u);
+  EXPECT_GT(t.updated, 0u);
+}
+
 TEST(Exactness, DemoGlassBallAndWholeCar) {
   expect_exact(demo_scene(), {"glass_ball"}, random_moves(2, 4, 1.5f));
   expect_exact(demo_scene(), {"car"}, random_moves(3, 3, 0.8f), {1, 2});

@@ -1,0 +1,131 @@
+#!/usr/bin/env python3
+"""wall_bench: one precompute node serving the views of a projection wall.
+
+Starts a precompute node, a wall's state owner and one interact node per view (all on
+this host), plays a script for a number of seconds and prints one JSON object: for each
+view, the precompute rate (G-buffers it received per second), its interaction rate (frames
+rendered per second, and the mean time a frame took), and how its frames were made.
+Two motions: "head" (the tracked head sways: every state needs new G-buffers) and "door"
+(the head is still, the door turns: only O changes, the split path's case).
+
+usage: wall_bench.py BUILD_DIR [--size WxH] [--views N] [--seconds S] [--threads T]
+"""
+import json
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+
+
+def free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def wall(size, views):
+    """`views` mono screens side by side, a quarter turn between the first and the last."""
+    w, h = size
+    screens = []
+    for i in range(views):
+        a = math.radians(-45 + 90 * i / max(1, views - 1)) if views > 1 else 0.0
+        c = [4.0 * math.sin(a), 0.0, 4.5 - 4.0 * math.cos(a)]  # each faces the head at z = 4.5
+        right = [math.cos(a), 0.0, math.sin(a)]
+        half = 1.6
+        ll = [c[0] - half * right[0], -0.2, c[2] - half * right[2]]
+        lr = [c[0] + half * right[0], -0.2, c[2] + half * right[2]]
+        ul = [ll[0], -0.2 + 2 * half * h / w, ll[2]]
+        screens.append({"name": f"s{i}", "lower_left": ll, "lower_right": lr, "upper_left": ul})
+    return {"size": [w, h], "head": {"position": [0.3, 1.5, 4.5]}, "screens": screens}
+
+
+def script(motion, frames):
+    f = [{"select": ["door"]}]
+    for i in range(frames):
+        if motion == "head":
+            f.append({"head": {"position": [0.3 + 0.2 * math.sin(i / 15), 1.5, 4.5]}})
+        else:
+            f.append({"rotate": {"object": "door", "axis": [0, 1, 0], "deg": 0.5 if (i // 20) % 2 == 0 else -0.5,
+                                 "pivot": [0.7, 0.4, 0.9]}})
+    return {"frames": f}
+
+
+def run(build, size, views, seconds, threads, motion, tmp):
+    node = f"{build}/interact_node/interact_node"
+    with open(os.path.join(tmp, "wall.json"), "w") as f:
+        json.dump(wall(size, views), f)
+    pace_ms = 16  # a 60 Hz tracker
+    with open(os.path.join(tmp, f"{motion}.json"), "w") as f:
+        json.dump(script(motion, int(seconds * 1000 / pace_ms)), f)
+    pre_ep, bus = f"tcp://127.0.0.1:{free_port()}", f"tcp://127.0.0.1:{free_port()}"
+    procs = []
+    try:
+        procs.append(subprocess.Popen([f"{build}/precompute_node/precompute_node", "--listen", pre_ep,
+                                       "--threads", str(threads)], stderr=subprocess.DEVNULL))
+        procs.append(subprocess.Popen([node, "--wall", os.path.join(tmp, "wall.json"), "--publish", bus, "--script",
+                                       os.path.join(tmp, f"{motion}.json"), "--min-frame-ms", str(pace_ms),
+                                       "--wait-subscribers", str(views)], stderr=subprocess.DEVNULL))
+        view_procs = []
+        for i in range(views):
+            out = os.path.join(tmp, f"{motion}-s{i}")
+            view_procs.append((out, subprocess.Popen(
+                [node, "--headless", "--wall", os.path.join(tmp, "wall.json"), "--subscribe", bus, "--view", f"s{i}",
+                 "--connect", pre_ep, "--out", out, "--stats-only", "--threads", str(threads)],
+                stderr=subprocess.DEVNULL)))
+        procs += [p for _, p in view_procs]
+        time.sleep(seconds + 1.0)
+        for _, p in view_procs:
+            p.send_signal(signal.SIGTERM)
+        for _, p in view_procs:
+            p.wait(30)
+        result = []
+        for out, _ in view_procs:
+            with open(os.path.join(out, "stats.json")) as f:
+                s = json.load(f)
+            link = s.get("link", {})
+            result.append({
+                "view": s["view"],
+                "precompute_rate_hz": round(link.get("frames", 0) / s["seconds"], 2),
+                "interaction_rate_hz": round(s["renders"] / s["seconds"], 2),
+                "render_ms_mean": round(s["render_ms_mean"], 2),
+                "renders_by_mode": s["renders_by_mode"],
+                "precompute_ms_last": round(link.get("precompute_node", {}).get("last_compute_ms", 0.0), 2),
+            })
+        return result
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.send_signal(signal.SIGTERM)
+        for p in procs:
+            try:
+                p.wait(10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+
+
+def main():
+    args = sys.argv[1:]
+    if not args or args[0] in ("-h", "--help"):
+        print(__doc__.strip())
+        return 0 if args else 2
+    build = args[0]
+    opts = dict(zip(args[1::2], args[2::2]))
+    w, h = (int(x) for x in opts.get("--size", "1280x720").split("x"))
+    views = int(opts.get("--views", "4"))
+    seconds = float(opts.get("--seconds", "10"))
+    threads = int(opts.get("--threads", str(os.cpu_count() or 1)))
+    with tempfile.TemporaryDirectory() as tmp:
+        report = {"bench": "wall", "size": f"{w}x{h}", "views": views, "seconds": seconds, "threads": threads,
+                  "cores": os.cpu_count(), "motions": {}}
+        for motion in ("head", "door"):
+            report["motions"][motion] = run(build, (w, h), views, seconds, threads, motion, tmp)
+    print(json.dumps(report, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

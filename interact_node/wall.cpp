@@ -1,0 +1,140 @@
+#include "wall.h"
+
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "camera.h"
+#include "error.h"
+
+namespace splitray {
+
+namespace {
+
+using nlohmann::json;
+
+glm::vec3 vec3_at(const json& obj, const char* key, const std::string& where) {
+  const auto it = obj.find(key);
+  if (it == obj.end()) throw Error(where + ": missing '" + key + "'");
+  if (!it->is_array() || it->size() != 3) throw Error(where + ": '" + key + "' must be an array of 3 numbers");
+  glm::vec3 v;
+  for (int i = 0; i < 3; ++i) {
+    if (!(*it)[i].is_number()) throw Error(where + ": '" + key + "' must be an array of 3 numbers");
+    v[i] = (*it)[i].get<float>();
+    if (!std::isfinite(v[i])) throw Error(where + ": '" + key + "' is not finite");
+  }
+  return v;
+}
+
+void only_keys(const json& obj, std::initializer_list<const char*> keys, const std::string& where) {
+  for (auto it = obj.begin(); it != obj.end(); ++it) {
+    bool known = false;
+    for (const char* k : keys) known |= it.key() == k;
+    if (!known) throw Error(where + ": unknown key '" + it.key() + "'");
+  }
+}
+
+}  // namespace
+
+WallConfig parse_wall(const std::string& text, const std::string& where) {
+  json root;
+  try {
+    root = json::parse(text);
+  } catch (const json::exception& e) {
+    throw Error(where + ": not valid JSON: " + one_line(e.what()));
+  }
+  if (!root.is_object()) throw Error(where + ": expected an object with \"screens\"");
+  only_keys(root, {"size", "stereo", "head", "screens"}, where);
+  WallConfig w;
+  if (root.contains("size")) {
+    const json& s = root["size"];
+    if (!s.is_array() || s.size() != 2 || !s[0].is_number_integer() || !s[1].is_number_integer() ||
+        s[0].get<long>() < 1 || s[1].get<long>() < 1 || s[0].get<long>() > 16384 || s[1].get<long>() > 16384)
+      throw Error(where + ": 'size' must be [width, height], each 1..16384");
+    w.width = s[0].get<int>();
+    w.height = s[1].get<int>();
+  }
+  if (root.contains("stereo")) {
+    const json& s = root["stereo"];
+    if (!s.is_object()) throw Error(where + ": 'stereo' must be an object");
+    only_keys(s, {"eye_separation"}, where + ": stereo");
+    w.stereo = true;
+    if (s.contains("eye_separation")) {
+      if (!s["eye_separation"].is_number() || !(s["eye_separation"].get<float>() > 0.0f))
+        throw Error(where + ": 'eye_separation' must be a positive number");
+      w.eye_separation = s["eye_separation"].get<float>();
+    }
+  }
+  if (root.contains("head")) {
+    const json& h = root["head"];
+    if (!h.is_object()) throw Error(where + ": 'head' must be an object");
+    only_keys(h, {"position", "right"}, where + ": head");
+    w.head.position = vec3_at(h, "position", where + ": head");
+    if (h.contains("right")) {
+      const glm::vec3 r = vec3_at(h, "right", where + ": head");
+      if (!(glm::length(r) > 0.0f)) throw Error(where + ": head: 'right' must not be zero");
+      w.head.right = glm::normalize(r);
+    }
+  }
+  if (!root.contains("screens") || !root["screens"].is_array() || root["screens"].empty())
+    throw Error(where + ": 'screens' must be a list of at least one screen");
+  for (std::size_t i = 0; i < root["screens"].size(); ++i) {
+    const json& s = root["screens"][i];
+    const std::string at = where + ": screen " + std::to_string(i);
+    if (!s.is_object()) throw Error(at + ": must be an object");
+    only_keys(s, {"name", "lower_left", "lower_right", "upper_left"}, at);
+    if (!s.contains("name") || !s["name"].is_string() || s["name"].get<std::string>().empty())
+      throw Error(at + ": needs a 'name'");
+    WallScreen screen{s["name"].get<std::string>(),
+                      {vec3_at(s, "lower_left", at), vec3_at(s, "lower_right", at), vec3_at(s, "upper_left", at)}};
+    for (const WallScreen& other : w.screens)
+      if (other.name == screen.name) throw Error(at + ": a second screen named '" + screen.name + "'");
+    // A screen the head's starting position cannot look through is a typo in a corner.
+    if (const std::string p = camera_problem({.eye = w.head.position, .screen = screen.screen}); !p.empty())
+      throw Error(at + " ('" + screen.name + "'): seen from the head, the view " + p);
+    w.screens.push_back(std::move(screen));
+  }
+  return w;
+}
+
+WallConfig load_wall(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) throw Error(path + ": cannot open the wall file");
+  std::stringstream text;
+  text << f.rdbuf();
+  return parse_wall(text.str(), path);
+}
+
+std::vector<WallView> wall_views(const WallConfig& wall) {
+  std::vector<WallView> views;
+  for (std::size_t s = 0; s < wall.screens.size(); ++s) {
+    const std::string& name = wall.screens[s].name;
+    if (!wall.stereo) {
+      views.push_back({static_cast<std::uint32_t>(views.size()), name, static_cast<int>(s), 0});
+      continue;
+    }
+    views.push_back({static_cast<std::uint32_t>(views.size()), name + ".left", static_cast<int>(s), -1});
+    views.push_back({static_cast<std::uint32_t>(views.size()), name + ".right", static_cast<int>(s), 1});
+  }
+  return views;
+}
+
+const WallView& find_view(const std::vector<WallView>& views, const std::string& name) {
+  std::string names;
+  for (const WallView& v : views) {
+    if (v.name == name) return v;
+    names += (names.empty() ? "" : ", ") + v.name;
+  }
+  throw Error("no wall view '" + name + "' (the wall has: " + names + ")");
+}
+
+Camera view_camera(const WallConfig& wall, const WallView& view, const HeadPose& head) {
+  Camera c;
+  c.eye = head.position + (0.5f * wall.eye_separation * static_cast<float>(view.eye)) * head.right;
+  c.screen = wall.screens.at(static_cast<std::size_t>(view.screen)).screen;
+  return c;
+}
+
+}  // namespace splitray

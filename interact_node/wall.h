@@ -1,0 +1,51 @@
+// A projection wall: screens fixed in the room (world coordinates), each seen from a
+// tracked head through an off-axis frustum, mono or one view per eye. The wall file is
+// JSON that a person edits (docs/walls.md):
+//   {"size": [1280, 720],
+//    "stereo": {"eye_separation": 0.065},            (absent: one view a screen)
+//    "head": {"position": [0, 1.7, 0], "right": [1, 0, 0]},   (before the first state)
+//    "screens": [{"name": "front", "lower_left": [x,y,z], "lower_right": [x,y,z],
+//                 "upper_left": [x,y,z]}, ...]}
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "scene_desc.h"
+#include "script.h"
+
+namespace splitray {
+
+struct WallScreen {
+  std::string name;
+  Screen screen;
+};
+
+struct WallConfig {
+  std::vector<WallScreen> screens;
+  bool stereo = false;
+  float eye_separation = 0.065f;  // metres, or the scene's unit
+  int width = 1280, height = 720;  // of every view
+  HeadPose head;                   // the pose until a tracker says otherwise
+};
+
+// One image of the wall: a screen seen by one eye (or by the head's centre, mono).
+struct WallView {
+  std::uint32_t id = 0;  // its index in wall_views(), and its View id on the wire
+  std::string name;      // "front", or "front.left" and "front.right" in stereo
+  int screen = 0;
+  int eye = 0;           // -1 left, +1 right, 0 mono
+};
+
+// Throws splitray::Error naming the file and what is wrong.
+WallConfig load_wall(const std::string& path);
+WallConfig parse_wall(const std::string& text, const std::string& where);
+
+std::vector<WallView> wall_views(const WallConfig& wall);
+// Throws, listing the names there are, if there is no view `name`.
+const WallView& find_view(const std::vector<WallView>& views, const std::string& name);
+// The view's off-axis camera for the head at `head`.
+Camera view_camera(const WallConfig& wall, const WallView& view, const HeadPose& head);
+
+}  // namespace splitray

@@ -1,0 +1,77 @@
+// The camera's rays against independent constructions: the pinhole against its textbook
+// formula, an off-axis view against the screen point each pixel must look through.
+#include <cmath>
+
+#include <gtest/gtest.h>
+
+#include "camera.h"
+#include "error.h"
+
+namespace splitray {
+namespace {
+
+constexpr int kW = 64, kH = 40;
+
+float distance(const glm::vec3& a, const glm::vec3& b) { return glm::length(a - b); }
+
+TEST(Camera, PinholeRaysAreTheTextbookOnes) {
+  const Camera c{.eye = {1, 2, 3}, .target = {-1, 0.5f, -2}, .up = {0, 1, 0}, .fov_deg = 50};
+  const CameraRays rays(c, kW, kH);
+  const glm::vec3 forward = glm::normalize(c.target - c.eye);
+  const glm::vec3 right = glm::normalize(glm::cross(forward, c.up)), up = glm::cross(right, forward);
+  const float ty = std::tan(glm::radians(c.fov_deg) / 2), tx = ty * kW / kH;
+  for (int y = 0; y < kH; y += 3)
+    for (int x = 0; x < kW; x += 3) {
+      const float sx = (2.0f * (x + 0.5f) / kW - 1.0f) * tx, sy = (1.0f - 2.0f * (y + 0.5f) / kH) * ty;
+      const Ray r = rays.primary(x, y);
+      EXPECT_EQ(r.org, c.eye);
+      EXPECT_LT(distance(r.dir, glm::normalize(forward + sx * right + sy * up)), 1e-6f) << x << "," << y;
+    }
+  EXPECT_LT(distance(rays.forward(), forward), 1e-6f);
+}
+
+TEST(Camera, OffAxisRaysGoThroughTheScreen) {
+  // A wall to the viewer's left, seen from a head near one of its edges.
+  const Screen s{{-2, 0, 2}, {-2, 0, -1}, {-2, 2.5f, 2}};
+  const Camera c{.eye = {0.3f, 1.7f, 1.6f}, .screen = s};
+  const CameraRays rays(c, kW, kH);
+  const glm::vec3 u = s.lower_right - s.lower_left, v = s.upper_left - s.lower_left;
+  for (int y = 0; y < kH; y += 3)
+    for (int x = 0; x < kW; x += 3) {
+      const glm::vec3 want = s.lower_left + (x + 0.5f) / kW * u + (1.0f - (y + 0.5f) / kH) * v;
+      const Ray r = rays.primary(x, y);
+      const float t = (-2.0f - r.org.x) / r.dir.x;  // the wall is the plane x = -2
+      ASSERT_GT(t, 0.0f);
+      EXPECT_LT(distance(r.org + t * r.dir, want), 1e-5f) << x << "," << y;
+      // project() is primary()'s inverse: a point along the ray lands on the pixel centre.
+      const glm::vec3 p = rays.project(r.org + 3.7f * r.dir);
+      EXPECT_NEAR(p.x, x + 0.5f, 1e-3f);
+      EXPECT_NEAR(p.y, y + 0.5f, 1e-3f);
+      EXPECT_NEAR(p.z, glm::dot(3.7f * r.dir, rays.forward()), 1e-4f);
+    }
+  // Depths are measured along the wall's normal, toward the wall.
+  EXPECT_LT(distance(rays.forward(), {-1, 0, 0}), 1e-6f);
+  EXPECT_LE(rays.project(c.eye + glm::vec3(1, 0, 0)).z, 0.0f);  // behind the viewer
+}
+
+TEST(Camera, ASymmetricScreenIsThePinhole) {
+  const Camera pinhole{.eye = {0, 1, 4}, .target = {0, 1, 0}, .up = {0, 1, 0}, .fov_deg = 60};
+  const float ty = std::tan(glm::radians(30.0f)), tx = ty * kW / kH;
+  const Camera wall{.eye = {0, 1, 4}, .screen = Screen{{-tx, 1 - ty, 3}, {tx, 1 - ty, 3}, {-tx, 1 + ty, 3}}};
+  const CameraRays a(pinhole, kW, kH), b(wall, kW, kH);
+  for (int y = 0; y < kH; y += 5)
+    for (int x = 0; x < kW; x += 5) EXPECT_LT(distance(a.primary(x, y).dir, b.primary(x, y).dir), 1e-6f);
+}
+
+TEST(Camera, RefusesScreensThatCannotBeViews) {
+  auto problem = [](const Screen& s, glm::vec3 eye = {0, 0, 5}) { return camera_problem({.eye = eye, .screen = s}); };
+  EXPECT_EQ(problem({{-1, -1, 0}, {1, -1, 0}, {-1, 1, 0}}), "");
+  EXPECT_NE(problem({{-1, -1, 0}, {1, -1, 0}, {0, 1, 0}}).find("not a rectangle"), std::string::npos);
+  EXPECT_NE(problem({{-1, -1, 0}, {-1, -1, 0}, {-1, 1, 0}}).find("no area"), std::string::npos);
+  EXPECT_NE(problem({{-1, -1, 0}, {1, -1, 0}, {-1, 1, 0}}, {3, 3, 0}).find("plane"), std::string::npos);
+  EXPECT_NE(problem({{NAN, -1, 0}, {1, -1, 0}, {-1, 1, 0}}).find("NaN"), std::string::npos);
+  EXPECT_THROW(CameraRays(Camera{.eye = {0, 0, 0}, .screen = Screen{{-1, -1, 0}, {1, -1, 0}, {-1, 1, 0}}}, 4, 4), Error);
+}
+
+}  // namespace
+}  // namespace splitray
