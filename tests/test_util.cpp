@@ -117,4 +117,23 @@ int free_port() {
   }
 }
 
+long rss_kib(int pid) {
+  std::ifstream f("/proc/" + std::to_string(pid) + "/status");
+  for (std::string line; std::getline(f, line);)
+    if (line.rfind("VmRSS:", 0) == 0) return std::stol(line.substr(6));
+  return -1;
+}
+
+std::string sanitizer_report(const std::string& log) {
+  for (const char* mark : {"ERROR: AddressSanitizer", "ERROR: LeakSanitizer", "WARNING: ThreadSanitizer",
+                           "ERROR: ThreadSanitizer", "runtime error:"}) {
+    const auto at = log.find(mark);
+    if (at == std::string::npos) continue;
+    std::size_t begin = log.rfind('\n', at);
+    begin = begin == std::string::npos ? 0 : begin + 1;
+    return log.substr(begin, log.find('\n', at) - begin);  // npos - begin: to the end
+  }
+  return {};
+}
+
 }  // namespace splitray::test

@@ -63,4 +63,11 @@ class Background {
 // A TCP port on loopback that nothing listens on right now.
 int free_port();
 
+// The resident set of process `pid` in KiB (VmRSS in /proc/PID/status); -1 if it is gone.
+long rss_kib(int pid);
+
+// The first line of a sanitizer's report in a process's log (AddressSanitizer, LeakSanitizer,
+// ThreadSanitizer, UndefinedBehaviorSanitizer), or empty if there is none.
+std::string sanitizer_report(const std::string& log);
+
 }  // namespace splitray::test

@@ -1,7 +1,9 @@
 // delay_proxy: a TCP proxy that holds every byte for a fixed time in each direction, and
 // optionally limits the rate, to simulate a link with latency where the kernel has no
 // netem. Bounded: it exits after --max-seconds. Used by the integration tests and the
-// link benchmark; loopback only.
+// link benchmark; loopback only. Signals cut the link for the chaos test: SIGUSR1 stalls
+// it (a partition: nothing moves, new connections wait), SIGUSR2 restores it, SIGHUP
+// resets it (every connection closed at once).
 #include <arpa/inet.h>
 #include <fcntl.h>
 #include <netinet/in.h>
@@ -12,6 +14,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <csignal>
 #include <cstdio>
 #include <cstring>
 #include <deque>
@@ -22,6 +25,14 @@
 namespace {
 
 using Clock = std::chrono::steady_clock;
+
+// Set by the signals, read by the loop (poll() wakes at least every millisecond).
+volatile std::sig_atomic_t g_stalled = 0;
+volatile std::sig_atomic_t g_reset = 0;
+
+void on_stall(int) { g_stalled = 1; }
+void on_restore(int) { g_stalled = 0; }
+void on_reset(int) { g_reset = 1; }
 
 struct Chunk {
   Clock::time_point due;
@@ -81,6 +92,8 @@ Forwards TCP connections from 127.0.0.1:PORT to HOST:TO (default 127.0.0.1; a te
 host in a network namespace, never anything else), delaying every byte by D
 ms each way (default 50) and limiting each direction to R megabits/s (default: none).
 Exits after S seconds (default 600).
+Signals: SIGUSR1 stalls the link (bytes wait, new connections wait in the backlog),
+SIGUSR2 restores it, SIGHUP closes every connection (later ones are forwarded again).
 )";
 
 }  // namespace
@@ -124,6 +137,9 @@ int main(int argc, char** argv) {
     return 1;
   }
   signal(SIGPIPE, SIG_IGN);
+  signal(SIGUSR1, on_stall);
+  signal(SIGUSR2, on_restore);
+  signal(SIGHUP, on_reset);
   const int server = listen_on(listen_port);
   const auto delay = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double, std::milli>(delay_ms));
   const double bytes_per_s = rate_mbps * 1e6 / 8.0;
@@ -132,6 +148,20 @@ int main(int argc, char** argv) {
   auto last = Clock::now();
   std::vector<char> buf(1 << 16);
   while (Clock::now() < end) {
+    if (g_reset) {
+      g_reset = 0;
+      for (auto& c : conns) {
+        close(c.up.from);
+        close(c.down.from);
+      }
+      conns.clear();
+    }
+    // Stalled, nothing is read, accepted or written: what was sent waits in the kernel.
+    if (g_stalled) {
+      poll(nullptr, 0, 1);
+      last = Clock::now();
+      continue;
+    }
     std::vector<pollfd> fds{{server, POLLIN, 0}};
     for (auto& c : conns) {
       fds.push_back({c.up.from, static_cast<short>(c.up.from_closed ? 0 : POLLIN), 0});
