@@ -4,11 +4,13 @@
 Starts a precompute node, a wall's state owner and one interact node per view (all on
 this host), plays a script for a number of seconds and prints one JSON object: for each
 view, the precompute rate (G-buffers it received per second), its interaction rate (frames
-rendered per second, and the mean time a frame took), and how its frames were made.
+rendered per second, and the mean time a frame took), and how its frames were made. The
+rates count from each view's first frame made of a received G-buffer (after a warm-up in
+which views trace fully while the first precomputes of every view are made).
 Two motions: "head" (the tracked head sways: every state needs new G-buffers) and "door"
 (the head is still, the door turns: only O changes, the split path's case).
 
-usage: wall_bench.py BUILD_DIR [--size WxH] [--views N] [--seconds S] [--threads T]
+usage: wall_bench.py BUILD_DIR [--size WxH] [--views N] [--seconds S] [--warmup S] [--threads T]
 """
 import json
 import math
@@ -54,13 +56,13 @@ def script(motion, frames):
     return {"frames": f}
 
 
-def run(build, size, views, seconds, threads, motion, tmp):
+def run(build, size, views, seconds, warmup, threads, motion, tmp):
     node = f"{build}/interact_node/interact_node"
     with open(os.path.join(tmp, "wall.json"), "w") as f:
         json.dump(wall(size, views), f)
     pace_ms = 16  # a 60 Hz tracker
     with open(os.path.join(tmp, f"{motion}.json"), "w") as f:
-        json.dump(script(motion, int(seconds * 1000 / pace_ms)), f)
+        json.dump(script(motion, int((seconds + warmup) * 1000 / pace_ms)), f)
     pre_ep, bus = f"tcp://127.0.0.1:{free_port()}", f"tcp://127.0.0.1:{free_port()}"
     procs = []
     try:
@@ -77,7 +79,7 @@ def run(build, size, views, seconds, threads, motion, tmp):
                  "--connect", pre_ep, "--out", out, "--stats-only", "--threads", str(threads)],
                 stderr=subprocess.DEVNULL)))
         procs += [p for _, p in view_procs]
-        time.sleep(seconds + 1.0)
+        time.sleep(warmup + seconds)
         for _, p in view_procs:
             p.send_signal(signal.SIGTERM)
         for _, p in view_procs:
@@ -87,10 +89,12 @@ def run(build, size, views, seconds, threads, motion, tmp):
             with open(os.path.join(out, "stats.json")) as f:
                 s = json.load(f)
             link = s.get("link", {})
+            served = s.get("served", {"renders": 0, "seconds": 0.0})
             result.append({
                 "view": s["view"],
+                "measured_s": round(served["seconds"], 2),
                 "precompute_rate_hz": round(link.get("frames", 0) / s["seconds"], 2),
-                "interaction_rate_hz": round(s["renders"] / s["seconds"], 2),
+                "interaction_rate_hz": round(served["renders"] / served["seconds"], 2) if served["seconds"] else 0.0,
                 "render_ms_mean": round(s["render_ms_mean"], 2),
                 "renders_by_mode": s["renders_by_mode"],
                 "precompute_ms_last": round(link.get("precompute_node", {}).get("last_compute_ms", 0.0), 2),
@@ -117,12 +121,14 @@ def main():
     w, h = (int(x) for x in opts.get("--size", "1280x720").split("x"))
     views = int(opts.get("--views", "4"))
     seconds = float(opts.get("--seconds", "10"))
+    warmup = float(opts.get("--warmup", "10"))
     threads = int(opts.get("--threads", str(os.cpu_count() or 1)))
     with tempfile.TemporaryDirectory() as tmp:
-        report = {"bench": "wall", "size": f"{w}x{h}", "views": views, "seconds": seconds, "threads": threads,
+        report = {"bench": "wall", "size": f"{w}x{h}", "views": views, "seconds": seconds, "warmup_s": warmup,
+                  "threads": threads,
                   "cores": os.cpu_count(), "motions": {}}
         for motion in ("head", "door"):
-            report["motions"][motion] = run(build, (w, h), views, seconds, threads, motion, tmp)
+            report["motions"][motion] = run(build, (w, h), views, seconds, warmup, threads, motion, tmp)
     print(json.dumps(report, indent=2))
     return 0
 

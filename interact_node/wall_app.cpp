@@ -165,6 +165,9 @@ int run_wall_view(const InteractOptions& o, Scene& scene, std::ostream& log) {
   std::uint64_t states = 0, dropped = 0, renders = 0;
   double render_ms = 0.0;  // all renders'
   std::map<std::string, std::uint64_t> modes;  // renders by mode
+  // From the first frame made of a precompute node's G-buffer on: the steady rate.
+  std::optional<Clock::time_point> served_since;
+  std::uint64_t served_renders = 0;
   nlohmann::json written = nlohmann::json::array();
   std::optional<FrameStats> last;  // the newest frame of `version`, not yet written
   std::uint64_t remote_frames = 0;
@@ -248,6 +251,8 @@ int run_wall_view(const InteractOptions& o, Scene& scene, std::ostream& log) {
     render_ms += std::chrono::duration<double, std::milli>(Clock::now() - r0).count();
     ++renders;
     ++modes[last->mode == RenderMode::Split ? "split" : last->mode == RenderMode::Full ? "full" : "warped"];
+    if (!served_since && remote && last->mode != RenderMode::Full && last->source != "self") served_since = Clock::now();
+    if (served_since) ++served_renders;
     if (o.until_version > 0 && version >= static_cast<std::uint64_t>(o.until_version) && settled(*last)) break;
   }
   write_last();
@@ -258,6 +263,9 @@ int run_wall_view(const InteractOptions& o, Scene& scene, std::ostream& log) {
                           {"height", wall.height}, {"states", states},   {"dropped", dropped},
                           {"renders", renders},    {"seconds", seconds}, {"versions", written}};
     report["render_ms_mean"] = renders ? render_ms / static_cast<double>(renders) : 0.0;
+    if (served_since)
+      report["served"] = {{"renders", served_renders},
+                          {"seconds", std::chrono::duration<double>(Clock::now() - *served_since).count()}};
     report["renders_by_mode"] = modes;
     if (remote) {
       report["link"] = {{"frames", remote->counters().frames}, {"frames_stale", remote->counters().frames_stale}};
