@@ -89,7 +89,10 @@ void RemoteSource::poll(std::chrono::milliseconds wait) {
     last_beat_ = now;
     link_->send(protocol::encode(protocol::Heartbeat{++beat_seq_, now_ns()}));
   }
-  if (peer_hello_ && now - last_heard_ > std::chrono::seconds(1)) {
+  // As long as the precompute node waits for us: it beats between precomputes, and one
+  // precompute of a large view on a loaded host takes more than a second. (Frames never
+  // wait for it either way.)
+  if (peer_hello_ && now - last_heard_ > std::chrono::seconds(3)) {
     log_ << "interact_node: the precompute node went silent; rendering on our own until it is back" << std::endl;
     peer_hello_ = false;
   }
