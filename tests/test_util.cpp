@@ -3,6 +3,7 @@
 #include <arpa/inet.h>
 #include <fcntl.h>
 #include <netinet/in.h>
+#include <sys/prctl.h>
 #include <sys/socket.h>
 #include <signal.h>
 #include <sys/wait.h>
@@ -52,9 +53,14 @@ ProcessResult run_process(const std::vector<std::string>& argv, const std::vecto
 
 Background::Background(const std::vector<std::string>& argv, const std::vector<std::string>& unset_env) {
   const std::string out_path = dir_.file("stdout"), err_path = dir_.file("stderr");
+  const pid_t parent = ::getpid();
   pid_ = ::fork();
   if (pid_ < 0) throw std::runtime_error("fork failed");
   if (pid_ == 0) {
+    // If the test process dies without its destructors (a ctest timeout kills it), the
+    // child is told to stop too (SIGTERM: a launcher then stops what it started).
+    ::prctl(PR_SET_PDEATHSIG, SIGTERM);
+    if (::getppid() != parent) ::_exit(127);
     for (const auto& name : unset_env) ::unsetenv(name.c_str());
     int in = ::open("/dev/null", O_RDONLY);
     int out = ::open(out_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
