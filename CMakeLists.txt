@@ -16,6 +16,12 @@ if(SPLITRAY_SANITIZE)
   add_compile_options(-fsanitize=${_san} -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=${_san})
 endif()
+# Long fuzz runs (docs/reliability.md): everything instrumented for libFuzzer's coverage;
+# tests/fuzz links its targets with libFuzzer itself. clang++ only.
+option(SPLITRAY_LIBFUZZER "Build the fuzz targets as libFuzzer binaries" OFF)
+if(SPLITRAY_LIBFUZZER)
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
 
 add_compile_options(-Wall -Wextra -Wno-missing-field-initializers)
 

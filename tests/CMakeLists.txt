@@ -37,3 +37,5 @@ add_test(NAME PythonClient.DecodesAFrame
 set_tests_properties(PythonClient.DecodesAFrame PROPERTIES TIMEOUT 120)
 
 gtest_discover_tests(splitray_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+
+add_subdirectory(fuzz)

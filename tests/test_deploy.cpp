@@ -31,7 +31,9 @@ TEST(Deploy, WorkstationRunsBothNodesOverSharedMemory) {
       {"interact", {{"connect", "ipc://" + tmp.file("link")}, {"shm", shm}, {"cores", {1}}}}};
   test::write_text(tmp.file("ws.json"), cfg.dump());
   nlohmann::json frames = nlohmann::json::array({{{"select", {"door"}}}});
-  for (int i = 0; i < 30; ++i) frames.push_back(nlohmann::json::object());
+  // Some 3 s of frames: enough for the precompute node to start, load the scene and send,
+  // also under a sanitizer on a loaded machine.
+  for (int i = 0; i < 100; ++i) frames.push_back(nlohmann::json::object());
   test::write_text(tmp.file("s.json"), nlohmann::json{{"frames", frames}}.dump());
   const auto r = launch({tmp.file("ws.json"), "--", "--headless", "--size", "64x36", "--script", tmp.file("s.json"),
                          "--out", tmp.file("o"), "--min-frame-ms", "30"});
