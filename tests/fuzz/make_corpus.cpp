@@ -118,7 +118,8 @@ void script_seeds() {
       R"({"frames": [{"camera": {"eye": [0, 2, 8], "target": [0, 0.5, 0], "up": [0, 1, 0], "fov_deg": 40}},)"
       R"( {"select": ["door"]}, {"translate": {"object": "door", "by": [0.1, 0, 0]}},)"
       R"( {"rotate": {"object": "door", "axis": [0, 1, 0], "deg": 10, "pivot": [1, 0, 0]}},)"
-      R"( {"rotate": {"object": "glass_ball", "axis": [1, 0, 0], "deg": -5}}, {"select": []}, {}]})");
+      R"( {"rotate": {"object": "glass_ball", "axis": [1, 0, 0], "deg": -5}}, {"select": []}, {},)"
+      R"( {"head": {"position": [0.3, 1.5, 4.5], "right": [1, 0, 0]}}, {"head": {"position": [0, 1.7, 4]}}]})");
   put("script", "empty.json", R"({"frames": []})");
 }
 
