@@ -2,6 +2,7 @@
 #include <signal.h>
 
 #include <chrono>
+#include <filesystem>
 #include <thread>
 
 #include <gtest/gtest.h>
@@ -86,6 +87,70 @@ TEST(Deploy, ABadConfigIsOneLine) {
     EXPECT_EQ(r.err.find('\n'), r.err.size() - 1) << r.err;
   }
   EXPECT_EQ(launch({tmp.file("missing.json")}).exit_code, 2);
+}
+
+// The default an operator starts with: one interact node doing its own precompute.
+TEST(Deploy, EmbeddedRunsOneInteractNode) {
+  test::TempDir tmp;
+  test::write_text(tmp.file("e.json"), nlohmann::json{{"mode", "embedded"}, {"bin", kBin}}.dump());
+  test::write_text(tmp.file("s.json"), R"({"frames": [{"select": ["door"]}, {}]})");
+  const auto r = launch({tmp.file("e.json"), "--", "--headless", "--size", "64x36", "--script", tmp.file("s.json"),
+                         "--out", tmp.file("o")});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto stats = nlohmann::json::parse(test::read_text(tmp.file("o") + "/stats.json"));
+  ASSERT_EQ(stats["frames"].size(), 2u);
+  EXPECT_EQ(stats["frames"][1]["mode"], "split");
+  EXPECT_EQ(stats["frames"][1]["source"], "self");
+}
+
+// Every config shipped in deploy/configs is one the launcher takes, as it is.
+TEST(Deploy, ShippedConfigsAreValid) {
+  int configs = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(std::string(SPLITRAY_SOURCE_DIR) + "/deploy/configs")) {
+    const std::string path = entry.path().string();
+    if (!path.ends_with(".json") || path.ends_with(".wall.json") || path.ends_with(".script.json")) continue;
+    ++configs;
+    // From the repository's root, as deploy/README.md runs them (their paths are from there).
+    const auto r = test::run_process({"/usr/bin/python3", kLaunch, path, "--bin", kBin, "--check"}, {}, 60.0,
+                                     SPLITRAY_SOURCE_DIR);
+    EXPECT_EQ(r.exit_code, 0) << path << ": " << r.err;
+    EXPECT_NE(r.out.find(": ok, starts "), std::string::npos) << r.out;
+  }
+  EXPECT_GE(configs, 5);
+}
+
+TEST(Deploy, ABadWallConfigIsOneLine) {
+  test::TempDir tmp;
+  test::write_text(tmp.file("w.json"), R"({"stereo": {}, "screens": [{"name": "front", "lower_left": [-1, 0, 0],
+    "lower_right": [1, 0, 0], "upper_left": [-1, 1, 0]}], "head": {"position": [0, 0.5, 2]}})");
+  const std::string wall = tmp.file("w.json");
+  const std::vector<std::pair<nlohmann::json, std::string>> bad = {
+      {{{"mode", "wall"}, {"wall", wall}, {"views", nlohmann::json::object()}}, "needs 'owner'"},
+      {{{"mode", "wall"}, {"wall", wall}, {"views", nlohmann::json::object()}, {"owner", {{"publish", "tcp://127.0.0.1:1"}}},
+        {"precompute", {{{"listen", "tcp://127.0.0.1:2"}, {"views", {"front.left", "front.centre"}}}}}},
+       "a view 'front.centre' that the wall has not"},
+      {{{"mode", "wall"}, {"wall", wall}, {"views", nlohmann::json::object()}, {"owner", {{"publish", "tcp://127.0.0.1:1"}}},
+        {"precompute", {{{"listen", "tcp://127.0.0.1:2"}, {"views", {"front.left"}}}}}},
+       "no precompute node serves front.right"},
+      {{{"mode", "wall"}, {"wall", wall}, {"views", nlohmann::json::object()}, {"owner", {{"publish", "tcp://127.0.0.1:1"}}},
+        {"precompute", {{{"listen", "tcp://127.0.0.1:2"}, {"views", {"front.left", "front.right"}}},
+                        {{"listen", "tcp://127.0.0.1:3"}, {"views", {"front.left"}}}}}},
+       "view 'front.left' is served by two precompute nodes"},
+      {{{"mode", "wall"}, {"wall", wall}, {"views", nlohmann::json::object()}, {"owner", {{"publish", "tcp://127.0.0.1:1"}}},
+        {"precompute", {{"listen", "tcp://127.0.0.1:2"}}}},
+       "as a list of nodes"},
+      {{{"mode", "wall"}, {"wall", tmp.file("none.json")}, {"views", nlohmann::json::object()},
+        {"owner", {{"publish", "tcp://127.0.0.1:1"}}}},
+       "cannot read it"},
+  };
+  for (std::size_t i = 0; i < bad.size(); ++i) {
+    const std::string path = tmp.file("bad" + std::to_string(i) + ".json");
+    test::write_text(path, bad[i].first.dump());
+    const auto r = launch({path, "--check"});
+    EXPECT_EQ(r.exit_code, 2) << bad[i].first.dump();
+    EXPECT_NE(r.err.find(bad[i].second), std::string::npos) << r.err;
+    EXPECT_EQ(r.err.find('\n'), r.err.size() - 1) << r.err;
+  }
 }
 
 }  // namespace

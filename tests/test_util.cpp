@@ -41,8 +41,8 @@ std::string read_text(const std::string& path) {
 }
 
 ProcessResult run_process(const std::vector<std::string>& argv, const std::vector<std::string>& unset_env,
-                          double timeout_s) {
-  Background child(argv, unset_env);
+                          double timeout_s, const std::string& cwd) {
+  Background child(argv, unset_env, cwd);
   ProcessResult r;
   r.exit_code = child.wait(timeout_s);
   if (r.exit_code == -2) throw std::runtime_error(argv[0] + " did not finish within its time limit");
@@ -51,7 +51,8 @@ ProcessResult run_process(const std::vector<std::string>& argv, const std::vecto
   return r;
 }
 
-Background::Background(const std::vector<std::string>& argv, const std::vector<std::string>& unset_env) {
+Background::Background(const std::vector<std::string>& argv, const std::vector<std::string>& unset_env,
+                       const std::string& cwd) {
   const std::string out_path = dir_.file("stdout"), err_path = dir_.file("stderr");
   const pid_t parent = ::getpid();
   pid_ = ::fork();
@@ -61,6 +62,7 @@ Background::Background(const std::vector<std::string>& argv, const std::vector<s
     // child is told to stop too (SIGTERM: a launcher then stops what it started).
     ::prctl(PR_SET_PDEATHSIG, SIGTERM);
     if (::getppid() != parent) ::_exit(127);
+    if (!cwd.empty() && ::chdir(cwd.c_str()) != 0) ::_exit(127);
     for (const auto& name : unset_env) ::unsetenv(name.c_str());
     int in = ::open("/dev/null", O_RDONLY);
     int out = ::open(out_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);

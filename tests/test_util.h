@@ -32,14 +32,16 @@ struct ProcessResult {
 // Runs `argv` as Background does and waits at most `timeout_s` seconds for it (then kills
 // it and throws).
 ProcessResult run_process(const std::vector<std::string>& argv, const std::vector<std::string>& unset_env = {},
-                          double timeout_s = 120.0);
+                          double timeout_s = 120.0, const std::string& cwd = {});
 
 // A child process running in the background, its output going to files; killed (and
 // reaped) when this goes out of scope, whatever happened.
 class Background {
  public:
-  // argv[0] is a path; the environment is the parent's minus `unset_env`; stdin closed.
-  explicit Background(const std::vector<std::string>& argv, const std::vector<std::string>& unset_env = {});
+  // argv[0] is a path; the environment is the parent's minus `unset_env`; stdin closed;
+  // it runs in `cwd` (default: the parent's).
+  explicit Background(const std::vector<std::string>& argv, const std::vector<std::string>& unset_env = {},
+                      const std::string& cwd = {});
   ~Background();
   Background(const Background&) = delete;
   Background& operator=(const Background&) = delete;

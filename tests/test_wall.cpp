@@ -156,6 +156,11 @@ TEST(Wall, BadWallFilesAreOneLine) {
   EXPECT_NE(r.err.find("no wall view 'ceiling' (the wall has: front.left, front.right"), std::string::npos) << r.err;
 }
 
+TEST(Wall, ShippedWallFileLoads) {
+  const WallConfig wall = load_wall(std::string(SPLITRAY_SOURCE_DIR) + "/deploy/configs/cave3.wall.json");
+  EXPECT_EQ(wall_views(wall).size(), 6u);
+}
+
 TEST(Wall, ViewsAreNamedAndPlacedPerEye) {
   const WallConfig wall = parse_wall(kWall, "wall");
   const std::vector<WallView> views = wall_views(wall);
