@@ -58,8 +58,7 @@ nlohmann::json rays_json(const RayCounts& c) {
 }
 
 nlohmann::json stats_json(int index, const FrameStats& s) {
-  const char* mode = s.mode == RenderMode::Split ? "split" : s.mode == RenderMode::Full ? "full" : "warped";
-  nlohmann::json j = {{"frame", index}, {"mode", mode}, {"source", s.source}};
+  nlohmann::json j = {{"frame", index}, {"mode", mode_name(s.mode)}, {"source", s.source}};
   if (s.source != "self") j["frame_age_ms"] = s.frame_age_ms;
   if (s.mode == RenderMode::Warped) {
     j["warp_ms"] = s.warp_ms;

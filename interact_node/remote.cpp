@@ -30,9 +30,7 @@ RemoteSource::RemoteSource(const Scene& scene, const std::string& endpoint, cons
       // Versions of every session from a random base: a frame for an earlier session's
       // state (still in the shared-memory ring, or in flight) never names one of ours.
       version_((std::uint64_t{std::random_device{}()} | 1u) << 32) {
-  limits_.object_count = scene.object_count();
-  limits_.light_count = static_cast<int>(scene.lights().size());
-  limits_.scene_hash = protocol::scene_hash(scene.desc());
+  limits_ = protocol::limits_for(scene.desc());
   link_ = std::make_unique<protocol::DealerLink>(endpoint, curve);
   link_kind_ = endpoint.rfind("ipc://", 0) == 0 ? "ipc" : "tcp";
 }

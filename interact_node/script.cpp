@@ -6,6 +6,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "camera.h"
 #include "error.h"
 
 namespace splitray {
@@ -86,10 +87,7 @@ std::vector<ScriptFrame> parse_script(const std::string& text, const std::string
         if (!j["fov_deg"].is_number()) c.fail("'fov_deg' must be a number");
         camera.fov_deg = j["fov_deg"].get<float>();
       }
-      if (!(camera.fov_deg > 0.0f && camera.fov_deg < 180.0f)) c.fail("'fov_deg' must be in (0, 180)");
-      if (camera.eye == camera.target) c.fail("camera eye and target coincide");
-      if (glm::length(glm::cross(camera.target - camera.eye, camera.up)) == 0.0f)
-        c.fail("camera up is parallel to the view direction");
+      if (const std::string problem = camera_problem(camera); !problem.empty()) c.fail("the camera " + problem);
       out.camera = camera;
     }
     if (f.contains("head")) {

@@ -23,6 +23,10 @@ double ms_since(std::chrono::steady_clock::time_point t0) {
 
 }  // namespace
 
+const char* mode_name(RenderMode mode) {
+  return mode == RenderMode::Split ? "split" : mode == RenderMode::Full ? "full" : "warped";
+}
+
 Session::Session(Scene& scene, int width, int height, int depth, RenderMode mode, RemoteSource* remote)
     : scene_(scene), width_(width), height_(height), depth_(depth), mode_(mode), camera_(scene.camera()),
       remote_(remote) {

@@ -17,6 +17,8 @@
 namespace splitray {
 
 enum class RenderMode { Split, Full, Warped };  // Warped: only ever a frame's, never a session's
+// "split", "full", "warped": as stats.json and the overlay say it.
+const char* mode_name(RenderMode mode);
 
 struct FrameStats {
   RenderMode mode = RenderMode::Split;  // what rendered this frame

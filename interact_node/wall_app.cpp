@@ -43,21 +43,6 @@ void stop_on_signals() {
 // restarts) late has both within this time.
 constexpr auto kRepeat = std::chrono::milliseconds(250);
 
-// A 64-bit FNV-1a of a message's bytes: two views rendered the same state iff they got
-// the same bytes from the one owner.
-std::uint64_t fnv1a(std::span<const std::uint8_t> bytes) {
-  std::uint64_t h = 0xcbf29ce484222325ull;
-  for (std::uint8_t b : bytes) h = (h ^ b) * 0x100000001b3ull;
-  return h;
-}
-
-protocol::Limits limits_of(const Scene& scene) {
-  protocol::Limits l;
-  l.object_count = scene.object_count();
-  l.light_count = static_cast<int>(scene.lights().size());
-  l.scene_hash = protocol::scene_hash(scene.desc());
-  return l;
-}
 
 std::string version_name(std::uint64_t v) {
   char buf[40];
@@ -149,7 +134,7 @@ int run_wall_view(const InteractOptions& o, Scene& scene, std::ostream& log) {
                   remote.get());
   session.set_warp_budget(o.warp_budget);
   protocol::SubscribeLink bus(o.subscribe);
-  const protocol::Limits limits = limits_of(scene);
+  const protocol::Limits limits = protocol::limits_for(scene.desc());
   std::error_code ec;
   if (!o.out.empty()) {
     std::filesystem::create_directories(o.out, ec);
@@ -175,8 +160,7 @@ int run_wall_view(const InteractOptions& o, Scene& scene, std::ostream& log) {
 
   auto write_last = [&] {
     if (!last) return;
-    const char* mode = last->mode == RenderMode::Split ? "split" : last->mode == RenderMode::Full ? "full" : "warped";
-    written.push_back({{"version", version}, {"mode", mode}, {"source", last->source}, {"state_hash", hash}});
+    written.push_back({{"version", version}, {"mode", mode_name(last->mode)}, {"source", last->source}, {"state_hash", hash}});
     if (!o.out.empty() && !o.stats_only)
       write_exr((std::filesystem::path(o.out) / version_name(version)).string(), session.image(), o.exr_pixel);
     last.reset();
@@ -206,7 +190,8 @@ int run_wall_view(const InteractOptions& o, Scene& scene, std::ostream& log) {
         } else if (auto* s = std::get_if<protocol::ViewStateMsg>(&m)) {
           if (!owner_known) continue;  // nothing before the owner's hello
           ++states;
-          const std::uint64_t h = fnv1a(r->bytes);
+          // Two views rendered the same state iff they got the same bytes from the one owner.
+          const std::uint64_t h = protocol::message_hash(r->bytes);
           if (h == (next ? next_hash : hash)) continue;  // the owner repeating itself
           next = std::move(*s);
           next_hash = h;
@@ -250,7 +235,7 @@ int run_wall_view(const InteractOptions& o, Scene& scene, std::ostream& log) {
     last = session.render();
     render_ms += std::chrono::duration<double, std::milli>(Clock::now() - r0).count();
     ++renders;
-    ++modes[last->mode == RenderMode::Split ? "split" : last->mode == RenderMode::Full ? "full" : "warped"];
+    ++modes[mode_name(last->mode)];
     if (!served_since && remote && last->mode != RenderMode::Full && last->source != "self") served_since = Clock::now();
     if (served_since) ++served_renders;
     if (o.until_version > 0 && version >= static_cast<std::uint64_t>(o.until_version) && settled(*last)) break;

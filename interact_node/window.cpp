@@ -447,13 +447,11 @@ int run_window(const InteractOptions& o, Scene& scene, RemoteSource* remote, std
       ImGui::Text("interaction %.1f Hz, %d x %d", render_rate.hz(now), fb_w, fb_h);
       // The frame's mode and where R came from; a full frame in split mode means R for
       // this state has not arrived yet (or the frame had to be traced here).
-      const char* mode_name = last.mode == RenderMode::Split  ? "split"
-                              : last.mode == RenderMode::Full ? "full"
-                                                              : "warped";
+      const char* mode = mode_name(last.mode);
       if (last.source == "self")
-        ImGui::Text("mode %s, R: self", mode_name);
+        ImGui::Text("mode %s, R: self", mode);
       else
-        ImGui::Text("mode %s, R: %s, age %.0f ms", mode_name, last.source.c_str(), last.frame_age_ms);
+        ImGui::Text("mode %s, R: %s, age %.0f ms", mode, last.source.c_str(), last.frame_age_ms);
       if (last.mode == RenderMode::Split)
         ImGui::Text("update %.1f ms, O covers %.1f%%", last.update_ms, 100.0 * last.o_coverage);
       else if (last.mode == RenderMode::Full)

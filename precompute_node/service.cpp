@@ -145,9 +145,7 @@ class Service {
         curve_(curve_of(o)),
         link_(o.listen, o.allow_remote, curve_ ? &*curve_ : nullptr,
               [this](const std::string& why) { log_ << "precompute_node: " << why << std::endl; }) {
-    limits_.object_count = scene_.object_count();
-    limits_.light_count = static_cast<int>(scene_.lights().size());
-    limits_.scene_hash = protocol::scene_hash(desc_);
+    limits_ = protocol::limits_for(desc_);
     if (!o.shm.empty() && protocol::ShmRing::remove_abandoned(o.shm))
       log_ << "precompute_node: removed the ring " << o.shm << " that a stopped precompute node left" << std::endl;
     log_ << "precompute_node: listening on " << o.listen << (o.shm.empty() ? "" : ", frames into shared memory " + o.shm)

@@ -799,4 +799,18 @@ std::uint64_t scene_hash(const SceneDesc& s) {
   return h.h;
 }
 
+std::uint64_t message_hash(std::span<const std::uint8_t> bytes) {
+  Fnv1a h;
+  h.bytes(bytes.data(), bytes.size());
+  return h.h;
+}
+
+Limits limits_for(const SceneDesc& scene) {
+  Limits l;
+  l.object_count = scene.objects.size();
+  l.light_count = static_cast<int>(scene.lights.size());
+  l.scene_hash = scene_hash(scene);
+  return l;
+}
+
 }  // namespace splitray::protocol

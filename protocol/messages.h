@@ -151,6 +151,9 @@ struct Limits {
   std::size_t max_raw_bytes = std::size_t{4} << 30;
 };
 
+// The limits for a receiver of `scene`: its objects, lights and hash; the rest default.
+Limits limits_for(const SceneDesc& scene);
+
 class DecodeError : public Error {
  public:
   enum class Kind {
@@ -184,5 +187,7 @@ Message decode(std::span<const std::uint8_t> bytes, const Limits& limits,
 // and meshes), materials, lights, groups, ambient and background; not transforms (the
 // ViewState carries them) nor the camera. Stable across processes and runs.
 std::uint64_t scene_hash(const SceneDesc& scene);
+// The same 64-bit FNV-1a over a message's bytes: equal bytes, equal hash.
+std::uint64_t message_hash(std::span<const std::uint8_t> bytes);
 
 }  // namespace splitray::protocol

@@ -24,13 +24,7 @@ namespace {
 using Kind = DecodeError::Kind;
 using Bytes = std::vector<std::uint8_t>;
 
-Limits limits_for(const Scene& scene) {
-  Limits l;
-  l.object_count = scene.object_count();
-  l.light_count = static_cast<int>(scene.lights().size());
-  l.scene_hash = scene_hash(scene.desc());
-  return l;
-}
+Limits limits_for(const Scene& scene) { return protocol::limits_for(scene.desc()); }
 
 // Decodes `bytes`, expecting a DecodeError of `kind`; returns its message.
 std::string expect_refused(const Bytes& bytes, const Limits& limits, Kind kind) {

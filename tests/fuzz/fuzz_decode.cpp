@@ -20,11 +20,7 @@ using namespace splitray::protocol;
 
 const Limits& limits() {
   static const Limits l = [] {
-    const SceneDesc demo = demo_scene();
-    Limits out;
-    out.object_count = demo.objects.size();
-    out.light_count = static_cast<int>(demo.lights.size());
-    out.scene_hash = scene_hash(demo);
+    Limits out = limits_for(demo_scene());
     // Small enough that an input claiming huge layers is refused before it costs memory.
     out.max_width = out.max_height = 2048;
     out.max_raw_bytes = std::size_t{64} << 20;
