@@ -19,7 +19,6 @@
 #include "scene_io.h"
 #include "script.h"
 #include "remote.h"
-#include "zmq_link.h"
 #include "session.h"
 #include "wall_app.h"
 #include "window.h"
@@ -144,20 +143,7 @@ int run_interact(const InteractOptions& o, std::ostream& out) {
     if (script[i].head)
       throw Error(o.script + ": frame " + std::to_string(i) + ": 'head' moves a projection wall's head; it needs --wall");
   Scene scene(std::move(desc));
-  if (!o.shm.empty() && o.connect.empty()) throw Error("--shm needs --connect (the precompute node's endpoint)");
-  if (!o.connect.empty() && o.full_mode) throw Error("--connect needs --mode split");
-  std::unique_ptr<RemoteSource> remote;
-  if (o.curve_keys.empty() != o.curve_server.empty())
-    throw Error("--curve-keys and --curve-server go together (this node's keys, the precompute node's public key)");
-  std::optional<protocol::CurveClient> curve;
-  if (!o.curve_keys.empty()) {
-    if (o.connect.empty()) throw Error("--curve-keys needs --connect");
-    curve = protocol::CurveClient{protocol::read_curve_keys(o.curve_keys),
-                                  protocol::read_curve_keys(o.curve_server).public_key};
-    if (curve->own.secret_key.empty()) throw Error(o.curve_keys + ": no secret key (is this the .pub file?)");
-  }
-  if (!o.connect.empty())
-    remote = std::make_unique<RemoteSource>(scene, o.connect, o.shm, std::cerr, curve ? &*curve : nullptr);
+  const std::unique_ptr<RemoteSource> remote = connect_remote(o, scene, std::cerr);
   if (!o.headless) return run_window(o, scene, remote.get(), out);
   Session session(scene, o.width, o.height, o.depth, o.full_mode ? RenderMode::Full : RenderMode::Split, remote.get());
   session.set_frames_per_precompute(o.frames_per_precompute);

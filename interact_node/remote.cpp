@@ -202,6 +202,23 @@ void RemoteSource::reject_current(const std::string& why) {
   claim_.reset();
 }
 
+std::unique_ptr<RemoteSource> connect_remote(const InteractOptions& o, const Scene& scene, std::ostream& log) {
+  if (!o.shm.empty() && o.connect.empty()) throw Error("--shm needs --connect (the precompute node's endpoint)");
+  if (!o.connect.empty() && o.full_mode) throw Error("--connect needs --mode split");
+  if (o.curve_keys.empty() != o.curve_server.empty())
+    throw Error("--curve-keys and --curve-server go together (this node's keys, the precompute node's public key)");
+  std::optional<protocol::CurveClient> curve;
+  if (!o.curve_keys.empty()) {
+    if (o.connect.empty()) throw Error("--curve-keys needs --connect");
+    curve = protocol::CurveClient{protocol::read_curve_keys(o.curve_keys),
+                                  protocol::read_curve_keys(o.curve_server).public_key};
+    if (curve->own.secret_key.empty()) throw Error(o.curve_keys + ": no secret key (is this the .pub file?)");
+  }
+  if (o.connect.empty()) return nullptr;
+  // The link takes the keys when it is made: `curve` need not outlive it.
+  return std::make_unique<RemoteSource>(scene, o.connect, o.shm, log, curve ? &*curve : nullptr);
+}
+
 const RemoteFrame* RemoteSource::current() const { return current_ ? &*current_ : nullptr; }
 
 const RemoteFrame* RemoteSource::newest_earlier() const { return newest_ ? &*newest_ : nullptr; }

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "messages.h"
+#include "options.h"
 #include "shm_ring.h"
 #include "scene.h"
 
@@ -95,5 +96,10 @@ class RemoteSource {
   std::optional<protocol::Stats> peer_stats_;
   std::set<std::string> logged_;
 };
+
+// The precompute node's link as the command line says (--connect, --shm, --curve-keys,
+// --curve-server), or null without --connect. Throws splitray::Error, in one line, on
+// options that do not go together or key files that cannot be read.
+std::unique_ptr<RemoteSource> connect_remote(const InteractOptions& options, const Scene& scene, std::ostream& log);
 
 }  // namespace splitray

@@ -122,14 +122,8 @@ int run_wall_view(const InteractOptions& o, Scene& scene, std::ostream& log) {
   const WallConfig wall = load_wall(o.wall);
   const std::vector<WallView> views = wall_views(wall);
   const WallView& me = find_view(views, o.view);
-  if (o.full_mode && !o.connect.empty()) throw Error("--connect needs --mode split");
   if (!o.shm.empty()) throw Error("--shm serves one interact node a host; a wall's views take frames over --connect");
-  std::optional<protocol::CurveClient> curve;
-  if (!o.curve_keys.empty())
-    curve = protocol::CurveClient{protocol::read_curve_keys(o.curve_keys),
-                                  protocol::read_curve_keys(o.curve_server).public_key};
-  std::unique_ptr<RemoteSource> remote;
-  if (!o.connect.empty()) remote = std::make_unique<RemoteSource>(scene, o.connect, "", log, curve ? &*curve : nullptr);
+  const std::unique_ptr<RemoteSource> remote = connect_remote(o, scene, log);
   Session session(scene, wall.width, wall.height, o.depth, o.full_mode ? RenderMode::Full : RenderMode::Split,
                   remote.get());
   session.set_warp_budget(o.warp_budget);
