@@ -14,6 +14,7 @@ add_library(splitray_core
   scene.cpp
   scene_builders.cpp
   scene_desc.cpp
+  scene_look.cpp
   scene_io.cpp
   shading.cpp
   tracer.cpp

@@ -6,6 +6,22 @@
 
 namespace splitray {
 
+glm::vec2 sample_offset(std::uint32_t k) {
+  // x: the van der Corput sequence (k's bits reversed); y: Sobol's second dimension.
+  std::uint32_t x = 0, y = 0;
+  std::uint32_t v = 1u << 31;
+  for (int bit = 0; bit < 32; ++bit, v ^= v >> 1)
+    if ((k >> bit) & 1u) {
+      x |= 1u << (31 - bit);
+      y ^= v;
+    }
+  // The shift by one half (xor of the leading bit) keeps the net property; 24 bits are
+  // exact in a float below 1.
+  auto unit = [](std::uint32_t bits) { return static_cast<float>((bits ^ (1u << 31)) >> 8) * 0x1p-24f; };
+  return {unit(x), unit(y)};
+}
+
+
 namespace {
 
 bool finite(const glm::vec3& v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); }

@@ -3,6 +3,7 @@
 // one construction: the image is a rectangle in the world seen from the eye.
 #pragma once
 
+#include <cstdint>
 #include <string>
 
 #include <glm/glm.hpp>
@@ -16,15 +17,22 @@ namespace splitray {
 // rectangle", ...), or empty. Scenes, the wire and CameraRays refuse by this one rule.
 std::string camera_problem(const Camera& camera);
 
+// Sub-pixel sample k of every pixel (docs/shading.md, "Anti-aliasing"): the 2-D Sobol
+// (0,2)-sequence shifted by one half, so sample 0 is the pixel centre and the first 4^m
+// samples fall one in each cell of a 2^m x 2^m grid. The same k for every pixel.
+glm::vec2 sample_offset(std::uint32_t k);
+
 class CameraRays {
  public:
   // Throws splitray::Error if camera_problem() names a problem or the size is empty.
   CameraRays(const Camera& camera, int width, int height);
 
-  Ray primary(int x, int y) const {
+  Ray primary(int x, int y) const { return primary(x, y, {0.5f, 0.5f}); }
+  // Through the point `sub` (in [0, 1)^2, from the pixel's upper left corner) of pixel (x, y).
+  Ray primary(int x, int y, const glm::vec2& sub) const {
     Ray r;
     r.org = eye_;
-    r.dir = glm::normalize(corner_ + (static_cast<float>(x) + 0.5f) * du_ + (static_cast<float>(y) + 0.5f) * dv_);
+    r.dir = glm::normalize(corner_ + (static_cast<float>(x) + sub.x) * du_ + (static_cast<float>(y) + sub.y) * dv_);
     return r;
   }
   // Pixel coordinates (x right, y down, continuous) and the view depth (along forward())

@@ -85,6 +85,8 @@ bool is_uint(const json& v) {
   return v.is_number_unsigned() || (v.is_number_integer() && v.get<std::int64_t>() >= 0);
 }
 
+constexpr const char* kGltf1 = "is glTF 1.0, which is not supported: splitray reads glTF 2.0 (convert the file to 2.0)";
+
 class JsonChecker {
  public:
   explicit JsonChecker(const json& doc) : doc_(doc) {}
@@ -92,6 +94,7 @@ class JsonChecker {
   void run() {
     if (!doc_.is_object()) throw Error("the JSON root is not an object");
     const json& d = doc_;
+    refuse_gltf1(d);
     req_object(d, "asset", "");
     if (const json* a = member(d, "asset")) req_string(*a, "version", "asset");
     opt_index(d, "scene", "");
@@ -325,6 +328,17 @@ class JsonChecker {
     }
   }
 
+  // glTF 1.0 names its objects in dictionaries ("scene": "defaultScene") and may say
+  // "version": 1 or "1.0.1"; say that, not what its first 2.0-shaped check would find.
+  static void refuse_gltf1(const json& d) {
+    bool v1 = false;
+    if (const auto s = d.find("scene"); s != d.end() && s->is_string()) v1 = true;
+    if (const auto a = d.find("asset"); a != d.end() && a->is_object())
+      if (const auto v = a->find("version"); v != a->end())
+        v1 = v1 || v->is_number() || (v->is_string() && v->get<std::string>().rfind("1.", 0) == 0);
+    if (v1) throw Error(kGltf1);
+  }
+
   void check_camera(const json& o, const std::string& ctx) {
     req_string(o, "type", ctx);
     opt_string(o, "name", ctx);
@@ -379,6 +393,7 @@ std::string glb_json(const std::vector<unsigned char>& bytes) {
   if (bytes.size() < 20) throw Error("GLB file is truncated (no JSON chunk)");
   const std::uint32_t version = read_u32(bytes.data() + 4);
   const std::uint32_t length = read_u32(bytes.data() + 8);
+  if (version == 1) throw Error(kGltf1);
   if (version != 2) throw Error("GLB version " + idx(version) + " is not supported (expected 2)");
   if (length > bytes.size())
     throw Error("GLB header says " + idx(length) + " bytes, but the file has " + idx(bytes.size()));
@@ -1005,18 +1020,12 @@ class Converter {
       scene_.camera.fov_deg = static_cast<float>(glm::degrees(yfov));
       return;
     }
-    // No camera: frame the scene bounds.
-    const Bounds b = scene_.bounds();
-    float r = 0.5f * glm::length(b.extent());
-    if (!(r > 0.0f) || !std::isfinite(r)) r = 1.0f;
-    const glm::vec3 c = b.center();
-    scene_.camera.target = c;
-    scene_.camera.eye = c + glm::vec3(0.0f, 0.25f * r, 2.5f * r);
-    scene_.camera.up = {0, 1, 0};
-    scene_.camera.fov_deg = 45.0f;
+    // No camera: apply_look() frames the scene.
+    scene_.camera_given = false;
   }
 
   void read_scene_extras() {
+    scene_.background_given = false;
     const tinygltf::Value* s = nullptr;
     std::string what;
     if (scene_index_ >= 0) {
@@ -1032,8 +1041,18 @@ class Converter {
       const std::string vwhat = what + ": extras.splitray." + key;
       if (key == "ambient")
         scene_.ambient = extras_vec3(s->Get(key), vwhat);
-      else if (key == "background")
+      else if (key == "background") {
         scene_.background = extras_vec3(s->Get(key), vwhat);
+        scene_.background_given = true;
+      } else if (key == "sky_zenith") {
+        if (!scene_.sky) scene_.sky = Sky{};
+        scene_.sky->zenith = extras_vec3(s->Get(key), vwhat);
+      } else if (key == "sky_up") {
+        if (!scene_.sky) scene_.sky = Sky{};
+        scene_.sky->up = extras_vec3(s->Get(key), vwhat);
+        if (!(glm::length(scene_.sky->up) > 0.0f)) throw Error(vwhat + " must not be zero");
+        scene_.sky->up = glm::normalize(scene_.sky->up);
+      }
       else
         throw Error(what + ": unknown key '" + key + "' in extras.splitray");
     }

@@ -449,9 +449,12 @@ void write(const SceneDesc& scene, const std::string& path) {
   }
 
   gscene.name = "scene";
-  gscene.extras =
-      Value(Value::Object{{"splitray", Value(Value::Object{{"ambient", vec3_value(scene.ambient)},
-                                                           {"background", vec3_value(scene.background)}})}});
+  Value::Object look{{"ambient", vec3_value(scene.ambient)}, {"background", vec3_value(scene.background)}};
+  if (scene.sky) {
+    look["sky_zenith"] = vec3_value(scene.sky->zenith);
+    look["sky_up"] = vec3_value(scene.sky->up);
+  }
+  gscene.extras = Value(Value::Object{{"splitray", Value(std::move(look))}});
   model.scenes.push_back(std::move(gscene));
   model.defaultScene = 0;
 

@@ -17,6 +17,27 @@
 
 namespace splitray {
 
+void Accumulation::reset(const Image& first) {
+  sum_ = first;
+  mean_ = first;
+  passes_ = 1;
+}
+
+void Accumulation::add(const Image& pass) {
+  if (passes_ == 0) return reset(pass);
+  if (pass.width() != sum_.width() || pass.height() != sum_.height())
+    throw Error("a refinement pass of another size than the first");
+  ++passes_;
+  const float scale = 1.0f / static_cast<float>(passes_);
+  auto& sum = sum_.pixels();
+  auto& mean = mean_.pixels();
+  const auto& add = pass.pixels();
+  for (std::size_t i = 0; i < sum.size(); ++i) {
+    sum[i] += add[i];
+    mean[i] = sum[i] * scale;
+  }
+}
+
 float max_abs_diff(const Image& a, const Image& b) {
   if (a.width() != b.width() || a.height() != b.height()) return std::numeric_limits<float>::infinity();
   float m = 0.0f;

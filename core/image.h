@@ -30,6 +30,23 @@ class Image {
   std::vector<glm::vec3> pixels_;
 };
 
+// The mean of several images of one view, each a pass of its own sub-pixel sample
+// (docs/shading.md, "Anti-aliasing"): a box filter over the pixel. Adding the passes one
+// by one (progressive refinement) gives the same bits as adding them all at once.
+class Accumulation {
+ public:
+  // Starts over with `first` as the only pass.
+  void reset(const Image& first);
+  void add(const Image& pass);
+  int passes() const { return passes_; }
+  // The mean of the passes so far.
+  const Image& mean() const { return mean_; }
+
+ private:
+  Image sum_, mean_;
+  int passes_ = 0;
+};
+
 // The largest |a - b| over all pixels and channels; infinity if the sizes differ.
 float max_abs_diff(const Image& a, const Image& b);
 

@@ -254,15 +254,9 @@ SceneDesc load(const std::string& path) {
   }
   if (scene.objects.empty()) throw Error("contains no triangles");
 
-  // The default camera frames the scene.
-  const Bounds b = scene.bounds();
-  float r = 0.5f * glm::length(b.extent());
-  if (!(r > 0.0f) || !std::isfinite(r)) r = 1.0f;
-  const glm::vec3 c = b.center();
-  scene.camera.target = c;
-  scene.camera.eye = c + glm::vec3(0.0f, 0.25f * r, 2.5f * r);
-  scene.camera.up = {0, 1, 0};
-  scene.camera.fov_deg = 45.0f;
+  // OBJ has no camera, lights or background: apply_look() decides them.
+  scene.camera_given = false;
+  scene.background_given = false;
 
   scene.validate();
   return scene;

@@ -40,9 +40,11 @@ struct RecordPixel {
       out.t_half[g.at_secondary(node, p)] = encode_half(hit.t);
       tile[0].add(ray.org, ray.dir, hit.t);
     }
+    // Only shadow rays that O could block need a beam: lights without shadows have none.
     const glm::vec3 origin = shadow_origin(scene, surface);
-    for (int l = 0; visible >> l; ++l)
-      if ((visible >> l) & 1u) add_shadow_ray(tile[1 + l], scene.lights()[l], origin);
+    const LightMask traced = visible & scene.shadowed_lights();
+    for (int l = 0; traced >> l; ++l)
+      if ((traced >> l) & 1u) add_shadow_ray(tile[1 + l], scene.lights()[l], origin);
   }
 };
 

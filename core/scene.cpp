@@ -70,6 +70,8 @@ Scene::Scene(SceneDesc desc) : desc_(std::move(desc)) {
   Bounds b = desc_.bounds();
   float size = b.empty() ? 1.0f : glm::length(b.extent());
   epsilon_ = 1e-5f * std::max(1.0f, size);
+  for (std::size_t l = 0; l < desc_.lights.size(); ++l)
+    if (desc_.lights[l].shadows) shadowed_ |= std::uint32_t{1} << l;
 
   std::vector<ObjectId> everything(n);
   for (std::size_t i = 0; i < n; ++i) everything[i] = static_cast<ObjectId>(i);
@@ -116,6 +118,11 @@ void Scene::release_set(const InstanceSet& set) {
   if (&set == sets_.front().get() || std::find(solo_.begin(), solo_.end(), &set) != solo_.end())
     throw Error("the scene's own instance sets cannot be released");
   std::erase_if(sets_, [&](const auto& p) { return p.get() == &set; });
+}
+
+void Scene::set_eye(const glm::vec3& eye) {
+  for (Light& l : desc_.lights)
+    if (l.follows_eye) l.position = eye;
 }
 
 void Scene::set_transform(ObjectId id, const glm::mat4& to_world) {

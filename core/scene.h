@@ -3,6 +3,7 @@
 // moving an object is a transform update plus a top-level commit, never a rebuild.
 #pragma once
 
+#include <cstdint>
 #include <memory>
 #include <span>
 #include <vector>
@@ -57,6 +58,10 @@ class Scene {
   const ObjectXform& xform(ObjectId id) const { return xforms_[id]; }
   const Material& material(MaterialId id) const { return desc_.materials[id]; }
   const std::vector<Light>& lights() const { return desc_.lights; }
+  // Bit l set: light l casts shadow rays (Light::shadows); the others reach every point.
+  std::uint32_t shadowed_lights() const { return shadowed_; }
+  // Moves the headlights (Light::follows_eye) to the eye of the view about to be rendered.
+  void set_eye(const glm::vec3& eye);
   const Camera& camera() const { return desc_.camera; }
   void set_camera(const Camera& c) { desc_.camera = c; }
 
@@ -87,6 +92,7 @@ class Scene {
   std::vector<std::unique_ptr<InstanceSet>> sets_;
   std::vector<const InstanceSet*> solo_;
   float epsilon_ = 1e-4f;
+  std::uint32_t shadowed_ = 0;
 };
 
 }  // namespace splitray

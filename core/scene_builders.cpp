@@ -195,9 +195,11 @@ SceneDesc builtin_scene(const std::string& name) {
   throw Error("no built-in scene named '" + name + "'");
 }
 
-SceneDesc load_scene(const std::string& name_or_path) {
-  if (is_builtin_scene(name_or_path)) return builtin_scene(name_or_path);
-  return load_scene_file(name_or_path);
+SceneDesc load_scene(const std::string& name_or_path, const Look& look) {
+  SceneDesc scene = is_builtin_scene(name_or_path) ? builtin_scene(name_or_path) : load_scene_file(name_or_path);
+  apply_look(scene, look);
+  scene.validate();
+  return scene;
 }
 
 }  // namespace splitray

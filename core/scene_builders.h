@@ -5,6 +5,7 @@
 #include <string>
 
 #include "scene_desc.h"
+#include "scene_look.h"
 
 namespace splitray {
 
@@ -38,7 +39,8 @@ SceneDesc stress_scene();
 bool is_builtin_scene(const std::string& name);
 SceneDesc builtin_scene(const std::string& name);
 
-// A scene named on a command line: a built-in name ("demo") or a scene file's path.
-SceneDesc load_scene(const std::string& name_or_path);
+// A scene named on a command line: a built-in name ("demo") or a scene file's path, with
+// what the file leaves out decided by `look` (scene_look.h).
+SceneDesc load_scene(const std::string& name_or_path, const Look& look = {});
 
 }  // namespace splitray

@@ -80,6 +80,8 @@ void SceneDesc::validate() const {
   for (const Light& l : lights)
     if (l.type == Light::Type::Directional && glm::dot(l.direction, l.direction) == 0.0f)
       throw Error("directional light '" + l.name + "' has no direction");
+  if (sky && (!finite(sky->zenith) || !finite(sky->up) || std::abs(glm::length(sky->up) - 1.0f) > 1e-3f))
+    throw Error("the sky's zenith colour or up direction is NaN, infinite or not unit length");
   if (const std::string problem = camera_problem(camera); !problem.empty()) throw Error("camera " + problem);
 }
 

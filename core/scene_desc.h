@@ -59,6 +59,8 @@ struct Light {
   glm::vec3 position{0.0f};          // point lights
   glm::vec3 direction{0, -1, 0};     // directional lights: the way the light travels
   glm::vec3 intensity{1.0f};         // colour times strength; point lights fall off as 1/d^2
+  bool shadows = true;               // casts shadow rays; without, it reaches every point it faces
+  bool follows_eye = false;          // a headlight: a point light moved to the eye of every view rendered
 
   bool operator==(const Light&) const = default;
 };
@@ -84,6 +86,16 @@ struct Camera {
   std::optional<Screen> screen;
 
   bool operator==(const Camera&) const = default;
+};
+
+// Rays that leave the scene see `background` looking along -up, `zenith` along up, and a
+// linear blend between (by the direction's up component): a studio's soft gradient that
+// reflections and refractions see too.
+struct Sky {
+  glm::vec3 zenith{0.5f};
+  glm::vec3 up{0, 1, 0};  // unit length
+
+  bool operator==(const Sky&) const = default;
 };
 
 // Triangle mesh in the object's own space.
@@ -121,7 +133,12 @@ struct SceneDesc {
   std::vector<Group> groups;
   Camera camera;
   glm::vec3 ambient{0.05f};     // ambient light, times the diffuse colour
-  glm::vec3 background{0.0f};   // radiance of rays that leave the scene
+  glm::vec3 background{0.0f};   // radiance of rays that leave the scene (looking down, with a sky)
+  std::optional<Sky> sky;       // a vertical gradient instead of the one background colour
+  // What the file itself gave; the rest is filled in by apply_look() (scene_look.h).
+  bool camera_given = true;
+  bool background_given = true;
+  std::string lighting = "file";  // where the lights came from: "file", "rig", "headlight"
 
   // Throws splitray::Error naming what is inconsistent (index out of range, NaN, ...).
   void validate() const;

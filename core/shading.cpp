@@ -1,10 +1,17 @@
 #include "shading.h"
 
+#include <algorithm>
 #include <cmath>
 
 namespace splitray {
 
 bool has_weight(const glm::vec3& w) { return w.x > 0.0f || w.y > 0.0f || w.z > 0.0f; }
+
+glm::vec3 background_radiance(const SceneDesc& scene, const glm::vec3& dir) {
+  if (!scene.sky) return scene.background;
+  const float t = std::clamp(0.5f * (glm::dot(dir, scene.sky->up) + 1.0f), 0.0f, 1.0f);
+  return scene.background + t * (scene.sky->zenith - scene.background);
+}
 
 SurfaceHit surface_hit(const Scene& scene, const Ray& ray, const Hit& hit) {
   const ObjectDesc& obj = scene.object(hit.object);

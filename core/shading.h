@@ -51,6 +51,9 @@ glm::vec3 shadow_origin(const Scene& scene, const SurfaceHit& hit);
 
 bool has_weight(const glm::vec3& w);
 
+// The radiance of a ray that leaves the scene going along `dir` (unit length).
+glm::vec3 background_radiance(const SceneDesc& scene, const glm::vec3& dir);
+
 // The radiance of a node: base, then each visible light in order, then reflection, then
 // refraction. Children that have no weight are not added.
 glm::vec3 combine(const LocalShading& s, LightMask visible, const glm::vec3& reflected,

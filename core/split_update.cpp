@@ -44,7 +44,7 @@ bool tree_may_change(const Scene& scene, const GBuffer& g, std::size_t p, const 
   const float eps = kCullEpsilons * scene.epsilon();
   const auto& lights = scene.lights();
   auto shadows_may_change = [&](int node) {
-    const LightMask visible = g.visible[g.at(node, p)];
+    const LightMask visible = g.visible[g.at(node, p)] & scene.shadowed_lights();
     for (int l = 0; visible >> l; ++l) {
       if (!((visible >> l) & 1u)) continue;
       // To a point light the beam's direction is light - origin, as uncertain as the
@@ -117,13 +117,14 @@ struct Evaluator {
       NoVisit none;
       return full.shade_node(ray, o_hit, level, node, stats.retraced, none);
     }
-    if (!r_hit) return scene.desc().background;
+    if (!r_hit) return background_radiance(scene.desc(), ray.dir);
 
     const SurfaceHit sh = surface_hit(scene, ray, *r_hit);
     const LocalShading s = shade_local(scene, sh, ray.dir);
     LightMask visible = g.visible[g.at(node, p)] & s.lit;
-    for (int l = 0; visible >> l; ++l) {
-      if (!((visible >> l) & 1u)) continue;
+    const LightMask testable = visible & scene.shadowed_lights();  // O cannot block the others
+    for (int l = 0; testable >> l; ++l) {
+      if (!((testable >> l) & 1u)) continue;
       const Ray shadow = shadow_ray(scene, sh, l);
       if (!o_may_meet(shadow, shadow.tfar)) continue;
       ++stats.o_tests.shadow;

@@ -12,7 +12,9 @@ Tracer::Tracer(const Scene& scene, const InstanceSet& set, int depth) : scene_(s
 }
 
 LightMask Tracer::visible_lights(const SurfaceHit& hit, LightMask lit, RayCounts& counts) const {
-  LightMask visible = 0;
+  // Lights without shadows reach every point they light.
+  LightMask visible = lit & ~scene_.shadowed_lights();
+  lit &= scene_.shadowed_lights();
   for (int l = 0; lit >> l; ++l) {
     if (!((lit >> l) & 1u)) continue;
     ++counts.shadow;
@@ -33,21 +35,33 @@ glm::vec3 Tracer::shade(const Ray& ray, const std::optional<Hit>& hit, int level
   return shade_node(ray, hit, level, 0, counts, none);
 }
 
-Image Tracer::render(const Camera& camera, int width, int height, RayCounts* counts) const {
+Image Tracer::render(const Camera& camera, int width, int height, RayCounts* counts, std::uint32_t sample) const {
   Image image(width, height);
-  render(camera, image, counts);
+  render(camera, image, counts, sample);
   return image;
 }
 
-void Tracer::render(const Camera& camera, Image& image, RayCounts* counts) const {
+Image Tracer::render_spp(const Camera& camera, int width, int height, int spp, RayCounts* counts) const {
+  if (spp < 1) throw Error("samples per pixel must be at least 1, got " + std::to_string(spp));
+  Image pass(width, height);
+  Accumulation mean;
+  for (int k = 0; k < spp; ++k) {
+    render(camera, pass, counts, static_cast<std::uint32_t>(k));
+    mean.add(pass);
+  }
+  return mean.mean();
+}
+
+void Tracer::render(const Camera& camera, Image& image, RayCounts* counts, std::uint32_t sample) const {
   const int width = image.width(), height = image.height();
   const CameraRays rays(camera, width, height);
+  const glm::vec2 sub = sample_offset(sample);
   tbb::enumerable_thread_specific<RayCounts> local;
   for_each_tile(width, height, [&](int x0, int y0, int x1, int y1) {
     RayCounts& c = local.local();
     for (int y = y0; y < y1; ++y)
       for (int x = x0; x < x1; ++x) {
-        const Ray ray = rays.primary(x, y);
+        const Ray ray = rays.primary(x, y, sub);
         ++c.primary;
         if (log_) log_->intersect.push_back(ray);
         image.at(x, y) = shade(ray, intersect(set_.handle(), ray), 0, c);

@@ -61,11 +61,15 @@ class Tracer {
   // Lights (of those set in `lit`) whose shadow rays from `hit` are not blocked.
   LightMask visible_lights(const SurfaceHit& hit, LightMask lit, RayCounts& counts) const;
 
-  // The whole image, tiles in parallel; the same pixels whatever the thread count.
-  Image render(const Camera& camera, int width, int height, RayCounts* counts = nullptr) const;
+  // The whole image, tiles in parallel; the same pixels whatever the thread count. Each
+  // pixel's ray goes through its sub-pixel sample `sample` (sample_offset(): 0 is the centre).
+  Image render(const Camera& camera, int width, int height, RayCounts* counts = nullptr,
+               std::uint32_t sample = 0) const;
   // The same into an image of the size wanted: a frame buffer reused from frame to frame
   // costs no fresh memory (new pages cost more here than a tenth of the trace).
-  void render(const Camera& camera, Image& image, RayCounts* counts = nullptr) const;
+  void render(const Camera& camera, Image& image, RayCounts* counts = nullptr, std::uint32_t sample = 0) const;
+  // `spp` samples a pixel (samples 0 .. spp-1), box-filtered: the mean of `spp` renders.
+  Image render_spp(const Camera& camera, int width, int height, int spp, RayCounts* counts = nullptr) const;
 
   int depth() const { return depth_; }
   void set_ray_log(RayLog* log) { log_ = log; }
@@ -88,7 +92,7 @@ glm::vec3 Tracer::shade_node(const Ray& ray, const std::optional<Hit>& hit, int 
                              Visit& visit) const {
   if (!hit) {
     visit.miss(node, ray);
-    return scene_.desc().background;
+    return background_radiance(scene_.desc(), ray.dir);
   }
   const SurfaceHit sh = surface_hit(scene_, ray, *hit);
   const LocalShading s = shade_local(scene_, sh, ray.dir);

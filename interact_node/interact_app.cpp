@@ -8,6 +8,7 @@
 #include <iostream>
 #include <memory>
 #include <thread>
+#include <cctype>
 #include <chrono>
 
 #include <nlohmann/json.hpp>
@@ -57,7 +58,12 @@ nlohmann::json rays_json(const RayCounts& c) {
 }
 
 nlohmann::json stats_json(int index, const FrameStats& s) {
-  nlohmann::json j = {{"frame", index}, {"mode", mode_name(s.mode)}, {"source", s.source}};
+  nlohmann::json j = {{"frame", index}, {"mode", mode_name(s.mode)}, {"source", s.source}, {"spp", s.spp}};
+  if (s.mode == RenderMode::Refined) {
+    j["full_ms"] = s.full_ms;
+    j["rays"] = rays_json(s.full_rays);
+    return j;
+  }
   if (s.source != "self") j["frame_age_ms"] = s.frame_age_ms;
   if (s.mode == RenderMode::Warped) {
     j["warp_ms"] = s.warp_ms;
@@ -87,11 +93,18 @@ nlohmann::json stats_json(int index, const FrameStats& s) {
   return j;
 }
 
-std::string frame_name(int i) {
+std::string frame_name(int i, bool png) {
   char buf[32];
-  std::snprintf(buf, sizeof buf, "frame_%04d.exr", i);
+  std::snprintf(buf, sizeof buf, "frame_%04d.%s", i, png ? "png" : "exr");
   return buf;
 }
+
+bool names_an_image(const std::string& path) {
+  std::string ext = std::filesystem::path(path).extension().string();
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return ext == ".png" || ext == ".exr" || ext == ".jpg" || ext == ".jpeg";
+}
+
 
 void write_last_outputs(const InteractOptions& o, const Scene& scene, const Session& session) {
   if (!o.gbuffer_out.empty()) {
@@ -99,6 +112,26 @@ void write_last_outputs(const InteractOptions& o, const Scene& scene, const Sess
     write_gbuffer_exr(o.gbuffer_out, scene, *session.gbuffer());
   }
   if (!o.debug_out.empty()) write_image(o.debug_out, session.debug_image());
+}
+
+// A still: one frame, refined at rest to --spp samples a pixel. Split mode serves up to
+// kMaxSplitDepth; beyond, the still is traced fully (the same image, by the contract).
+int render_still(const InteractOptions& o, Scene& scene, RemoteSource* remote, std::ostream& out) {
+  const bool split = !o.full_mode && o.depth <= kMaxSplitDepth;
+  const auto t0 = std::chrono::steady_clock::now();
+  Session session(scene, o.width, o.height, o.depth, split ? RenderMode::Split : RenderMode::Full, remote);
+  session.set_max_spp(o.spp);
+  session.set_exposure(o.exposure);
+  FrameStats first = session.render();
+  int spp = 1;
+  while (spp < o.spp) spp = session.render().spp;
+  write_image(o.out, session.image(), o.exr_pixel);
+  write_last_outputs(o, scene, session);
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  out << "wrote " << o.out << ": " << o.width << "x" << o.height << ", " << spp << " spp, depth " << o.depth
+      << ", " << mode_name(first.mode) << ", lights " << scene.desc().lighting << ", " << std::fixed
+      << std::setprecision(2) << seconds << " s" << std::endl;
+  return 0;
 }
 
 }  // namespace
@@ -114,7 +147,7 @@ int run_interact(const InteractOptions& o, std::ostream& out) {
     if (!o.subscribe.empty() && o.view.empty()) throw Error("--subscribe needs --view (the view to render)");
     if (!o.view.empty() && o.subscribe.empty()) throw Error("--view needs --subscribe (the state owner's endpoint)");
     if (!o.subscribe.empty() && !o.headless) throw Error("a wall's view renders headless for now: add --headless");
-    Scene scene(load_scene(o.scene));
+    Scene scene(load_scene(o.scene, o.look));
     return o.publish.empty() ? run_wall_view(o, scene, std::cerr) : run_wall_owner(o, scene, std::cerr);
   }
   if (!o.wall.empty()) throw Error("--wall needs --publish (the state owner) or --subscribe and --view (a view)");
@@ -126,8 +159,12 @@ int run_interact(const InteractOptions& o, std::ostream& out) {
   if (o.headless && o.out.empty()) throw Error("--headless needs --out (a .exr or .png file; a folder with --script)");
   if (o.full_mode && (!o.gbuffer_out.empty() || !o.debug_out.empty()))
     throw Error("--gbuffer-out and --debug-out need --mode split");
+  if (o.headless && !o.script.empty() && names_an_image(o.out))
+    throw Error("with --script, --out names a folder for the frames and stats.json, got '" + o.out +
+                "' (for PNG frames add --frame-format png)");
 
-  SceneDesc desc = load_scene(o.scene);
+  SceneDesc desc = load_scene(o.scene, o.look);
+  desc.camera = start_camera(o, desc);
   if (o.list_objects) {
     list_objects(desc, out);
     return 0;
@@ -145,16 +182,12 @@ int run_interact(const InteractOptions& o, std::ostream& out) {
   Scene scene(std::move(desc));
   const std::unique_ptr<RemoteSource> remote = connect_remote(o, scene, std::cerr);
   if (!o.headless) return run_window(o, scene, remote.get(), out);
+  if (o.script.empty()) return render_still(o, scene, remote.get(), out);
   Session session(scene, o.width, o.height, o.depth, o.full_mode ? RenderMode::Full : RenderMode::Split, remote.get());
   session.set_frames_per_precompute(o.frames_per_precompute);
   session.set_warp_budget(o.warp_budget);
-
-  if (o.script.empty()) {
-    session.render();
-    write_image(o.out, session.image(), o.exr_pixel);
-    write_last_outputs(o, scene, session);
-    return 0;
-  }
+  session.set_max_spp(o.max_spp);
+  session.set_exposure(o.exposure);
 
   std::error_code ec;
   std::filesystem::create_directories(o.out, ec);
@@ -175,7 +208,8 @@ int run_interact(const InteractOptions& o, std::ostream& out) {
         std::this_thread::sleep_for(wait);
     }
     if (!o.stats_only)
-      write_exr((std::filesystem::path(o.out) / frame_name(static_cast<int>(i))).string(), session.image(), o.exr_pixel);
+      write_image((std::filesystem::path(o.out) / frame_name(static_cast<int>(i), o.frame_png)).string(),
+                  session.image(), o.exr_pixel);
     frames.push_back(stats_json(static_cast<int>(i), s));
   }
   if (!script.empty()) write_last_outputs(o, scene, session);

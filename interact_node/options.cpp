@@ -1,11 +1,14 @@
 #include "options.h"
 
 #include <charconv>
+#include <cmath>
 #include <cstdlib>
 #include <cstring>
 
+#include "camera.h"
 #include "controls.h"
 #include "error.h"
+#include "tracer.h"
 
 namespace splitray {
 
@@ -17,10 +20,21 @@ and renders at the window's size (a resize starts a new view state).
 
 options:
   --scene PATH|demo      scene file (.gltf, .glb, .obj) or a built-in scene (default: demo)
+)" + std::string(look_usage()) + R"(  --camera VIEW|KEY=VALUE...
+                         the start camera: a view framing the whole scene (front, back,
+                         left, right, top, iso: 30 deg above, 45 deg to the right), and/or
+                         eye=X,Y,Z target=X,Y,Z up=X,Y,Z fov=DEG replacing those of the
+                         file's camera or the view (default: the file's camera; without
+                         one, iso)
+  --exposure EV          scale the image shown by 2^EV (default: 0)
   --headless             render without a window and write the image to --out
   --out FILE|DIR         output image: .exr (linear RGB, float32) or .png (sRGB, 8-bit);
-                         with --script, a folder for frame_NNNN.exr and stats.json
+                         with --script, a folder for the frames and stats.json
+  --spp N                a still's samples a pixel, stratified, box-filtered (default: 16)
+  --max-spp N            window and scripts: once nothing changes, refine the image shown
+                         with further sample passes up to N a pixel (default: 16; 1: off)
   --script FILE.json     run a scripted interaction, one output frame per entry
+  --frame-format F       exr (default) or png: the scripts' frame_NNNN files
   --mode split|full      split: the paper's path, precompute R, trace only the selected
                          objects O and update R's stored rays (default); full: a full ray
                          trace of every frame (the reference)
@@ -48,8 +62,8 @@ options:
   --exr-half             write EXR channels as half floats instead of float32
   --size WxH             image size in pixels (default: 1280x720)
   --depth D              ray depth: 0 = primary and shadow rays only, 1 = plus first-order
-                         reflection and refraction (default: 1); up to 4 in split mode,
-                         16 in full mode
+                         reflection and refraction (default: 3: glass in a mirror); up to
+                         4 in split mode (a still: up to 16, traced fully), 16 in full mode
   --threads N            worker threads (default: all cores)
   --list-objects         print each object's name, id, triangle count and bounds, and the
                          groups (names that select several objects), then exit
@@ -95,7 +109,62 @@ int parse_int(const std::string& flag, const char* text, int lo, int hi) {
   return value;
 }
 
+glm::vec3 parse_vec3(const std::string& key, const std::string& text) {
+  glm::vec3 v;
+  const char* p = text.c_str();
+  const char* end = p + text.size();
+  for (int c = 0; c < 3; ++c) {
+    char* stop = nullptr;
+    v[c] = std::strtof(p, &stop);
+    const bool last = c == 2;
+    if (stop == p || !std::isfinite(v[c]) || (last ? stop != end : (stop == end || *stop != ',')))
+      throw Error("--camera " + key + "= expects X,Y,Z, got '" + text + "'");
+    p = stop + 1;
+  }
+  return v;
+}
+
+void parse_camera_word(const std::string& word, CameraChoice& c) {
+  const auto eq = word.find('=');
+  if (eq == std::string::npos) {
+    if (c.view) throw Error("--camera takes one view, got a second: '" + word + "'");
+    c.view = parse_view_preset(word);
+    return;
+  }
+  const std::string key = word.substr(0, eq), v = word.substr(eq + 1);
+  if (key == "eye") {
+    c.eye = parse_vec3(key, v);
+  } else if (key == "target") {
+    c.target = parse_vec3(key, v);
+  } else if (key == "up") {
+    c.up = parse_vec3(key, v);
+  } else if (key == "fov") {
+    char* end = nullptr;
+    const float f = std::strtof(v.c_str(), &end);
+    if (end != v.c_str() + v.size() || !(f > 0.0f && f < 180.0f))
+      throw Error("--camera fov= expects degrees in (0, 180), got '" + v + "'");
+    c.fov_deg = f;
+  } else {
+    throw Error("--camera: unknown key '" + key + "' (eye, target, up, fov, or a view: front, back, left, right, top, iso)");
+  }
+}
+
 }  // namespace
+
+Camera start_camera(const InteractOptions& o, const SceneDesc& scene) {
+  const float aspect = static_cast<float>(o.width) / static_cast<float>(o.height);
+  Camera c = scene.camera;
+  if (o.camera.view || !scene.camera_given)
+    c = frame_view(scene.bounds(), o.look.up, o.camera.view.value_or(ViewPreset::Iso), aspect,
+                   o.camera.fov_deg.value_or(scene.camera_given ? scene.camera.fov_deg : kFramingFovDeg));
+  if (o.camera.eye) c.eye = *o.camera.eye;
+  if (o.camera.target) c.target = *o.camera.target;
+  if (o.camera.up) c.up = *o.camera.up;
+  if (o.camera.fov_deg) c.fov_deg = *o.camera.fov_deg;
+  if (o.camera.given()) c.screen.reset();
+  if (const std::string problem = camera_problem(c); !problem.empty()) throw Error("--camera: the camera " + problem);
+  return c;
+}
 
 InteractOptions parse_interact_options(int argc, const char* const* argv) {
   InteractOptions o;
@@ -122,7 +191,30 @@ InteractOptions parse_interact_options(int argc, const char* const* argv) {
       o.width = parse_int("--size", s.substr(0, x).c_str(), 1, 16384);
       o.height = parse_int("--size", s.substr(x + 1).c_str(), 1, 16384);
     } else if (arg == "--depth") {
-      o.depth = parse_int(arg, value(), 0, 16);
+      o.depth = parse_int(arg, value(), 0, kMaxDepth);
+    } else if (arg == "--lights") {
+      o.look.lights = parse_lights_mode(value());
+    } else if (arg == "--up") {
+      o.look.up = parse_up_axis(value());
+    } else if (arg == "--camera") {
+      if (i + 1 >= argc || std::strncmp(argv[i + 1], "--", 2) == 0)
+        throw Error("--camera needs a view (front, back, left, right, top, iso) or KEY=VALUE words");
+      // Every following word up to the next option.
+      while (i + 1 < argc && std::strncmp(argv[i + 1], "--", 2) != 0) parse_camera_word(argv[++i], o.camera);
+    } else if (arg == "--spp") {
+      o.spp = parse_int(arg, value(), 1, kMaxSpp);
+    } else if (arg == "--max-spp") {
+      o.max_spp = parse_int(arg, value(), 1, kMaxSpp);
+    } else if (arg == "--exposure") {
+      const std::string v = value();
+      char* end = nullptr;
+      o.exposure = std::strtof(v.c_str(), &end);
+      if (end != v.c_str() + v.size() || !(o.exposure >= -20.0f && o.exposure <= 20.0f))
+        throw Error("--exposure expects EV in [-20, 20], got '" + v + "'");
+    } else if (arg == "--frame-format") {
+      const std::string f = value();
+      if (f != "exr" && f != "png") throw Error("--frame-format expects exr or png, got '" + f + "'");
+      o.frame_png = f == "png";
     } else if (arg == "--threads") {
       o.threads = parse_int(arg, value(), 1, 1024);
     } else if (arg == "--script") {

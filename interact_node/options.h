@@ -5,8 +5,26 @@
 #include <string>
 
 #include "image.h"
+#include "scene_look.h"
 
 namespace splitray {
+
+// The default ray depth: glass seen directly and in a mirror looks like glass (mirror,
+// front face, back face, what is behind).
+inline constexpr int kDefaultDepth = 3;
+// Samples a pixel: a still's, and the most that refinement at rest accumulates.
+inline constexpr int kDefaultStillSpp = 16;
+inline constexpr int kDefaultMaxSpp = 16;
+inline constexpr int kMaxSpp = 4096;
+
+// --camera: a preset framing of the scene's bounds, and fields that replace the start
+// camera's (the file's, or the preset's).
+struct CameraChoice {
+  std::optional<ViewPreset> view;
+  std::optional<glm::vec3> eye, target, up;
+  std::optional<float> fov_deg;
+  bool given() const { return view || eye || target || up || fov_deg; }
+};
 
 struct InteractOptions {
   std::string scene = "demo";
@@ -14,7 +32,13 @@ struct InteractOptions {
   bool list_objects = false;
   bool help = false;
   int width = 1280, height = 720;
-  int depth = 1;
+  int depth = kDefaultDepth;
+  Look look;                     // --lights, --up: what the file leaves out (scene_look.h)
+  CameraChoice camera;           // --camera: a preset view, or eye, target, up, fov
+  int spp = kDefaultStillSpp;    // a still's samples a pixel
+  int max_spp = kDefaultMaxSpp;  // window and scripts: refinement at rest up to this
+  float exposure = 0.0f;         // EV: the image shown is scaled by 2^exposure
+  bool frame_png = false;        // --frame-format png: scripts write frame_NNNN.png
   int threads = 0;  // 0: all cores
   std::string out;
   std::string export_scene;
@@ -49,6 +73,9 @@ struct InteractOptions {
 
 // Throws splitray::Error with a one-line message on a bad command line.
 InteractOptions parse_interact_options(int argc, const char* const* argv);
+// The camera a session starts with: --camera applied to the scene's, and a scene without
+// a camera of its own framed at the image's aspect.
+Camera start_camera(const InteractOptions& o, const SceneDesc& scene);
 const char* interact_usage();
 
 }  // namespace splitray

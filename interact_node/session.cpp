@@ -1,6 +1,7 @@
 #include "session.h"
 
 #include <chrono>
+#include <cmath>
 
 #include <glm/gtc/matrix_transform.hpp>
 
@@ -24,7 +25,13 @@ double ms_since(std::chrono::steady_clock::time_point t0) {
 }  // namespace
 
 const char* mode_name(RenderMode mode) {
-  return mode == RenderMode::Split ? "split" : mode == RenderMode::Full ? "full" : "warped";
+  switch (mode) {
+    case RenderMode::Split: return "split";
+    case RenderMode::Full: return "full";
+    case RenderMode::Warped: return "warped";
+    case RenderMode::Refined: return "refined";
+  }
+  return "?";
 }
 
 Session::Session(Scene& scene, int width, int height, int depth, RenderMode mode, RemoteSource* remote)
@@ -36,11 +43,22 @@ Session::Session(Scene& scene, int width, int height, int depth, RenderMode mode
   (void)check;
 }
 
-void Session::select(const std::vector<ObjectId>& objects) { selection_ = normalise_selection(scene_, objects); }
+void Session::set_camera(const Camera& camera) {
+  if (camera != camera_) changed_ = true;
+  camera_ = camera;
+}
+
+void Session::select(const std::vector<ObjectId>& objects) {
+  // The image does not depend on O, but its next frame is the new O's split frame.
+  std::vector<ObjectId> next = normalise_selection(scene_, objects);
+  if (next != selection_) changed_ = true;
+  selection_ = std::move(next);
+}
 
 void Session::translate(const std::vector<ObjectId>& objects, const glm::vec3& by) {
   const glm::mat4 t = glm::translate(glm::mat4(1.0f), by);
   for (ObjectId id : objects) scene_.set_transform(id, t * scene_.transform(id));
+  if (!objects.empty() && by != glm::vec3(0.0f)) changed_ = true;
 }
 
 void Session::set_transforms(const std::vector<glm::mat4>& transforms) {
@@ -48,7 +66,10 @@ void Session::set_transforms(const std::vector<glm::mat4>& transforms) {
     throw Error("a state of " + std::to_string(transforms.size()) + " transforms for a scene of " +
                 std::to_string(scene_.object_count()) + " objects");
   for (ObjectId id = 0; id < transforms.size(); ++id)
-    if (scene_.transform(id) != transforms[id]) scene_.set_transform(id, transforms[id]);
+    if (scene_.transform(id) != transforms[id]) {
+      scene_.set_transform(id, transforms[id]);
+      changed_ = true;
+    }
 }
 
 void Session::rotate(const std::vector<ObjectId>& objects, const glm::vec3& axis, float deg,
@@ -64,6 +85,7 @@ void Session::rotate(const std::vector<ObjectId>& objects, const glm::vec3& axis
   const glm::mat4 r = glm::translate(glm::mat4(1.0f), p) * glm::rotate(glm::mat4(1.0f), glm::radians(deg), glm::normalize(axis)) *
                       glm::translate(glm::mat4(1.0f), -p);
   for (ObjectId id : objects) scene_.set_transform(id, r * scene_.transform(id));
+  if (!objects.empty() && deg != 0.0f) changed_ = true;
 }
 
 void Session::apply(const ScriptFrame& f) {
@@ -122,7 +144,56 @@ FrameStats Session::reject_received(const Error& e, FrameStats s) {
   return render_full(s);
 }
 
+void Session::set_exposure(float ev) {
+  exposure_ = std::exp2(ev);
+  const bool have_frame = (mode_ == RenderMode::Full || last_full_) ? full_image_.width() > 0 : frame_ != nullptr;
+  if (have_frame) present();
+}
+
 FrameStats Session::render() {
+  scene_.set_eye(camera_.eye);  // headlights follow the camera
+  if (!changed_ && last_exact_ && max_spp_ > 1) return refine();
+  changed_ = false;
+  passes_ = Accumulation();
+  FrameStats s = render_frame();
+  last_exact_ = s.mode != RenderMode::Warped;
+  present();
+  return s;
+}
+
+FrameStats Session::refine() {
+  FrameStats s;
+  s.mode = RenderMode::Refined;
+  s.source = source_;
+  if (remote_) {  // the link lives on while the view rests
+    remote_->set_state(camera_, width_, height_, depth_, selection_);
+    remote_->poll(std::chrono::milliseconds(0));
+  }
+  if (passes_.passes() == 0) passes_.reset(frame_image());
+  if (passes_.passes() >= max_spp_) {
+    s.spp = passes_.passes();
+    s.refined_fully = true;
+    return s;
+  }
+  if (pass_.width() != width_ || pass_.height() != height_) pass_ = Image(width_, height_);
+  const auto t0 = std::chrono::steady_clock::now();
+  Tracer(scene_, depth_).render(camera_, pass_, &s.full_rays, static_cast<std::uint32_t>(passes_.passes()));
+  passes_.add(pass_);
+  s.full_ms = ms_since(t0);
+  s.spp = passes_.passes();
+  present();
+  return s;
+}
+
+void Session::present() {
+  if (passes_.passes() <= 1 && exposure_ == 1.0f) return;
+  const Image& from = passes_.passes() > 1 ? passes_.mean() : frame_image();
+  shown_ = from;
+  if (exposure_ != 1.0f)
+    for (glm::vec3& p : shown_.pixels()) p *= exposure_;
+}
+
+FrameStats Session::render_frame() {
   FrameStats s;
   s.mode = mode_;
   if (mode_ == RenderMode::Full) return render_full(s);
@@ -193,10 +264,15 @@ FrameStats Session::render() {
   return s;
 }
 
-const Image& Session::image() const {
+const Image& Session::frame_image() const {
   if (mode_ == RenderMode::Full || last_full_) return full_image_;
   if (!frame_) throw Error("no frame rendered yet");
   return frame_->image();
+}
+
+const Image& Session::image() const {
+  if (passes_.passes() > 1 || exposure_ != 1.0f) return shown_;
+  return frame_image();
 }
 
 Image Session::debug_image() const {

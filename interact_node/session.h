@@ -16,8 +16,10 @@
 
 namespace splitray {
 
-enum class RenderMode { Split, Full, Warped };  // Warped: only ever a frame's, never a session's
-// "split", "full", "warped": as stats.json and the overlay say it.
+// Warped and Refined: only ever a frame's, never a session's. A refined frame adds one
+// sample pass (a full trace of sub-pixel sample k) to the frames shown while nothing changes.
+enum class RenderMode { Split, Full, Warped, Refined };
+// "split", "full", "warped", "refined": as stats.json and the overlay say it.
 const char* mode_name(RenderMode mode);
 
 struct FrameStats {
@@ -30,6 +32,8 @@ struct FrameStats {
   double full_ms = 0.0;       // full
   double o_coverage = 0.0;    // split: fraction of pixels where O is in front
   double warp_ms = 0.0;       // warped: the warp with its holes and O
+  int spp = 1;                // samples a pixel in the image shown (refined: after this pass)
+  bool refined_fully = false; // refined: already at the most samples; nothing was traced
   int frames_since_precompute = 0;  // warped, embedded: the source's age in frames
   WarpStats warp;
   UpdateStats update;
@@ -52,8 +56,14 @@ class Session {
   void set_frames_per_precompute(int frames) { frames_per_precompute_ = std::max(1, frames); }
   // How many holes a warped frame may ray-trace, as a fraction of its pixels.
   void set_warp_budget(double fraction);
+  // Progressive refinement: once a frame is exact and nothing changes, each render() adds
+  // a pass of the next sub-pixel sample until `samples` a pixel (1: never refine). Only the
+  // image shown accumulates; the split path's frames stay one sample, exact.
+  void set_max_spp(int samples) { max_spp_ = std::max(1, samples); }
+  // The image shown is scaled by 2^ev (linear): exposure, after everything else.
+  void set_exposure(float ev);
 
-  void set_camera(const Camera& camera) { camera_ = camera; }
+  void set_camera(const Camera& camera);
   const Camera& camera() const { return camera_; }
   // O: every object given (duplicates allowed); empty releases all.
   void select(const std::vector<ObjectId>& objects);
@@ -67,6 +77,7 @@ class Session {
   void apply(const ScriptFrame& frame);
 
   FrameStats render();
+  // The image to show: the last frame, or the mean of the refinement passes, exposed.
   const Image& image() const;
   // The G-buffer in use and the figure 3a view (split mode, after a render).
   const GBuffer* gbuffer() const { return gbuffer_.get(); }
@@ -89,7 +100,19 @@ class Session {
   std::string source_ = "self";  // where the G-buffer in use came from
   double warp_budget_ = 0.03;
   std::unique_ptr<Warper> warper_;
+  int max_spp_ = 1;
+  float exposure_ = 1.0f;      // 2^ev
+  bool changed_ = true;        // the state changed since the last frame
+  bool last_exact_ = false;    // the last frame equals a full trace of sample 0
+  Accumulation passes_;        // the refinement so far (empty: none)
+  Image pass_, shown_;         // a refinement pass; the image shown when it is not a frame's own
 
+  FrameStats render_frame();
+  FrameStats refine();
+  // The last frame's own image (one sample), as the split path or the full trace left it.
+  const Image& frame_image() const;
+  // Sets shown_ from `image` where exposure or refinement make it differ from the frame's.
+  void present();
   FrameStats render_full(FrameStats s);
   // Takes a G-buffer received from the precompute node into use.
   void adopt(const RemoteFrame& frame);

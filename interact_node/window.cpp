@@ -374,6 +374,8 @@ int run_window(const InteractOptions& o, Scene& scene, RemoteSource* remote, std
     auto s = std::make_unique<Session>(scene, w, h, o.depth, mode, remote);
     s->set_frames_per_precompute(o.frames_per_precompute);
     s->set_warp_budget(o.warp_budget);
+    s->set_max_spp(o.max_spp);
+    s->set_exposure(o.exposure);
     return s;
   };
   auto session = make_session(fb_w, fb_h);
@@ -388,6 +390,9 @@ int run_window(const InteractOptions& o, Scene& scene, RemoteSource* remote, std
   FrameStats last;
   double last_precompute_ms = 0.0;
   long frames = 0;
+  // Since the window opened: the first frame shown, and the image refined to --max-spp.
+  auto since_start = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count(); };
+  double first_frame_s = -1.0, refined_s = -1.0;
 
   auto act = [&](WindowAction a) {
     switch (a) {
@@ -456,8 +461,11 @@ int run_window(const InteractOptions& o, Scene& scene, RemoteSource* remote, std
         ImGui::Text("update %.1f ms, O covers %.1f%%", last.update_ms, 100.0 * last.o_coverage);
       else if (last.mode == RenderMode::Full)
         ImGui::Text("full trace %.1f ms", last.full_ms);
+      else if (last.mode == RenderMode::Refined)
+        ImGui::Text("%s %d/%d spp", last.refined_fully ? "refined" : "refining", last.spp, o.max_spp);
       else
         ImGui::Text("warp %.1f ms", last.warp_ms);
+      ImGui::Text("lights: %s, depth %d", scene.desc().lighting.c_str(), o.depth);
       if (!o.full_mode && o.connect.empty())
         ImGui::Text("precompute %.1f ms, %.1f /s", last_precompute_ms, precompute_rate.hz(now));
       std::string names;
@@ -515,6 +523,11 @@ int run_window(const InteractOptions& o, Scene& scene, RemoteSource* remote, std
 
     last = session->render();
     ++frames;
+    if (frames == 1) first_frame_s = since_start();
+    if (last.spp >= o.max_spp && refined_s < 0.0) refined_s = since_start();
+    if (last.mode != RenderMode::Refined) refined_s = -1.0;
+    // At rest and refined fully: nothing to trace until an event comes.
+    if (last.refined_fully && next_event >= script.size()) glfwWaitEventsTimeout(0.02);
     const auto now = std::chrono::steady_clock::now();
     render_rate.tick(now);
     if (last.precomputed) {
@@ -544,7 +557,8 @@ int run_window(const InteractOptions& o, Scene& scene, RemoteSource* remote, std
   }
   if (o.auto_exit_after_frames > 0)
     out << "window: " << frames << " frames in " << seconds << " s ("
-        << (seconds > 0 ? frames / seconds : 0.0) << " Hz) at " << fb_w << "x" << fb_h << std::endl;
+        << (seconds > 0 ? frames / seconds : 0.0) << " Hz) at " << fb_w << "x" << fb_h << "; first frame at "
+        << first_frame_s << " s, " << o.max_spp << " spp at " << refined_s << " s" << std::endl;
   display.reset();
   imgui_down.reset();
   glfwDestroyWindow(window);

@@ -30,7 +30,7 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (options.print_scene) {
-      const splitray::SceneDesc scene = splitray::load_scene(options.scene);
+      const splitray::SceneDesc scene = splitray::load_scene(options.scene, options.look);
       std::printf("%016llx %zu\n", static_cast<unsigned long long>(splitray::protocol::scene_hash(scene)),
                   scene.objects.size());
       return 0;

@@ -22,14 +22,15 @@
 namespace splitray {
 
 const char* precompute_usage() {
-  return R"(usage: precompute_node [options]
+  static const std::string usage = std::string(R"(usage: precompute_node [options]
 
 Precomputes the G-buffers of the scene without the objects being manipulated, for the
 view state that interact nodes send, and streams them back. Stops on SIGINT or SIGTERM.
 
 options:
-  --scene PATH|demo      the same scene as the interact node's (default: demo)
-  --listen ENDPOINT      tcp://HOST:PORT or ipc://PATH (default: tcp://127.0.0.1:5560)
+  --scene PATH|demo      the same scene as the interact node's (default: demo), with the
+                         same --lights and --up
+)" + std::string(look_usage()) + R"(  --listen ENDPOINT      tcp://HOST:PORT or ipc://PATH (default: tcp://127.0.0.1:5560)
   --allow-remote         allow a tcp address other than loopback
   --shm NAME             same host: write frames into the shared-memory ring NAME
                          (e.g. /splitray) instead of sending them over the link
@@ -47,7 +48,8 @@ options:
   --scene-hash           print the scene's protocol hash (hex) and object count, and
                          exit: what a client in another language sends in its hello
   -h, --help             show this help
-)";
+)");
+  return usage.c_str();
 }
 
 PrecomputeOptions parse_precompute_options(int argc, const char* const* argv) {
@@ -62,6 +64,10 @@ PrecomputeOptions parse_precompute_options(int argc, const char* const* argv) {
       o.help = true;
     } else if (arg == "--scene") {
       o.scene = value();
+    } else if (arg == "--lights") {
+      o.look.lights = parse_lights_mode(value());
+    } else if (arg == "--up") {
+      o.look.up = parse_up_axis(value());
     } else if (arg == "--listen") {
       o.listen = value();
     } else if (arg == "--curve-keys") {
@@ -141,7 +147,7 @@ struct Peer {
 class Service {
  public:
   Service(const PrecomputeOptions& o, std::ostream& log)
-      : options_(o), log_(log), desc_(load_scene(o.scene)), scene_(desc_),
+      : options_(o), log_(log), desc_(load_scene(o.scene, o.look)), scene_(desc_),
         curve_(curve_of(o)),
         link_(o.listen, o.allow_remote, curve_ ? &*curve_ : nullptr,
               [this](const std::string& why) { log_ << "precompute_node: " << why << std::endl; }) {
@@ -296,6 +302,7 @@ class Service {
       if (scene_.transform(id) != s.transforms[id]) scene_.set_transform(id, s.transforms[id]);
     for (const auto& view : s.views) {
       const auto t0 = Clock::now();
+      scene_.set_eye(view.camera.eye);  // headlights follow each view's eye
       auto& recycle = peer.recycle[view.id];
       recycle = precompute(scene_, view.camera, view.width, view.height, s.depth, s.selection, nullptr, std::move(recycle));
       const float ms = std::chrono::duration<float, std::milli>(Clock::now() - t0).count();

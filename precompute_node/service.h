@@ -11,11 +11,13 @@
 #include <vector>
 
 #include "messages.h"
+#include "scene_look.h"
 
 namespace splitray {
 
 struct PrecomputeOptions {
   std::string scene = "demo";
+  Look look;  // --lights, --up: as the interact node's
   std::string listen = "tcp://127.0.0.1:5560";
   bool allow_remote = false;
   std::string shm;  // ring name: frames go there instead of over the link

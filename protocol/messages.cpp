@@ -785,9 +785,11 @@ std::uint64_t scene_hash(const SceneDesc& s) {
   for (const Light& l : s.lights) {
     h.str(l.name);
     h.u32(static_cast<std::uint32_t>(l.type));
-    h.vec3(l.position);
+    // A headlight's position is the eye of the view rendered, not the scene's.
+    h.vec3(l.follows_eye ? glm::vec3(0.0f) : l.position);
     h.vec3(l.direction);
     h.vec3(l.intensity);
+    h.u32((l.shadows ? 1u : 0u) | (l.follows_eye ? 2u : 0u));
   }
   h.u64(s.groups.size());
   for (const Group& g : s.groups) {
@@ -796,6 +798,11 @@ std::uint64_t scene_hash(const SceneDesc& s) {
   }
   h.vec3(s.ambient);
   h.vec3(s.background);
+  h.u32(s.sky ? 1u : 0u);
+  if (s.sky) {
+    h.vec3(s.sky->zenith);
+    h.vec3(s.sky->up);
+  }
   return h.h;
 }
 

@@ -204,7 +204,8 @@ struct InteractRun {
         frames(static_cast<int>(s["frames"].size())) {
     test::write_text(script, s.dump());
     std::vector<std::string> a = {kInteract, "--headless", "--size", kSize, "--script", script, "--out", out,
-                                  "--connect", endpoint, "--min-frame-ms", std::to_string(kFrameMs), "--threads", "1"};
+                                  "--connect", endpoint, "--min-frame-ms", std::to_string(kFrameMs), "--threads", "1",
+                                  "--max-spp", "1"};
     if (!shm.empty()) a.insert(a.end(), {"--shm", shm});
     proc = std::make_unique<test::Background>(a);
     last_frame = Clock::now();
@@ -325,7 +326,7 @@ class Soak {
     for (const Finished& f : finished_) {
       const std::string full = f.out + "_full";
       const auto r = test::run_process({kInteract, "--headless", "--size", kSize, "--script", f.script, "--out", full,
-                                        "--mode", "full", "--threads", "2"}, {}, 600.0);
+                                        "--mode", "full", "--threads", "2", "--max-spp", "1"}, {}, 600.0);
       ASSERT_EQ(r.exit_code, 0) << r.err;
       const json stats = json::parse(test::read_text(f.out + "/stats.json"))["frames"];
       for (std::size_t i = 0; i < stats.size(); ++i) {
@@ -647,7 +648,7 @@ int expect_session_exact(const test::TempDir& tmp, const std::string& name, cons
   EXPECT_EQ(run.proc->wait(60.0), 0) << run.proc->err();
   const std::string full = tmp.file(name + "_full");
   const auto r = test::run_process({kInteract, "--headless", "--size", kSize, "--script", run.script, "--out", full,
-                                    "--mode", "full", "--threads", "2"});
+                                    "--mode", "full", "--threads", "2", "--max-spp", "1"});
   EXPECT_EQ(r.exit_code, 0) << r.err;
   const json stats = json::parse(test::read_text(run.out + "/stats.json"))["frames"];
   int split = 0;

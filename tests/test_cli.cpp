@@ -44,7 +44,8 @@ TEST(Cli, ListObjectsPrintsOneObjectALine) {
 
 TEST(Cli, HeadlessExrEqualsTheInProcessTrace) {
   test::TempDir dir;
-  const auto r = node({"--scene", "demo", "--headless", "--size", "80x45", "--depth", "2", "--out", dir.file("f.exr")});
+  const auto r = node({"--scene", "demo", "--headless", "--size", "80x45", "--depth", "2", "--spp", "1",
+                       "--out", dir.file("f.exr")});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const Image written = read_exr(dir.file("f.exr"));
   Scene scene(demo_scene());
@@ -114,9 +115,10 @@ TEST(CliScript, SplitFramesEqualFullFrames) {
   test::write_text(dir.file("s.json"), kDoorScript);
   for (const char* depth : {"1", "2"}) {
     const std::string split = dir.file(std::string("split") + depth), full = dir.file(std::string("full") + depth);
-    auto r = node({"--headless", "--size", "96x54", "--depth", depth, "--script", dir.file("s.json"), "--out", split});
+    auto r = node({"--headless", "--size", "96x54", "--depth", depth, "--script", dir.file("s.json"), "--out", split,
+                   "--max-spp", "1"});
     ASSERT_EQ(r.exit_code, 0) << r.err;
-    r = node({"--headless", "--size", "96x54", "--depth", depth, "--script", dir.file("s.json"), "--out", full, "--mode",
+    r = node({"--headless", "--size", "96x54", "--depth", depth, "--script", dir.file("s.json"), "--out", full, "--max-spp", "1", "--mode",
               "full"});
     ASSERT_EQ(r.exit_code, 0) << r.err;
     for (int i = 0; i < 8; ++i) {
@@ -184,7 +186,7 @@ TEST(CliScript, CameraMovesWarpBetweenPrecomputes) {
     {}
   ]})");
   const auto r = node({"--headless", "--size", "96x54", "--script", dir.file("s.json"), "--out", dir.file("o"),
-                       "--frames-per-precompute", "4"});
+                       "--frames-per-precompute", "4", "--max-spp", "1"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto stats = nlohmann::json::parse(test::read_text(dir.file("o") + "/stats.json"));
   std::vector<std::string> modes;
@@ -195,7 +197,7 @@ TEST(CliScript, CameraMovesWarpBetweenPrecomputes) {
   EXPECT_EQ(stats["frames"][3]["frames_since_precompute"], 3);
   // Exact frames still equal the full trace.
   ASSERT_EQ(node({"--headless", "--size", "96x54", "--script", dir.file("s.json"), "--out", dir.file("f"), "--mode",
-                  "full"})
+                  "full", "--max-spp", "1"})
                 .exit_code,
             0);
   for (int i : {0, 4, 5}) {

@@ -37,7 +37,7 @@ TEST(Deploy, WorkstationRunsBothNodesOverSharedMemory) {
   for (int i = 0; i < 100; ++i) frames.push_back(nlohmann::json::object());
   test::write_text(tmp.file("s.json"), nlohmann::json{{"frames", frames}}.dump());
   const auto r = launch({tmp.file("ws.json"), "--", "--headless", "--size", "64x36", "--script", tmp.file("s.json"),
-                         "--out", tmp.file("o"), "--min-frame-ms", "30"});
+                         "--out", tmp.file("o"), "--min-frame-ms", "30", "--max-spp", "1"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto stats = nlohmann::json::parse(test::read_text(tmp.file("o") + "/stats.json"));
   int shm_frames = 0;
@@ -95,7 +95,7 @@ TEST(Deploy, EmbeddedRunsOneInteractNode) {
   test::write_text(tmp.file("e.json"), nlohmann::json{{"mode", "embedded"}, {"bin", kBin}}.dump());
   test::write_text(tmp.file("s.json"), R"({"frames": [{"select": ["door"]}, {}]})");
   const auto r = launch({tmp.file("e.json"), "--", "--headless", "--size", "64x36", "--script", tmp.file("s.json"),
-                         "--out", tmp.file("o")});
+                         "--out", tmp.file("o"), "--max-spp", "1"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto stats = nlohmann::json::parse(test::read_text(tmp.file("o") + "/stats.json"));
   ASSERT_EQ(stats["frames"].size(), 2u);

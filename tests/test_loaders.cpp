@@ -20,6 +20,7 @@
 #include "scene_builders.h"
 #include "scene_desc.h"
 #include "scene_io.h"
+#include "scene_look.h"
 #include "test_util.h"
 
 namespace splitray {
@@ -405,11 +406,18 @@ TEST(GltfLoader, GlbWithDefaultCamera) {
   EXPECT_EQ(s.objects[0].name, "tri");
   ASSERT_EQ(s.materials.size(), 1u);
   EXPECT_EQ(s.materials[0].name, "default");
-  const float r = 0.5f * std::sqrt(2.0f);
-  expect_vec3_near(s.camera.target, {0.5f, 0.5f, 0}, 1e-6f, "target");
-  expect_vec3_near(s.camera.eye, glm::vec3(0.5f, 0.5f, 0) + glm::vec3(0, 0.25f * r, 2.5f * r), 1e-6f, "eye");
-  EXPECT_FLOAT_EQ(s.camera.fov_deg, 45.0f);
+  EXPECT_FALSE(s.camera_given);
+  EXPECT_FALSE(s.background_given);
   EXPECT_TRUE(s.lights.empty());
+  // Opened as a user opens it: framed from the three-quarter view, lit by the rig.
+  const SceneDesc opened = load_scene(path);
+  const Camera want = frame_view(s.bounds(), UpAxis::Y, ViewPreset::Iso, 16.0f / 9.0f);
+  expect_vec3_near(opened.camera.target, {0.5f, 0.5f, 0}, 1e-6f, "target");
+  expect_vec3_near(opened.camera.eye, want.eye, 1e-6f, "eye");
+  EXPECT_FLOAT_EQ(opened.camera.fov_deg, kFramingFovDeg);
+  EXPECT_EQ(opened.lighting, "rig");
+  EXPECT_EQ(opened.lights.size(), 3u);
+  EXPECT_TRUE(opened.sky.has_value());
 }
 
 // ---------------------------------------------------------------------------------------
@@ -764,7 +772,7 @@ TEST(BrokenScene, GltfWrongJsonTypes) {
       {"count_string", [](json& d) { d["accessors"][0]["count"] = "three"; }, "accessor 0: 'count' must be"},
       {"type_number", [](json& d) { d["accessors"][0]["type"] = 3; }, "'type' must be a string"},
       {"scene_nodes_string", [](json& d) { d["scenes"][0]["nodes"] = "a"; }, "scene 0: 'nodes' must be"},
-      {"scene_string", [](json& d) { d["scene"] = "main"; }, "'scene' must be an index"},
+      {"scene_string", [](json& d) { d["scene"] = "main"; }, "glTF 1.0, which is not supported"},
       {"attributes_number", [](json& d) { d["meshes"][0]["primitives"][0]["attributes"] = 5; },
        "'attributes' must be"},
       {"primitives_missing", [](json& d) { d["meshes"][0].erase("primitives"); }, "'primitives' is missing"},

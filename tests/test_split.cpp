@@ -11,6 +11,7 @@
 #include "error.h"
 #include "precompute.h"
 #include "scene_builders.h"
+#include "scene_look.h"
 #include "split_update.h"
 
 namespace splitray {
@@ -99,6 +100,20 @@ TEST(Exactness, DemoDoorOpensAndMoves) {
 }
 
 // A projection wall's view: the eye off the screen's axis (an off-axis frustum), exact too.
+// What a file without lights gets: the rig (its fill and rim cast no shadow rays, which O
+// then cannot block either) and the headlight, over the sky gradient.
+TEST(Exactness, RigAndHeadlightOverTheSky) {
+  for (LightsMode mode : {LightsMode::Rig, LightsMode::Headlight}) {
+    SceneDesc desc = stress_scene();
+    desc.lights.clear();
+    desc.background_given = false;
+    apply_look(desc, {mode, UpAxis::Y});
+    ASSERT_EQ(desc.lighting, mode == LightsMode::Rig ? "rig" : "headlight");
+    const Totals t = expect_exact(desc, {"probe"}, random_moves(7, 4, 0.8f), {1, 3});
+    EXPECT_GT(t.updated, 0u) << lights_mode_name(mode);
+  }
+}
+
 TEST(Exactness, OffAxisWallView) {
   SceneDesc desc = demo_scene();
   desc.camera = Camera{.eye = {0.9f, 1.6f, 6.5f},

@@ -63,7 +63,7 @@ int count_source(const nlohmann::json& stats, const std::string& source) {
 void expect_frames_exact(const test::TempDir& tmp, const std::string& script, const std::string& dir, int frames) {
   const std::string full = tmp.file("full");
   const auto r = test::run_process({kInteract, "--headless", "--size", kSize, "--script", script, "--out", full,
-                                    "--mode", "full"});
+                                    "--mode", "full", "--max-spp", "1"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto stats = nlohmann::json::parse(test::read_text(dir + "/stats.json"))["frames"];
   int exact = 0;
@@ -84,7 +84,7 @@ std::vector<std::string> precompute_args(const std::string& endpoint, const std:
 std::vector<std::string> interact_args(const std::string& endpoint, const std::string& script, const std::string& out,
                                        int min_frame_ms, const std::string& shm = {}) {
   std::vector<std::string> a = {kInteract, "--headless", "--size", kSize, "--script", script, "--out", out,
-                                "--connect", endpoint, "--min-frame-ms", std::to_string(min_frame_ms)};
+                                "--connect", endpoint, "--min-frame-ms", std::to_string(min_frame_ms), "--max-spp", "1"};
   if (!shm.empty()) a.insert(a.end(), {"--shm", shm});
   return a;
 }

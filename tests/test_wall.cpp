@@ -72,7 +72,7 @@ TEST(Wall, ThreeScreensInStereoAreEachExactAndNeverTorn) {
   Scene scene(demo_scene());
   const std::vector<ScriptFrame> script = load_script(tmp.file("script.json"), scene.desc(), scene.camera());
   Session replay(scene, wall.width, wall.height, 1, RenderMode::Full);
-  const Tracer tracer(scene, 1);
+  const Tracer tracer(scene, 3);  // interact_node's default depth
   std::map<std::uint64_t, std::set<std::uint64_t>> hashes;  // version -> the states views rendered for it
   std::map<std::string, nlohmann::json> stats;
   for (const WallView& v : views) {

@@ -327,7 +327,7 @@ TEST(Window, ADragShowsWhatHeadlessRendersForTheSameState) {
   test::write_text(dir.file("in.json"), events);
   const std::string size = std::to_string(w) + "x" + std::to_string(h);
   auto r = in_window({"--size", size, "--input-script", dir.file("in.json"), "--auto-exit-after-frames", "2",
-                      "--no-overlay", "--window-dump", dir.file("window.png"), "--state-out",
+                      "--no-overlay", "--max-spp", "1", "--window-dump", dir.file("window.png"), "--state-out",
                       dir.file("state.json"), "--out", dir.file("saved")});
   ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
   const Image8 shown = read_png(dir.file("window.png"));
@@ -341,7 +341,7 @@ TEST(Window, ADragShowsWhatHeadlessRendersForTheSameState) {
   ASSERT_TRUE(frames.front().select);
   EXPECT_EQ(frames.front().select->size(), 2u);  // door and handle
   r = test::run_process({SPLITRAY_INTERACT_NODE, "--headless", "--size", size, "--script",
-                         dir.file("state.json"), "--out", dir.file("headless")});
+                         dir.file("state.json"), "--out", dir.file("headless"), "--max-spp", "1"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   char last[32];
   std::snprintf(last, sizeof last, "frame_%04d.exr", int(frames.size()) - 1);
@@ -362,7 +362,7 @@ TEST(Window, ADragShowsWhatHeadlessRendersForTheSameState) {
                 int(at2.x), int(at2.y));
   test::write_text(dir.file("in2.json"), events);
   r = in_window({"--size", std::to_string(w2) + "x" + std::to_string(h2), "--input-script",
-                 dir.file("in2.json"), "--auto-exit-after-frames", "1", "--window-dump",
+                 dir.file("in2.json"), "--auto-exit-after-frames", "1", "--max-spp", "1", "--window-dump",
                  dir.file("overlay.png"), "--out", dir.file("saved2")});
   ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
   const Image8 overlay = read_png(dir.file("overlay.png"));
@@ -381,6 +381,25 @@ TEST(Window, ADragShowsWhatHeadlessRendersForTheSameState) {
         far_diff = std::max(far_diff, std::abs(int(overlay.rgb[i]) - int(plain.rgb[i])));
       }
   EXPECT_LE(far_diff, 1);
+}
+
+TEST(Window, AtRestRefinesToTheStillOfAsManySamples) {
+  if (xvfb_run().empty()) GTEST_SKIP() << "no xvfb-run";
+  test::TempDir dir;
+  // Nothing happens: after the first frame, each frame adds a sample pass, up to 4.
+  test::write_text(dir.file("in.json"), R"({"events": [{"wait": 1}]})");
+  const auto r = in_window({"--size", "96x54", "--input-script", dir.file("in.json"), "--auto-exit-after-frames", "6",
+                            "--max-spp", "4", "--no-overlay", "--window-dump", dir.file("window.png")});
+  ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
+  const auto still = test::run_process(
+      {SPLITRAY_INTERACT_NODE, "--headless", "--size", "96x54", "--spp", "4", "--out", dir.file("still.png")});
+  ASSERT_EQ(still.exit_code, 0) << still.err;
+  const auto one = test::run_process(
+      {SPLITRAY_INTERACT_NODE, "--headless", "--size", "96x54", "--spp", "1", "--out", dir.file("one.png")});
+  ASSERT_EQ(one.exit_code, 0) << one.err;
+  const Image8 shown = read_png(dir.file("window.png"));
+  EXPECT_LE(max_channel_diff(shown, read_png(dir.file("still.png"))), 1);
+  EXPECT_GT(max_channel_diff(shown, read_png(dir.file("one.png"))), 10);  // it did refine
 }
 
 }  // namespace

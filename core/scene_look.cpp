@@ -1,0 +1,211 @@
+#include "scene_look.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "error.h"
+
+namespace splitray {
+
+namespace {
+
+// The brightest a lit diffuse surface may get before exposure: below the PNG's white.
+constexpr float kWhite = 0.95f;
+
+glm::vec3 up_vector(UpAxis up) { return up == UpAxis::Y ? glm::vec3(0, 1, 0) : glm::vec3(0, 0, 1); }
+// The direction the model's front faces: glTF's +Z; with Z up, -Y (as Blender's front view).
+glm::vec3 front_vector(UpAxis up) { return up == UpAxis::Y ? glm::vec3(0, 0, 1) : glm::vec3(0, -1, 0); }
+
+struct Sphere {
+  glm::vec3 center{0.0f};
+  float radius = 1.0f;
+};
+
+Sphere bounding_sphere(const Bounds& b) {
+  if (b.empty()) return {};
+  Sphere s{b.center(), 0.5f * glm::length(b.extent())};
+  if (!(s.radius > 0.0f) || !std::isfinite(s.radius)) s.radius = 1.0f;
+  return s;
+}
+
+// A direction at azimuth `az` (from `toward` about `up`, positive towards `right`) and
+// elevation `el` (above the plane), in degrees.
+glm::vec3 direction(const glm::vec3& toward, const glm::vec3& right, const glm::vec3& up, float az, float el) {
+  const float a = glm::radians(az), e = glm::radians(el);
+  return glm::normalize(std::cos(e) * (std::cos(a) * toward + std::sin(a) * right) + std::sin(e) * up);
+}
+
+float max_diffuse(const SceneDesc& scene) {
+  float m = 0.0f;
+  for (const Material& mat : scene.materials) m = std::max({m, mat.diffuse.x, mat.diffuse.y, mat.diffuse.z});
+  return m > 0.05f ? m : 1.0f;
+}
+
+float max_channel(const glm::vec3& v) { return std::max({v.x, v.y, v.z}); }
+
+// The largest sum of the lights' n.l terms over every normal direction (sampled finely):
+// what the brightest diffuse point of the model can receive.
+float peak_irradiance(const std::vector<Light>& lights) {
+  constexpr int kNormals = 4096;
+  float peak = 0.0f;
+  for (int i = 0; i < kNormals; ++i) {
+    // A Fibonacci sphere: evenly spread normals.
+    const float z = 1.0f - 2.0f * (static_cast<float>(i) + 0.5f) / kNormals;
+    const float r = std::sqrt(std::max(0.0f, 1.0f - z * z));
+    const float phi = 2.39996323f * static_cast<float>(i);
+    const glm::vec3 n{r * std::cos(phi), r * std::sin(phi), z};
+    float sum = 0.0f;
+    for (const Light& l : lights) sum += max_channel(l.intensity) * std::max(0.0f, -glm::dot(n, l.direction));
+    peak = std::max(peak, sum);
+  }
+  return peak;
+}
+
+// Key, fill and rim around the scene's camera: the key from above on the camera's left
+// with shadows, a weaker fill low on its right and a rim from behind, both without.
+std::vector<Light> rig(const SceneDesc& scene) {
+  const Camera& c = scene.camera;
+  const glm::vec3 f = glm::normalize(c.target - c.eye);
+  const glm::vec3 r = glm::normalize(glm::cross(f, c.up));
+  const glm::vec3 u = glm::cross(r, f);
+  struct Part {
+    const char* name;
+    float az, el, strength;
+    glm::vec3 colour;
+    bool shadows;
+  };
+  const Part parts[] = {{"rig_key", -45.0f, 45.0f, 1.0f, {1.0f, 0.97f, 0.92f}, true},
+                        {"rig_fill", 60.0f, 15.0f, 0.4f, {0.92f, 0.96f, 1.0f}, false},
+                        {"rig_rim", 180.0f, 50.0f, 0.6f, {1.0f, 1.0f, 1.0f}, false}};
+  std::vector<Light> lights;
+  for (const Part& p : parts) {
+    Light l;
+    l.name = p.name;
+    l.type = Light::Type::Directional;
+    l.direction = -direction(-f, r, u, p.az, p.el);
+    l.intensity = p.strength * p.colour;
+    l.shadows = p.shadows;
+    lights.push_back(l);
+  }
+  // Exposure: the brightest diffuse surface (the largest diffuse colour, facing the peak
+  // of the rig, with the ambient term) just below white.
+  const float rho = max_diffuse(scene);
+  const float budget = std::max(0.1f, kWhite / rho - max_channel(scene.ambient));
+  const float scale = budget / peak_irradiance(lights);
+  for (Light& l : lights) l.intensity *= scale;
+  return lights;
+}
+
+Light headlight(const SceneDesc& scene) {
+  const Sphere s = bounding_sphere(scene.bounds());
+  const float near = std::max(glm::length(scene.camera.eye - s.center) - s.radius, 0.05f * s.radius);
+  Light l;
+  l.name = "headlight";
+  l.type = Light::Type::Point;
+  l.position = scene.camera.eye;
+  l.follows_eye = true;
+  // Falling off as 1/d^2: white on the brightest diffuse surface at the bounding sphere's
+  // nearest point to the scene's camera.
+  l.intensity = glm::vec3(std::max(0.1f, kWhite / max_diffuse(scene) - max_channel(scene.ambient)) * near * near);
+  return l;
+}
+
+}  // namespace
+
+LightsMode parse_lights_mode(const std::string& w) {
+  if (w == "auto") return LightsMode::Auto;
+  if (w == "file") return LightsMode::File;
+  if (w == "rig") return LightsMode::Rig;
+  if (w == "headlight") return LightsMode::Headlight;
+  throw Error("--lights expects auto, file, rig or headlight, got '" + w + "'");
+}
+
+UpAxis parse_up_axis(const std::string& w) {
+  if (w == "y" || w == "Y") return UpAxis::Y;
+  if (w == "z" || w == "Z") return UpAxis::Z;
+  throw Error("--up expects y or z, got '" + w + "'");
+}
+
+ViewPreset parse_view_preset(const std::string& w) {
+  if (w == "front") return ViewPreset::Front;
+  if (w == "back") return ViewPreset::Back;
+  if (w == "left") return ViewPreset::Left;
+  if (w == "right") return ViewPreset::Right;
+  if (w == "top") return ViewPreset::Top;
+  if (w == "iso") return ViewPreset::Iso;
+  throw Error("--view expects front, back, left, right, top or iso, got '" + w + "'");
+}
+
+const char* look_usage() {
+  return R"(  --lights MODE          auto (default): the file's lights, or the rig when it has none;
+                         file: the file's only; rig: key, fill and rim placed from the
+                         scene's camera; headlight: one light at the eye, following it
+  --up y|z               the scene's up axis where the file has no camera (default: y, as
+                         glTF defines; OBJ files are often z-up)
+)";
+}
+
+const char* lights_mode_name(LightsMode mode) {
+  switch (mode) {
+    case LightsMode::Auto: return "auto";
+    case LightsMode::File: return "file";
+    case LightsMode::Rig: return "rig";
+    case LightsMode::Headlight: return "headlight";
+  }
+  return "?";
+}
+
+Camera frame_view(const Bounds& bounds, UpAxis up_axis, ViewPreset view, float aspect, float fov_deg) {
+  const Sphere s = bounding_sphere(bounds);
+  // Looking at the front, +X is on the right for both axes.
+  const glm::vec3 up = up_vector(up_axis), front = front_vector(up_axis), right = glm::cross(up, front);
+  glm::vec3 from;  // from the centre towards the eye
+  glm::vec3 cam_up = up;
+  switch (view) {
+    case ViewPreset::Front: from = front; break;
+    case ViewPreset::Back: from = -front; break;
+    case ViewPreset::Left: from = -right; break;
+    case ViewPreset::Right: from = right; break;
+    case ViewPreset::Top:
+      from = up;
+      cam_up = -front;  // the front at the bottom of the image
+      break;
+    case ViewPreset::Iso: from = direction(front, right, up, kIsoAzimuthDeg, kIsoElevationDeg); break;
+  }
+  // The sphere fits the narrower of the two fields of view, with a small margin.
+  const float half_v = 0.5f * glm::radians(fov_deg);
+  const float half_h = std::atan(std::tan(half_v) * std::max(aspect, 1e-3f));
+  const float distance = 1.05f * s.radius / std::sin(std::min(half_v, half_h));
+  Camera c;
+  c.target = s.center;
+  c.eye = s.center + distance * from;
+  c.up = cam_up;
+  c.fov_deg = fov_deg;
+  return c;
+}
+
+void apply_look(SceneDesc& scene, const Look& look) {
+  if (!scene.camera_given) scene.camera = frame_view(scene.bounds(), look.up, ViewPreset::Iso, 16.0f / 9.0f);
+  if (!scene.background_given) {
+    // Mid grey below to light grey above (linear): neutral behind any model, and a
+    // gradient that mirrors and glass show the way up in.
+    scene.background = {0.12f, 0.12f, 0.13f};
+    scene.sky = Sky{{0.5f, 0.52f, 0.56f}, up_vector(look.up)};
+  }
+  LightsMode mode = look.lights;
+  if (mode == LightsMode::Auto) mode = scene.lights.empty() ? LightsMode::Rig : LightsMode::File;
+  switch (mode) {
+    case LightsMode::File: scene.lighting = scene.lights.empty() ? "none" : "file"; break;
+    case LightsMode::Rig:
+      scene.lights = rig(scene);
+      scene.lighting = "rig";
+      break;
+    case LightsMode::Headlight:
+      scene.lights = {headlight(scene)};
+      scene.lighting = "headlight";
+      break;
+    case LightsMode::Auto: break;
+  }
+}
+
+}  // namespace splitray
