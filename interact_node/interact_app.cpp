@@ -223,7 +223,8 @@ int run_interact(const InteractOptions& o, std::ostream& out) {
     nlohmann::json link{{"endpoint", o.connect},        {"shm", o.shm},
                         {"received", c.received},       {"dropped_invalid", c.dropped_invalid},
                         {"frames", c.frames},           {"frames_stale", c.frames_stale},
-                        {"states_sent", c.states_sent}};
+                        {"states_sent", c.states_sent},  {"passes", c.passes},
+                        {"passes_stale", c.passes_stale}};
     if (const auto& p = remote->peer_stats())
       link["precompute_node"] = {{"received", p->received},         {"dropped_invalid", p->dropped_invalid},
                                  {"frames_sent", p->frames_sent},   {"frames_skipped", p->frames_skipped},

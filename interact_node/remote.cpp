@@ -59,12 +59,38 @@ void RemoteSource::set_state(const Camera& camera, int width, int height, int de
   };
   if (has_state_ && same_for_r(state_)) return;
   has_state_ = true;
+  end_rest();
   s.version = ++version_;
   state_ = s;
   sent_.push_back(s);
   if (sent_.size() > kStatesKept) sent_.pop_front();
   current_.reset();
   send_state();
+}
+
+void RemoteSource::rest(std::uint32_t samples) {
+  if (!has_state_ || samples <= 1 || (rest_.samples == samples && rest_.state_version == version_)) return;
+  passes_.clear();
+  rest_ = {rest_.serial + 1, version_, {}, samples};
+  for (ObjectId id = 0; id < scene_.object_count(); ++id) rest_.transforms.push_back(scene_.transform(id));
+  send_rest();
+}
+
+void RemoteSource::end_rest() {
+  if (rest_.samples == 0) return;
+  passes_.clear();
+  rest_ = {rest_.serial + 1, version_, rest_.transforms, 0};
+  send_rest();
+  rest_.samples = 0;
+}
+
+void RemoteSource::send_rest() {
+  if (peer_hello_) link_->send(protocol::encode(rest_));
+}
+
+const Image* RemoteSource::pass(std::uint32_t sample) const {
+  const auto it = passes_.find(sample);
+  return it == passes_.end() ? nullptr : &it->second.radiance;
 }
 
 void RemoteSource::send_hello() {
@@ -131,6 +157,7 @@ void RemoteSource::handle(std::span<const std::uint8_t> bytes, std::shared_ptr<c
     log_ << "interact_node: precompute node connected" << std::endl;
     peer_hello_ = true;
     send_state();
+    if (rest_.samples > 1) send_rest();  // a restarted node does not know of the rest
     link_->send(protocol::encode(protocol::Credit{1}));
   } else if (auto* f = std::get_if<protocol::FrameMsg>(&msg)) {
     ++counters_.frames;
@@ -155,6 +182,16 @@ void RemoteSource::handle(std::span<const std::uint8_t> bytes, std::shared_ptr<c
     }
     current_ = std::move(frame);
     newest_.reset();
+  } else if (auto* p = std::get_if<protocol::PassMsg>(&msg)) {
+    ++counters_.passes;
+    link_->send(protocol::encode(protocol::Credit{1}));
+    const protocol::View& view = state_.views.front();
+    if (rest_.samples <= 1 || p->rest_serial != rest_.serial || p->view_id != view.id ||
+        p->radiance.width() != view.width || p->radiance.height() != view.height || p->sample >= rest_.samples) {
+      ++counters_.passes_stale;
+      return;
+    }
+    passes_[p->sample] = std::move(*p);
   } else if (auto* st = std::get_if<protocol::Stats>(&msg)) {
     peer_stats_ = *st;
   } else if (auto* e = std::get_if<protocol::ErrorMsg>(&msg)) {

@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <deque>
 #include <iosfwd>
+#include <map>
 #include <memory>
 #include <optional>
 #include <set>
@@ -36,6 +37,7 @@ struct RemoteFrame {
 
 struct RemoteCounters {
   std::uint64_t received = 0, dropped_invalid = 0, frames = 0, frames_stale = 0, torn = 0, states_sent = 0;
+  std::uint64_t passes = 0, passes_stale = 0;  // refinement passes received, and of those for an old rest
 };
 
 class RemoteSource {
@@ -48,6 +50,14 @@ class RemoteSource {
   // Sends the state (a new version) if it differs from the last one sent.
   void set_state(const Camera& camera, int width, int height, int depth, const std::vector<ObjectId>& selection);
   std::uint64_t version() const { return version_; }
+
+  // The view rests in the current state with the scene's transforms as they are now:
+  // asks the precompute node for refinement passes 1 .. samples-1 (once per rest).
+  void rest(std::uint32_t samples);
+  // The rest is over (something changed): its passes are no longer wanted.
+  void end_rest();
+  // Refinement pass `sample` of the current rest, if it has arrived.
+  const Image* pass(std::uint32_t sample) const;
 
   // Reads what has arrived, waiting at most `wait` for the first message.
   void poll(std::chrono::milliseconds wait);
@@ -63,6 +73,8 @@ class RemoteSource {
   void reject_current(const std::string& why);
   // Heard from the precompute node within the last second.
   bool connected() const;
+  // "tcp" or "ipc": the link's kind.
+  const std::string& link_kind() const { return link_kind_; }
   const RemoteCounters& counters() const { return counters_; }
   // The precompute node's counters, as it last sent them (once a second).
   const std::optional<protocol::Stats>& peer_stats() const { return peer_stats_; }
@@ -70,6 +82,7 @@ class RemoteSource {
  private:
   void send_hello();
   void send_state();
+  void send_rest();
   void handle(std::span<const std::uint8_t> bytes, std::shared_ptr<const void> owner, const std::string& via);
   void poll_ring();
   void log_once(const std::string& kind, const std::string& line);
@@ -92,6 +105,8 @@ class RemoteSource {
   std::chrono::steady_clock::time_point last_heard_{}, last_beat_{}, last_hello_{};
   std::uint64_t beat_seq_ = 0;
   std::optional<RemoteFrame> current_, newest_;
+  protocol::RestMsg rest_;                           // the newest rest (samples 0: none)
+  std::map<std::uint32_t, protocol::PassMsg> passes_;  // the current rest's passes, by sample
   RemoteCounters counters_;
   std::optional<protocol::Stats> peer_stats_;
   std::set<std::string> logged_;

@@ -154,6 +154,7 @@ FrameStats Session::render() {
   scene_.set_eye(camera_.eye);  // headlights follow the camera
   if (!changed_ && last_exact_ && max_spp_ > 1) return refine();
   changed_ = false;
+  if (remote_) remote_->end_rest();
   passes_ = Accumulation();
   FrameStats s = render_frame();
   last_exact_ = s.mode != RenderMode::Warped;
@@ -165,15 +166,26 @@ FrameStats Session::refine() {
   FrameStats s;
   s.mode = RenderMode::Refined;
   s.source = source_;
-  if (remote_) {  // the link lives on while the view rests
-    remote_->set_state(camera_, width_, height_, depth_, selection_);
-    remote_->poll(std::chrono::milliseconds(0));
-  }
   if (passes_.passes() == 0) passes_.reset(frame_image());
   if (passes_.passes() >= max_spp_) {
     s.spp = passes_.passes();
     s.refined_fully = true;
+    if (remote_) remote_->poll(std::chrono::milliseconds(0));  // the link lives on while the view rests
     return s;
+  }
+  if (remote_) {
+    remote_->set_state(camera_, width_, height_, depth_, selection_);
+    remote_->poll(std::chrono::milliseconds(0));
+    if (remote_->connected()) {
+      // The precompute node is idle while the view rests: the passes are its work. Taken
+      // in sample order, so the mean is the same bits as passes traced here.
+      remote_->rest(static_cast<std::uint32_t>(max_spp_));
+      while (const Image* p = remote_->pass(static_cast<std::uint32_t>(passes_.passes()))) passes_.add(*p);
+      s.source = remote_->link_kind();
+      s.spp = passes_.passes();
+      present();
+      return s;
+    }
   }
   if (pass_.width() != width_ || pass_.height() != height_) pass_ = Image(width_, height_);
   const auto t0 = std::chrono::steady_clock::now();

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <charconv>
 #include <cstring>
+#include <deque>
 #include <map>
 #include <memory>
 #include <optional>
@@ -17,6 +18,7 @@
 #include "precompute.h"
 #include "scene_builders.h"
 #include "shm_ring.h"
+#include "tracer.h"
 #include "zmq_link.h"
 
 namespace splitray {
@@ -140,8 +142,17 @@ struct Peer {
   std::map<std::uint32_t, std::shared_ptr<GBuffer>> recycle;  // view -> its last G-buffer's memory
   std::map<std::uint32_t, Ready> ready;                       // view -> its newest frame
   std::map<std::uint32_t, std::uint64_t> sent;                // view -> ready-frame serial sent to it
+  // The view rests (a Rest): refinement passes from next_sample on, one pass of every view
+  // at a time, each sent before the next is traced.
+  std::optional<protocol::RestMsg> rest;
+  std::uint32_t next_sample = 1;
+  std::deque<std::vector<std::uint8_t>> passes;  // encoded, waiting for credit
 
   bool work_waiting() const { return state && state_serial != computed_serial; }
+  bool refinement_waiting() const {
+    return rest && state && !work_waiting() && state->version == rest->state_version && passes.empty() &&
+           next_sample < rest->samples;
+  }
 };
 
 class Service {
@@ -160,18 +171,22 @@ class Service {
 
   void run(const std::atomic<bool>& stop) {
     while (!stop.load()) {
-      receive(std::chrono::milliseconds(work_waiting() ? 0 : 10));
+      receive(std::chrono::milliseconds(work_waiting() || refinement_waiting() ? 0 : 10));
       keep_alive();
       compute();
       deliver();
     }
-    log_ << "precompute_node: stopped (" << frames_computed_ << " frames computed, " << dropped_ << " messages dropped)"
+    log_ << "precompute_node: stopped (" << frames_computed_ << " frames computed, " << passes_computed_
+         << " refinement passes, " << dropped_ << " messages dropped)"
          << std::endl;
   }
 
  private:
   bool work_waiting() const {
     return std::any_of(peers_.begin(), peers_.end(), [](const auto& p) { return p.second.work_waiting(); });
+  }
+  bool refinement_waiting() const {
+    return std::any_of(peers_.begin(), peers_.end(), [](const auto& p) { return p.second.refinement_waiting(); });
   }
 
   void log_once(const std::string& kind, const std::string& line) {
@@ -225,6 +240,16 @@ class Service {
         peer.state = std::move(*s);
         ++peer.state_serial;
       }
+    } else if (auto* rest = std::get_if<protocol::RestMsg>(&msg)) {
+      // A new rest (or its end) replaces the last: its passes not yet sent are dropped.
+      if (!peer.rest || rest->serial != peer.rest->serial) {
+        peer.passes.clear();
+        peer.next_sample = 1;
+        if (rest->samples > 1)
+          peer.rest = std::move(*rest);
+        else
+          peer.rest.reset();
+      }
     } else if (auto* c = std::get_if<protocol::Credit>(&msg)) {
       peer.credit = std::min<std::uint32_t>(peer.credit + c->frames, 8);
     } else if (auto* e = std::get_if<protocol::ErrorMsg>(&msg)) {
@@ -263,18 +288,24 @@ class Service {
     }
   }
 
+  // The first peer after `last` (in turn, wrapping round) for which `wants` holds, or end().
+  std::map<std::string, Peer>::iterator next_peer(const std::string& last, bool (Peer::*wants)() const) {
+    auto it = peers_.upper_bound(last);
+    for (std::size_t i = 0; i <= peers_.size(); ++i, ++it) {
+      if (it == peers_.end()) it = peers_.begin();
+      if (it == peers_.end()) break;
+      if (((it->second).*wants)()) return it;
+    }
+    return peers_.end();
+  }
+
   // Precomputes one peer's newest state, every view of it, the peers with work in turn;
   // newer states that arrive meanwhile wait in the link and replace the peer's when it is
   // done. A state too big to hold, or a precompute that fails, is refused with one line
   // to the peer and the log; the service carries on with the next state.
   void compute() {
-    auto it = peers_.upper_bound(last_computed_);
-    for (std::size_t i = 0; i <= peers_.size(); ++i) {
-      if (it == peers_.end()) it = peers_.begin();
-      if (it == peers_.end() || it->second.work_waiting()) break;
-      ++it;
-    }
-    if (it == peers_.end() || !it->second.work_waiting()) return;
+    const auto it = next_peer(last_computed_, &Peer::work_waiting);
+    if (it == peers_.end()) return refine();
     last_computed_ = it->first;
     Peer& peer = it->second;
     const std::uint64_t serial = peer.state_serial;
@@ -319,6 +350,40 @@ class Service {
     }
   }
 
+  // With no state to precompute: the next refinement pass of a resting peer, the peers in
+  // turn. Each view is traced fully (the whole scene at the rest's transforms) through
+  // sub-pixel sample next_sample; pass 0 is the interact node's own exact frame.
+  void refine() {
+    const auto it = next_peer(last_refined_, &Peer::refinement_waiting);
+    if (it == peers_.end()) return;
+    last_refined_ = it->first;
+    Peer& peer = it->second;
+    const protocol::RestMsg& rest = *peer.rest;
+    try {
+      for (ObjectId id = 0; id < scene_.object_count(); ++id)
+        if (scene_.transform(id) != rest.transforms[id]) scene_.set_transform(id, rest.transforms[id]);
+      const Tracer tracer(scene_, peer.state->depth);
+      for (const auto& view : peer.state->views) {
+        const auto t0 = Clock::now();
+        scene_.set_eye(view.camera.eye);
+        protocol::PassMsg pass{rest.serial, view.id, peer.next_sample, 0.0f, 0, Image(view.width, view.height)};
+        tracer.render(view.camera, pass.radiance, nullptr, peer.next_sample);
+        pass.compute_ms = std::chrono::duration<float, std::milli>(Clock::now() - t0).count();
+        pass.sent_ns = now_ns();
+        // Passes always go over the link, also where frames go through the ring.
+        const protocol::Compression c =
+            ring_name() ? protocol::Compression::Lz4 : options_.compression;
+        peer.passes.push_back(protocol::encode(pass, c));
+        ++passes_computed_;
+      }
+    } catch (const std::exception& e) {
+      log_once(std::string("refine:") + e.what(), std::string("cannot trace a refinement pass: ") + e.what());
+      peer.rest.reset();
+      return;
+    }
+    ++peer.next_sample;
+  }
+
   const std::string* ring_name() const { return options_.shm.empty() ? nullptr : &options_.shm; }
 
   void deliver() {
@@ -338,6 +403,13 @@ class Service {
         sent = ready.serial;
         ++frames_sent_;
         bytes_sent_ += ready.bytes.size();
+      }
+      // Refinement passes after the frames, on the same credit.
+      while (!peer.passes.empty() && peer.credit > 0) {
+        if (!link_.send(peer_id, peer.passes.front())) break;
+        --peer.credit;
+        bytes_sent_ += peer.passes.front().size();
+        peer.passes.pop_front();
       }
     }
   }
@@ -371,6 +443,8 @@ class Service {
   std::optional<protocol::ShmRing> ring_;
   std::map<std::string, Peer> peers_;
   std::string last_computed_;  // the peer whose state was computed last
+  std::string last_refined_;   // the peer whose refinement pass was traced last
+  std::uint64_t passes_computed_ = 0;
   std::uint64_t ready_serial_ = 0;
   std::set<std::string> logged_;
   Clock::time_point last_beat_;

@@ -198,6 +198,12 @@ wire::Camera to_wire(const Camera& c) {
           c.fov_deg,              c.screen.has_value(),     to_wire(s.lower_left),
           to_wire(s.lower_right), to_wire(s.upper_left)};
 }
+std::vector<wire::Mat4> to_wire(const std::vector<glm::mat4>& in) {
+  std::vector<wire::Mat4> out;
+  out.reserve(in.size());
+  for (const glm::mat4& t : in) out.emplace_back(fb::span<const float, 16>(&t[0][0], 16));
+  return out;
+}
 Camera from_wire(const wire::Camera& c) {
   Camera out{from_wire(c.eye()), from_wire(c.target()), from_wire(c.up()), c.fov_deg(), std::nullopt};
   if (c.off_axis())
@@ -292,6 +298,26 @@ Hello decode_hello(const wire::Hello& h, const Limits& limits) {
   return out;
 }
 
+// Every object's transform, finite, one per object of the receiver's scene.
+std::vector<glm::mat4> decode_transforms(const fb::Vector<const wire::Mat4*>* in, const Limits& limits,
+                                         const std::string& what) {
+  const std::size_t count = in ? in->size() : 0;
+  if (count != limits.object_count)
+    fail(Kind::Inconsistent, what + " with " + std::to_string(count) + " transforms for " +
+                                 std::to_string(limits.object_count) + " objects");
+  std::vector<glm::mat4> out(count);
+  for (std::size_t i = 0; i < count; ++i) {
+    const fb::Array<float, 16>& m = *in->Get(static_cast<fb::uoffset_t>(i))->m();
+    float* dst = &out[i][0][0];
+    for (int k = 0; k < 16; ++k) {
+      dst[k] = m[k];
+      if (!std::isfinite(dst[k]))
+        fail(Kind::Inconsistent, "transform of object " + std::to_string(i) + " is NaN or infinite");
+    }
+  }
+  return out;
+}
+
 ViewStateMsg decode_view_state(const wire::ViewState& v, const Limits& limits) {
   ViewStateMsg out;
   out.version = v.version();
@@ -334,20 +360,34 @@ ViewStateMsg decode_view_state(const wire::ViewState& v, const Limits& limits) {
     }
   }
 
-  const std::size_t transforms = v.transforms() ? v.transforms()->size() : 0;
-  if (transforms != limits.object_count)
-    fail(Kind::Inconsistent, "view state with " + std::to_string(transforms) + " transforms for " +
-                                 std::to_string(limits.object_count) + " objects");
-  out.transforms.resize(transforms);
-  for (std::size_t i = 0; i < transforms; ++i) {
-    const fb::Array<float, 16>& m = *v.transforms()->Get(static_cast<fb::uoffset_t>(i))->m();
-    float* dst = &out.transforms[i][0][0];
-    for (int k = 0; k < 16; ++k) {
-      dst[k] = m[k];
-      if (!std::isfinite(dst[k]))
-        fail(Kind::Inconsistent, "transform of object " + std::to_string(i) + " is NaN or infinite");
-    }
-  }
+  out.transforms = decode_transforms(v.transforms(), limits, "view state");
+  return out;
+}
+
+RestMsg decode_rest(const wire::Rest& r, const Limits& limits) {
+  return RestMsg{r.serial(), r.state_version(), decode_transforms(r.transforms(), limits, "rest"), r.samples()};
+}
+
+PassMsg decode_pass(const wire::Pass& p, const Limits& limits) {
+  check_size(p.width(), p.height(), limits, "pass");
+  const wire::Layer* layer = p.radiance();
+  if (!layer || !layer->name() || layer->name()->str() != "radiance" || layer->encoding() != wire::Encoding::F32x3)
+    fail(Kind::Inconsistent, "pass without its F32x3 layer 'radiance'");
+  const std::size_t pixels = std::size_t{p.width()} * p.height();
+  if (layer->raw_bytes() != pixels * sizeof(glm::vec3))
+    fail(Kind::Inconsistent, "pass layer 'radiance' of " + std::to_string(layer->raw_bytes()) + " bytes for " +
+                                 std::to_string(p.width()) + "x" + std::to_string(p.height()) + " pixels");
+  if (layer->raw_bytes() > limits.max_raw_bytes) fail(Kind::Oversized, "pass layer 'radiance' is too large");
+  PassMsg out{p.rest_serial(), p.view_id(), p.sample(), p.compute_ms(), p.sent_ns(),
+              Image(static_cast<int>(p.width()), static_cast<int>(p.height()))};
+  const std::span<const std::uint8_t> data =
+      layer->data() ? std::span<const std::uint8_t>(layer->data()->data(), layer->data()->size())
+                    : std::span<const std::uint8_t>();
+  unpack("radiance", layer->compression(), data,
+         {reinterpret_cast<std::uint8_t*>(out.radiance.pixels().data()), pixels * sizeof(glm::vec3)});
+  for (const glm::vec3& v : out.radiance.pixels())
+    if (!std::isfinite(v.x) || !std::isfinite(v.y) || !std::isfinite(v.z))
+      fail(Kind::Inconsistent, "pass radiance is NaN or infinite");
   return out;
 }
 
@@ -557,8 +597,8 @@ struct Fnv1a {
 }  // namespace
 
 const char* kind_name(const Message& m) {
-  static constexpr const char* kNames[] = {"hello",  "view_state", "frame", "heartbeat",
-                                           "credit", "stats",      "error"};
+  static constexpr const char* kNames[] = {"hello", "view_state", "frame", "heartbeat", "credit",
+                                           "stats", "error",      "rest",  "pass"};
   static_assert(std::size(kNames) == std::variant_size_v<Message>);
   return kNames[m.index()];
 }
@@ -609,9 +649,7 @@ std::vector<std::uint8_t> encode(const ViewStateMsg& m) {
     views.push_back(
         wire::CreateView(b, v.id, &camera, to_uint(v.width, "view width"), to_uint(v.height, "view height")));
   }
-  std::vector<wire::Mat4> transforms;
-  transforms.reserve(m.transforms.size());
-  for (const glm::mat4& t : m.transforms) transforms.emplace_back(fb::span<const float, 16>(&t[0][0], 16));
+  const std::vector<wire::Mat4> transforms = to_wire(m.transforms);
   const auto body =
       wire::CreateViewStateDirect(b, m.version, &views, &m.selection, &transforms, to_uint(m.depth, "depth"));
   return finish(b, wire::Body::ViewState, body);
@@ -638,6 +676,28 @@ std::vector<std::uint8_t> encode(const Stats& m) {
 std::vector<std::uint8_t> encode(const ErrorMsg& m) {
   fb::FlatBufferBuilder b(64 + m.message.size());
   return finish(b, wire::Body::Error, wire::CreateErrorDirect(b, m.code, m.message.c_str()));
+}
+
+std::vector<std::uint8_t> encode(const RestMsg& m) {
+  fb::FlatBufferBuilder b(128 + m.transforms.size() * 64);
+  const std::vector<wire::Mat4> transforms = to_wire(m.transforms);
+  return finish(b, wire::Body::Rest, wire::CreateRestDirect(b, m.serial, m.state_version, &transforms, m.samples));
+}
+
+std::vector<std::uint8_t> encode(const PassMsg& m, Compression compression) {
+  const Image& img = m.radiance;
+  Packed packed;
+  packed.raw = as_bytes_of(std::span<const glm::vec3>(img.pixels()));
+  pack(packed, compression);
+  fb::FlatBufferBuilder b(256 + packed.bytes().size());
+  const auto name = b.CreateString("radiance");
+  b.ForceVectorAlignment(packed.bytes().size(), 1, 16);
+  const auto data = b.CreateVector(packed.bytes().data(), packed.bytes().size());
+  const auto layer =
+      wire::CreateLayer(b, name, wire::Encoding::F32x3, packed.compression, packed.raw.size(), data);
+  const auto body = wire::CreatePass(b, m.rest_serial, m.view_id, m.sample, to_uint(img.width(), "pass width"),
+                                     to_uint(img.height(), "pass height"), m.compute_ms, m.sent_ns, layer);
+  return finish(b, wire::Body::Pass, body);
 }
 
 std::vector<std::uint8_t> encode_frame(const GBuffer& g, std::uint64_t state_version, std::uint32_t view_id,
@@ -748,6 +808,12 @@ Message decode(std::span<const std::uint8_t> bytes, const Limits& limits,
         return Stats{s->sent_ns(),        s->received(),        s->dropped_invalid(), s->frames_sent(),
                      s->frames_skipped(), s->frames_received(), s->bytes_sent(),      s->bytes_received(),
                      s->precomputes(),    s->last_compute_ms()};
+      break;
+    case wire::Body::Rest:
+      if (const auto* r = m->body_as_Rest()) return decode_rest(*r, limits);
+      break;
+    case wire::Body::Pass:
+      if (const auto* p = m->body_as_Pass()) return decode_pass(*p, limits);
       break;
     case wire::Body::Error:
       if (const auto* e = m->body_as_Error())

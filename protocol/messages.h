@@ -19,12 +19,13 @@
 
 #include "error.h"
 #include "gbuffer.h"
+#include "image.h"
 #include "scene_desc.h"
 
 namespace splitray::protocol {
 
 // Peers must speak the same version; Hello carries it.
-inline constexpr std::uint32_t kVersion = 2;
+inline constexpr std::uint32_t kVersion = 3;
 // The most views one ViewState may hold.
 inline constexpr std::size_t kMaxViews = 64;
 
@@ -117,9 +118,29 @@ struct ErrorMsg {
   bool operator==(const ErrorMsg&) const = default;
 };
 
-using Message = std::variant<Hello, ViewStateMsg, FrameMsg, Heartbeat, Credit, Stats, ErrorMsg>;
+// The view rests: trace refinement passes for it while idle (splitray.fbs, Rest).
+struct RestMsg {
+  std::uint64_t serial = 0;
+  std::uint64_t state_version = 0;
+  std::vector<glm::mat4> transforms;  // of every object, by id
+  std::uint32_t samples = 0;          // 0 or 1: the rest is over
 
-// "hello", "view_state", "frame", "heartbeat", "credit", "stats", "error".
+  bool operator==(const RestMsg&) const = default;
+};
+
+// Refinement pass `sample` of the Rest of `rest_serial`, for one view.
+struct PassMsg {
+  std::uint64_t rest_serial = 0;
+  std::uint32_t view_id = 0;
+  std::uint32_t sample = 0;
+  float compute_ms = 0.0f;
+  std::uint64_t sent_ns = 0;
+  Image radiance;
+};
+
+using Message = std::variant<Hello, ViewStateMsg, FrameMsg, Heartbeat, Credit, Stats, ErrorMsg, RestMsg, PassMsg>;
+
+// "hello", "view_state", "frame", "heartbeat", "credit", "stats", "error", "rest", "pass".
 const char* kind_name(const Message& message);
 
 enum class Compression { None, Lz4, Zstd };
@@ -130,6 +151,9 @@ std::vector<std::uint8_t> encode(const Heartbeat& m);
 std::vector<std::uint8_t> encode(const Credit& m);
 std::vector<std::uint8_t> encode(const Stats& m);
 std::vector<std::uint8_t> encode(const ErrorMsg& m);
+std::vector<std::uint8_t> encode(const RestMsg& m);
+// The radiance compressed as encode_frame compresses a layer.
+std::vector<std::uint8_t> encode(const PassMsg& m, Compression compression);
 // The G-buffer's layers, each compressed with `compression` (lz4 at its default level,
 // zstd at level 1: a frame must leave soon). Layers that the compressor cannot take (over
 // 2 GiB) or that would not shrink go uncompressed. Its selection and transforms are not

@@ -16,7 +16,7 @@ import flatbuffers
 import zmq
 
 # protocol/messages.h kVersion: peers of another version refuse each other.
-PROTOCOL_VERSION = 2
+PROTOCOL_VERSION = 3
 
 
 def fail(why):

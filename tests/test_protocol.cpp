@@ -3,7 +3,9 @@
 // input, however broken, does anything but decode or throw DecodeError.
 #include <chrono>
 #include <cstring>
+#include <cmath>
 #include <functional>
+#include <limits>
 #include <random>
 #include <type_traits>
 
@@ -17,6 +19,7 @@
 #include "precompute.h"
 #include "scene_builders.h"
 #include "split_update.h"
+#include "tracer.h"
 
 namespace splitray::protocol {
 namespace {
@@ -555,6 +558,39 @@ bool survive(const Bytes& bytes, const Limits& limits) {
   }
 }
 
+TEST(ProtocolMessages, RestAndPassRoundTrip) {
+  Scene scene(demo_scene());
+  const Limits limits = limits_for(scene);
+  const RestMsg rest{7, 42, sample_view_state(scene).transforms, 16};
+  EXPECT_EQ(std::get<RestMsg>(decode(encode(rest), limits)), rest);
+  RestMsg short_rest = rest;
+  short_rest.transforms.pop_back();
+  expect_refused(encode(short_rest), limits, Kind::Inconsistent);
+  RestMsg nan_rest = rest;
+  nan_rest.transforms[0][3][0] = std::nanf("");
+  expect_refused(encode(nan_rest), limits, Kind::Inconsistent);
+
+  PassMsg pass{7, 0, 3, 12.5f, 99, Tracer(scene, 1).render(scene.camera(), 40, 24, nullptr, 3)};
+  for (const Compression c : {Compression::None, Compression::Lz4, Compression::Zstd}) {
+    const auto got = std::get<PassMsg>(decode(encode(pass, c), limits));
+    EXPECT_EQ(got.rest_serial, 7u);
+    EXPECT_EQ(got.sample, 3u);
+    EXPECT_EQ(got.compute_ms, 12.5f);
+    EXPECT_EQ(max_abs_diff(got.radiance, pass.radiance), 0.0f);  // bit for bit
+  }
+  Limits small = limits;
+  small.max_width = 32;
+  expect_refused(encode(pass, Compression::Lz4), small, Kind::Oversized);
+  PassMsg nan_pass = pass;
+  nan_pass.radiance.at(3, 4).y = std::numeric_limits<float>::infinity();
+  expect_refused(encode(nan_pass, Compression::None), limits, Kind::Inconsistent);
+  // Cut anywhere, a pass is refused, never read past its end.
+  const Bytes full = encode(pass, Compression::Lz4);
+  for (const double cut : {0.0, 0.1, 0.5, 0.9, 0.999})
+    expect_refused(Bytes(full.begin(), full.begin() + static_cast<long>(cut * static_cast<double>(full.size()))),
+                   limits, Kind::Malformed);
+}
+
 TEST(ProtocolMalformed, EveryPrefixIsRefused) {
   Scene scene(demo_scene());
   const Limits limits = limits_for(scene);
@@ -563,13 +599,15 @@ TEST(ProtocolMalformed, EveryPrefixIsRefused) {
       encode(sample_view_state(scene)),
       encode(Heartbeat{5, 6}),
       encode(ErrorMsg{1, "bad"}),
+      encode(RestMsg{3, 42, sample_view_state(scene).transforms, 16}),
   };
   // A cut may take only the padding at the end, behind the last string's terminator:
   // then the message is whole and must decode as it was sent.
   auto re_encode = [](const Message& m) {
     return std::visit(
         [](const auto& v) -> Bytes {
-          if constexpr (std::is_same_v<std::decay_t<decltype(v)>, FrameMsg>)
+          using T = std::decay_t<decltype(v)>;
+          if constexpr (std::is_same_v<T, FrameMsg> || std::is_same_v<T, PassMsg>)
             return {};
           else
             return encode(v);

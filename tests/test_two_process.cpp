@@ -123,6 +123,38 @@ TEST(TwoProcess, TcpSessionFramesEqualTheFullTrace) {
   EXPECT_GT(stats["link"]["precompute_node"]["frames_sent"].get<int>(), 0);
 }
 
+// At rest the precompute node is idle: it traces the refinement passes, and the image
+// shown after them is the same as passes traced here. A move of O ends the rest (its
+// passes are stale); the next rest's passes are of the moved scene.
+TEST(TwoProcess, AtRestThePrecomputeNodeTracesTheRefinementPasses) {
+  test::TempDir tmp;
+  nlohmann::json frames = nlohmann::json::array();
+  frames.push_back({{"select", {"door"}}});
+  for (int i = 0; i < 25; ++i) frames.push_back(nlohmann::json::object());
+  frames.push_back({{"rotate", {{"object", "door"}, {"axis", {0, 1, 0}}, {"deg", 25}, {"pivot", {0.7, 0.4, 0.9}}}}});
+  for (int i = 0; i < 40; ++i) frames.push_back(nlohmann::json::object());
+  const std::string script = tmp.file("s.json"), out = tmp.file("tcp"), full = tmp.file("full");
+  test::write_text(script, nlohmann::json{{"frames", frames}}.dump());
+  const std::string endpoint = "tcp://127.0.0.1:" + std::to_string(test::free_port());
+  test::Background pre(precompute_args(endpoint));
+  std::vector<std::string> args = interact_args(endpoint, script, out, 30);
+  args.back() = "16";  // --max-spp
+  const auto r = test::run_process(args);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  stop(pre);
+  const auto stats = stats_of(out);
+  EXPECT_GT(stats["link"]["passes"].get<int>(), 5) << stats["link"].dump();
+  const int last = static_cast<int>(frames.size()) - 1;
+  ASSERT_EQ(stats["frames"][last]["spp"], 16) << stats["frames"].dump();
+  EXPECT_NE(pre.err().find("refinement passes"), std::string::npos);
+  // The reference: the same script traced here alone, refined to 16 as well.
+  const auto ref = test::run_process({kInteract, "--headless", "--size", kSize, "--script", script, "--out", full,
+                                      "--mode", "full", "--max-spp", "16"});
+  ASSERT_EQ(ref.exit_code, 0) << ref.err;
+  ASSERT_EQ(stats_of(full)["frames"][last]["spp"], 16);
+  EXPECT_LE(max_abs_diff(read_exr(frame_file(out, last)), read_exr(frame_file(full, last))), 1e-4f);
+}
+
 TEST(TwoProcess, ShmSessionFramesEqualTheFullTrace) {
   test::TempDir tmp;
   const std::string script = tmp.file("s.json"), out = tmp.file("shm");

@@ -25,6 +25,7 @@
 #include "scene_builders.h"
 #include "scene_io.h"
 #include "shm_ring.h"
+#include "tracer.h"
 
 namespace {
 
@@ -139,6 +140,9 @@ void decode_seeds() {
   put("decode", "credit", encode(Credit{2}));
   put("decode", "stats", encode(Stats{1, 2, 3, 4, 5, 6, 7, 8, 9, 1.5f}));
   put("decode", "error", encode(ErrorMsg{static_cast<std::uint32_t>(ErrorCode::Malformed), "bad"}));
+  put("decode", "rest", encode(RestMsg{2, 3, v.transforms, 16}));
+  put("decode", "pass_lz4", encode(PassMsg{2, 1, 5, 0.5f, 9, Tracer(scene, 1).render(scene.camera(), 12, 8, nullptr, 5)},
+                                   Compression::Lz4));
   // Frames small enough to mutate quickly, at depths 1 and 2, in each compression.
   const auto g1 = precompute(scene, scene.camera(), 16, 12, 1, scene.desc().resolve("door"));
   const auto g2 = precompute(scene, scene.camera(), 20, 17, 2, scene.desc().resolve("glass_ball"));
