@@ -61,6 +61,7 @@ struct Light {
   glm::vec3 intensity{1.0f};         // colour times strength; point lights fall off as 1/d^2
   bool shadows = true;               // casts shadow rays; without, it reaches every point it faces
   bool follows_eye = false;          // a headlight: a point light moved to the eye of every view rendered
+  bool falls_off = true;             // a point light's 1/d^2; without, as a fixed-function GL light
 
   bool operator==(const Light&) const = default;
 };

@@ -97,16 +97,15 @@ std::vector<Light> rig(const SceneDesc& scene) {
 }
 
 Light headlight(const SceneDesc& scene) {
-  const Sphere s = bounding_sphere(scene.bounds());
-  const float near = std::max(glm::length(scene.camera.eye - s.center) - s.radius, 0.05f * s.radius);
   Light l;
   l.name = "headlight";
   l.type = Light::Type::Point;
   l.position = scene.camera.eye;
   l.follows_eye = true;
-  // Falling off as 1/d^2: white on the brightest diffuse surface at the bounding sphere's
-  // nearest point to the scene's camera.
-  l.intensity = glm::vec3(std::max(0.1f, kWhite / max_diffuse(scene) - max_channel(scene.ambient)) * near * near);
+  // Without fall-off, so that the exposure holds wherever the eye goes: the brightest
+  // diffuse surface, facing the eye, just below white.
+  l.falls_off = false;
+  l.intensity = glm::vec3(std::max(0.1f, kWhite / max_diffuse(scene) - max_channel(scene.ambient)));
   return l;
 }
 

@@ -77,7 +77,7 @@ LocalShading shade_local(const Scene& scene, const SurfaceHit& hit, const glm::v
       float dist2 = glm::dot(delta, delta);
       if (dist2 <= 0.0f) continue;
       to_light = delta / std::sqrt(dist2);
-      radiance /= dist2;
+      if (light.falls_off) radiance /= dist2;
     } else {
       to_light = -glm::normalize(light.direction);
     }

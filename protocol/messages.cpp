@@ -855,7 +855,7 @@ std::uint64_t scene_hash(const SceneDesc& s) {
     h.vec3(l.follows_eye ? glm::vec3(0.0f) : l.position);
     h.vec3(l.direction);
     h.vec3(l.intensity);
-    h.u32((l.shadows ? 1u : 0u) | (l.follows_eye ? 2u : 0u));
+    h.u32((l.shadows ? 1u : 0u) | (l.follows_eye ? 2u : 0u) | (l.falls_off ? 0u : 4u));
   }
   h.u64(s.groups.size());
   for (const Group& g : s.groups) {

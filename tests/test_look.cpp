@@ -62,6 +62,7 @@ TEST(Look, TheRigLightsExactlyTheFilesWithoutLights) {
   apply_look(head, {LightsMode::Headlight, UpAxis::Y});
   ASSERT_EQ(head.lights.size(), 1u);
   EXPECT_TRUE(head.lights[0].follows_eye);
+  EXPECT_FALSE(head.lights[0].falls_off);  // the exposure holds wherever the eye goes
   Scene scene(head);
   scene.set_eye({3, 4, 5});
   EXPECT_EQ(scene.lights()[0].position, glm::vec3(3, 4, 5));
