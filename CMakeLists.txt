@@ -33,6 +33,9 @@ find_package(PNG REQUIRED)
 find_package(TinyGLTF REQUIRED)
 find_package(tinyobjloader REQUIRED)
 find_package(nlohmann_json REQUIRED)
+# stb_image decodes textures (Debian's libstb-dev, through pkg-config).
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(stb REQUIRED IMPORTED_TARGET stb)
 # Global: flatc generates C++ in protocol/ and Python for the tests.
 find_package(FlatBuffers REQUIRED GLOBAL)
 

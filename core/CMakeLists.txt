@@ -17,11 +17,12 @@ add_library(splitray_core
   scene_look.cpp
   scene_io.cpp
   shading.cpp
+  texture.cpp
   tracer.cpp
 )
 target_include_directories(splitray_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 # glm and TBB appear in the public headers; Embree appears there only as opaque handles.
 target_link_libraries(splitray_core
   PUBLIC glm::glm TBB::tbb embree
-  PRIVATE OpenEXR::OpenEXR PNG::PNG TinyGLTF::TinyGLTF tinyobjloader::tinyobjloader
+  PRIVATE OpenEXR::OpenEXR PNG::PNG PkgConfig::stb TinyGLTF::TinyGLTF tinyobjloader::tinyobjloader
           nlohmann_json::nlohmann_json)

@@ -73,6 +73,7 @@ CameraRays::CameraRays(const Camera& c, int width, int height) : width_(width), 
   corner_ = lower_left + upward - eye_;
   du_ = across / w;
   dv_ = -upward / h;
+  pixel_spread_ = glm::length(du_) / glm::length(lower_left + 0.5f * (across + upward) - eye_);
   forward_ = glm::normalize(glm::cross(upward, across));  // the plane's normal, turned away from the eye
   if (glm::dot(forward_, corner_) < 0.0f) forward_ = -forward_;
   // project(): the point eye + d meets the plane at eye + d * distance / depth; its pixel

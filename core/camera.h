@@ -33,6 +33,7 @@ class CameraRays {
     Ray r;
     r.org = eye_;
     r.dir = glm::normalize(corner_ + (static_cast<float>(x) + sub.x) * du_ + (static_cast<float>(y) + sub.y) * dv_);
+    r.cone_spread = pixel_spread_;
     return r;
   }
   // Pixel coordinates (x right, y down, continuous) and the view depth (along forward())
@@ -58,6 +59,7 @@ class CameraRays {
   glm::vec3 forward_;
   glm::vec3 to_x_, to_y_;  // project(): pixel coordinates are dot(d, to) / depth - offset
   float offset_x_, offset_y_;
+  float pixel_spread_;  // a pixel's width over its distance, at the image's centre
 };
 
 }  // namespace splitray

@@ -112,6 +112,9 @@ void write_gbuffer_exr(const std::string& path, const Scene& scene, const GBuffe
   constexpr int kChannels = 9;
   std::vector<float> layers[2];
   for (auto& l : layers) l.assign(n * kChannels, 0.0f);
+  // And the primary hit's texture coordinates and base colour, as film AOVs name them.
+  constexpr int kSurface = 5;
+  std::vector<float> surface(n * kSurface, 0.0f);
   const CameraRays rays(g.state.camera, g.width(), g.height());
   for (int y = 0; y < g.height(); ++y)
     for (int x = 0; x < g.width(); ++x) {
@@ -133,6 +136,12 @@ void write_gbuffer_exr(const std::string& path, const Scene& scene, const GBuffe
         c[4] = sh.normal.x, c[5] = sh.normal.y, c[6] = sh.normal.z;
         c[7] = static_cast<float>(obj);
         c[8] = static_cast<float>(sh.material);
+        if (layer == 0) {
+          const Surface f = surface_of(scene, sh);
+          float* a = &surface[p * kSurface];
+          a[0] = sh.uv[0].x, a[1] = sh.uv[0].y;
+          a[2] = f.diffuse.x, a[3] = f.diffuse.y, a[4] = f.diffuse.z;
+        }
         ray = shade_local(scene, sh, ray.dir).reflected;
       }
     }
@@ -145,6 +154,8 @@ void write_gbuffer_exr(const std::string& path, const Scene& scene, const GBuffe
   for (int layer = 0; layer < 2; ++layer)
     for (int c = 0; c < kChannels; ++c)
       channels.push_back({std::string(layer == 0 ? "" : "reflection.") + names[c], layers[layer].data() + c, kChannels});
+  const char* surface_names[kSurface] = {"uv.U", "uv.V", "albedo.R", "albedo.G", "albedo.B"};
+  for (int c = 0; c < kSurface; ++c) channels.push_back({surface_names[c], surface.data() + c, kSurface});
   write_exr_channels(path, g.width(), g.height(), channels);
 }
 

@@ -405,9 +405,13 @@ std::string glb_json(const std::vector<unsigned char>& bytes) {
   return std::string(reinterpret_cast<const char*>(bytes.data() + 20), chunk_length);
 }
 
-bool ignore_image(tinygltf::Image*, const int, std::string*, std::string*, int, int, const unsigned char*,
-                  int, void*) {
-  return true;  // textures are not used
+// tinygltf hands over each image's bytes (from a data URI, a GLB buffer view or a file
+// beside the glTF); they are decoded later, once a material says whether they are sRGB.
+using ImageBytes = std::map<int, std::vector<unsigned char>>;
+bool keep_image(tinygltf::Image*, const int index, std::string*, std::string*, int, int, const unsigned char* bytes,
+                int size, void* user) {
+  if (bytes && size > 0) (*static_cast<ImageBytes*>(user))[index].assign(bytes, bytes + size);
+  return true;  // a missing or broken image is a warning later, not a failed load
 }
 
 // ---------------------------------------------------------------------------------------
@@ -515,8 +519,11 @@ Material convert_material(const tinygltf::Material& gm, std::size_t index) {
   m.ior = static_cast<float>(ior);
   if (!std::isfinite(m.ior)) throw Error(what + " ior is NaN or infinite");
   m.emission = to_float(emissive * strength, what + " emission");
+  m.metallic = static_cast<float>(metal);
 
   if (const tinygltf::Value* s = splitray_extras(gm.extras, what)) {
+    // Exact parameters: the textures' metal tint only where they say so too.
+    m.metallic = 0.0f;
     for (const std::string& key : s->Keys()) {
       const tinygltf::Value& v = s->Get(key);
       const std::string vwhat = what + ": extras.splitray." + key;
@@ -534,6 +541,8 @@ Material convert_material(const tinygltf::Material& gm, std::size_t index) {
         m.ior = extras_number(v, vwhat);
       else if (key == "emission")
         m.emission = extras_vec3(v, vwhat);
+      else if (key == "metallic")
+        m.metallic = std::clamp(extras_number(v, vwhat), 0.0f, 1.0f);
       else
         throw Error(what + ": unknown key '" + key + "' in extras.splitray");
     }
@@ -612,6 +621,40 @@ std::vector<glm::vec3> read_vec3(const tinygltf::Model& model, int a, const char
   return out;
 }
 
+// `n` components (at most 4) of each element, as floats: float, or unsigned byte or short
+// normalised to [0, 1] (TEXCOORD_n, COLOR_0); the rest of a wider element is dropped.
+std::vector<glm::vec4> read_floats(const tinygltf::Model& model, int a, const char* semantic, int n) {
+  const tinygltf::Accessor& acc = accessor_at(model, a);
+  const std::string what = "accessor " + std::to_string(a) + " (" + semantic + ")";
+  const int ct = acc.componentType;
+  const bool ok_type = ct == TINYGLTF_COMPONENT_TYPE_FLOAT ||
+                       (acc.normalized && (ct == TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE ||
+                                           ct == TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT));
+  if (!ok_type) throw Error(what + " must hold float, or normalized unsigned byte or short, components");
+  const AccessorView v = view_accessor(model, a);
+  if (v.components < n) throw Error(what + " has " + std::to_string(v.components) + " components, needs " +
+                                    std::to_string(n));
+  std::vector<glm::vec4> out(v.count, glm::vec4(1.0f));
+  for (std::size_t i = 0; i < v.count; ++i) {
+    const unsigned char* p = v.data + i * v.stride;
+    for (int c = 0; c < n; ++c) {
+      float f;
+      if (ct == TINYGLTF_COMPONENT_TYPE_FLOAT) {
+        std::memcpy(&f, p + 4 * c, 4);
+      } else if (ct == TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE) {
+        f = static_cast<float>(p[c]) / 255.0f;
+      } else {
+        std::uint16_t s;
+        std::memcpy(&s, p + 2 * c, 2);
+        f = static_cast<float>(s) / 65535.0f;
+      }
+      if (!std::isfinite(f)) throw Error(what + ": element " + idx(i) + " is NaN or infinite");
+      out[i][c] = f;
+    }
+  }
+  return out;
+}
+
 std::vector<std::uint32_t> read_indices(const tinygltf::Model& model, int a) {
   const tinygltf::Accessor& acc = accessor_at(model, a);
   const std::string what = "accessor " + std::to_string(a) + " (indices)";
@@ -646,7 +689,8 @@ std::vector<std::uint32_t> read_indices(const tinygltf::Model& model, int a) {
 
 class Converter {
  public:
-  Converter(const tinygltf::Model& model) : m_(model) {}
+  Converter(const tinygltf::Model& model, const ImageBytes& images, const std::string& path)
+      : m_(model), images_(images), path_(path) {}
 
   SceneDesc run() {
     check_hierarchy();
@@ -654,7 +698,15 @@ class Converter {
     traverse(roots);
 
     for (std::size_t i = 0; i < m_.materials.size(); ++i)
-      scene_.materials.push_back(convert_material(m_.materials[i], i));
+    {
+      Material m = convert_material(m_.materials[i], i);
+      const tinygltf::Material& gm = m_.materials[i];
+      const std::string what = "material " + idx(i) + (gm.name.empty() ? "" : " ('" + gm.name + "')");
+      m.base_color_texture = texture_ref(gm.pbrMetallicRoughness.baseColorTexture, true, what);
+      m.emissive_texture = texture_ref(gm.emissiveTexture, true, what);
+      m.occlusion_texture = texture_ref(gm.occlusionTexture, false, what);
+      scene_.materials.push_back(std::move(m));
+    }
 
     NameSet names;
     std::vector<int> object_of(m_.nodes.size(), -1);
@@ -861,15 +913,27 @@ class Converter {
     bool with_normals = !tri_prims.empty();
     for (std::size_t p : tri_prims)
       with_normals = with_normals && gm.primitives[p].attributes.count("NORMAL");
+    // Texture coordinates and colours where any primitive has them; the others get 0 and white.
+    auto any_has = [&](const char* a) {
+      return std::any_of(tri_prims.begin(), tri_prims.end(),
+                         [&](std::size_t p) { return gm.primitives[p].attributes.count(a) > 0; });
+    };
+    const bool with_uv0 = any_has("TEXCOORD_0"), with_uv1 = any_has("TEXCOORD_1"), with_colors = any_has("COLOR_0");
+    auto attribute = [](const tinygltf::Primitive& prim, const char* a) {
+      const auto it = prim.attributes.find(a);
+      return it == prim.attributes.end() ? -1 : it->second;
+    };
 
     Mesh mesh;
-    std::map<std::pair<int, int>, std::pair<std::uint32_t, std::uint32_t>> vertex_sets;  // -> (base, count)
+    std::map<std::tuple<int, int, int, int, int>, std::pair<std::uint32_t, std::uint32_t>> vertex_sets;  // -> (base, count)
     for (std::size_t p : tri_prims) {
       const tinygltf::Primitive& prim = gm.primitives[p];
       const std::string what = "mesh " + std::to_string(mi) + " primitive " + idx(p);
       const int pos_acc = prim.attributes.at("POSITION");
       const int nrm_acc = with_normals ? prim.attributes.at("NORMAL") : -1;
-      auto key = std::make_pair(pos_acc, nrm_acc);
+      const int uv0_acc = attribute(prim, "TEXCOORD_0"), uv1_acc = attribute(prim, "TEXCOORD_1"),
+                col_acc = attribute(prim, "COLOR_0");
+      auto key = std::make_tuple(pos_acc, nrm_acc, uv0_acc, uv1_acc, col_acc);
       auto found = vertex_sets.find(key);
       std::uint32_t base, count;
       if (found != vertex_sets.end()) {
@@ -888,6 +952,29 @@ class Converter {
                         " elements but POSITION accessor " + std::to_string(pos_acc) + " has " +
                         idx(pos.size()));
           mesh.normals.insert(mesh.normals.end(), nrm.begin(), nrm.end());
+        }
+        auto per_vertex = [&](int acc, const char* semantic, int n) {
+          std::vector<glm::vec4> v = read_floats(m_, acc, semantic, n);
+          if (v.size() != pos.size())
+            throw Error(what + ": " + semantic + " accessor " + std::to_string(acc) + " has " + idx(v.size()) +
+                        " elements but POSITION accessor " + std::to_string(pos_acc) + " has " + idx(pos.size()));
+          return v;
+        };
+        auto add_uv = [&](bool with, int acc, const char* semantic, std::vector<glm::vec2>& out) {
+          if (!with) return;
+          if (acc < 0) {
+            out.resize(out.size() + pos.size(), glm::vec2(0.0f));
+            return;
+          }
+          for (const glm::vec4& t : per_vertex(acc, semantic, 2)) out.emplace_back(t.x, t.y);
+        };
+        add_uv(with_uv0, uv0_acc, "TEXCOORD_0", mesh.uv0);
+        add_uv(with_uv1, uv1_acc, "TEXCOORD_1", mesh.uv1);
+        if (with_colors) {
+          if (col_acc < 0)
+            mesh.colors.resize(mesh.colors.size() + pos.size(), glm::vec3(1.0f));
+          else
+            for (const glm::vec4& c : per_vertex(col_acc, "COLOR_0", 3)) mesh.colors.emplace_back(c);
         }
         vertex_sets.emplace(key, std::make_pair(base, count));
       }
@@ -1058,7 +1145,86 @@ class Converter {
     }
   }
 
+  // A material's texture: the image decoded (once per image and colour space) into the
+  // scene's textures, with the sampler's wrap modes and KHR_texture_transform. An image
+  // that is missing or cannot be decoded is a warning: the material's factor alone is used.
+  template <class Info>
+  TextureRef texture_ref(const Info& info, bool srgb, const std::string& what) {
+    const int index = info.index, texcoord = info.texCoord;
+    const tinygltf::ExtensionMap& ext = info.extensions;
+    TextureRef ref;
+    if (index < 0) return ref;
+    if (static_cast<std::size_t>(index) >= m_.textures.size())
+      throw Error(what + ": texture " + std::to_string(index) + " does not exist (the file has " +
+                  idx(m_.textures.size()) + " textures)");
+    const tinygltf::Texture& tex = m_.textures[index];
+    if (tex.source < 0 || static_cast<std::size_t>(tex.source) >= m_.images.size()) {
+      warn(what + ": texture " + std::to_string(index) + " has no image; using the factor alone");
+      return ref;
+    }
+    const auto key = std::make_pair(tex.source, srgb);
+    auto found = decoded_.find(key);
+    if (found == decoded_.end()) {
+      const tinygltf::Image& img = m_.images[tex.source];
+      const std::string name = "image " + std::to_string(tex.source) + (img.uri.empty() || img.uri.rfind("data:", 0) == 0
+                                                                          ? std::string()
+                                                                          : " ('" + img.uri + "')");
+      int slot = -1;
+      const auto bytes = images_.find(tex.source);
+      if (bytes == images_.end()) {
+        warn(what + ": " + name + " could not be read; using the factor alone");
+      } else {
+        try {
+          scene_.textures.push_back(decode_texture(bytes->second, name, srgb));
+          slot = static_cast<int>(scene_.textures.size()) - 1;
+        } catch (const Error& e) {
+          warn(what + ": " + e.what() + "; using the factor alone");
+        }
+      }
+      found = decoded_.emplace(key, slot).first;
+    }
+    if (found->second < 0) return ref;
+    ref.image = found->second;
+    ref.texcoord = texcoord;
+    if (tex.sampler >= 0 && static_cast<std::size_t>(tex.sampler) < m_.samplers.size()) {
+      const auto mode = [](int w) {
+        return w == TINYGLTF_TEXTURE_WRAP_CLAMP_TO_EDGE     ? Wrap::Clamp
+               : w == TINYGLTF_TEXTURE_WRAP_MIRRORED_REPEAT ? Wrap::Mirror
+                                                            : Wrap::Repeat;
+      };
+      ref.wrap_s = mode(m_.samplers[tex.sampler].wrapS);
+      ref.wrap_t = mode(m_.samplers[tex.sampler].wrapT);
+    }
+    if (const auto it = ext.find("KHR_texture_transform"); it != ext.end() && it->second.IsObject()) {
+      const tinygltf::Value& t = it->second;
+      auto vec2 = [&](const char* key, glm::vec2 fallback) {
+        if (!t.Has(key)) return fallback;
+        const tinygltf::Value& v = t.Get(key);
+        if (!v.IsArray() || v.ArrayLen() != 2 || !v.Get(0).IsNumber() || !v.Get(1).IsNumber())
+          throw Error(what + ": KHR_texture_transform '" + key + "' must be an array of 2 numbers");
+        const glm::vec2 out(v.Get(0).GetNumberAsDouble(), v.Get(1).GetNumberAsDouble());
+        if (!std::isfinite(out.x) || !std::isfinite(out.y))
+          throw Error(what + ": KHR_texture_transform '" + key + "' is NaN or infinite");
+        return out;
+      };
+      ref.offset = vec2("offset", ref.offset);
+      ref.scale = vec2("scale", ref.scale);
+      if (t.Has("rotation")) ref.rotation = extras_number(t.Get("rotation"), what + ": KHR_texture_transform rotation");
+      if (t.Has("texCoord") && t.Get("texCoord").IsInt()) ref.texcoord = t.Get("texCoord").GetNumberAsInt();
+    }
+    if (ref.texcoord < 0 || ref.texcoord > 1) {
+      warn(what + ": texture coordinate set " + std::to_string(ref.texcoord) + " (only 0 and 1 are read)");
+      return TextureRef{};
+    }
+    return ref;
+  }
+
+  void warn(const std::string& line) { scene_.warnings.push_back(path_ + ": " + line); }
+
   const tinygltf::Model& m_;
+  const ImageBytes& images_;
+  std::string path_;
+  std::map<std::pair<int, bool>, int> decoded_;  // (image, sRGB) -> scene texture, -1: failed
   SceneDesc scene_;
   std::vector<int> parent_;
   std::vector<char> reached_;
@@ -1095,7 +1261,8 @@ SceneDesc load(const std::string& path) {
   }
 
   tinygltf::TinyGLTF loader;
-  loader.SetImageLoader(ignore_image, nullptr);
+  ImageBytes images;
+  loader.SetImageLoader(keep_image, &images);
   tinygltf::Model model;
   std::string err, warn;  // warnings are not fatal
   std::string base_dir = std::filesystem::path(path).parent_path().string();
@@ -1117,7 +1284,7 @@ SceneDesc load(const std::string& path) {
     throw Error(msg.empty() ? "cannot be parsed as glTF" : msg);
   }
 
-  SceneDesc scene = Converter(model).run();
+  SceneDesc scene = Converter(model, images, path).run();
   scene.validate();
   return scene;
 }

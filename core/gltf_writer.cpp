@@ -119,6 +119,7 @@ tinygltf::Material write_material(const Material& m, std::vector<std::string>& e
                   {"shininess", number(m.shininess)},           {"reflectance", vec3_value(m.reflectance)},
                   {"transmission", vec3_value(m.transmission)}, {"ior", number(m.ior)},
                   {"emission", vec3_value(m.emission)}};
+  if (m.metallic != 0.0f) s["metallic"] = number(m.metallic);
   gm.extras = Value(Value::Object{{"splitray", Value(std::move(s))}});
   return gm;
 }

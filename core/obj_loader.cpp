@@ -15,6 +15,7 @@
 #include <optional>
 #include <string>
 #include <string_view>
+#include <tuple>
 #include <unordered_map>
 #include <unordered_set>
 #include <utility>
@@ -41,6 +42,38 @@ bool is_blank(char c) {
 
 // The OBJ reader turns what it cannot parse as a number ("nan", "inf") into 0 without a
 // word, so vertex and normal lines are checked here first.
+// Whether some "v" line has more than three numbers (the colour extension).
+bool has_vertex_colors(const std::string& text) {
+  std::size_t pos = 0;
+  while (pos < text.size()) {
+    const std::size_t end = std::min(text.find('\n', pos), text.size());
+    if (end - pos > 2 && text[pos] == 'v' && (text[pos + 1] == ' ' || text[pos + 1] == '\t')) {
+      int numbers = 0;
+      bool in = false;
+      for (std::size_t i = pos + 1; i < end; ++i) {
+        const bool blank = is_blank(text[i]) || text[i] == '\r';
+        if (!blank && !in) ++numbers;
+        in = !blank;
+      }
+      if (numbers >= 6) return true;
+    }
+    pos = end + 1;
+  }
+  return false;
+}
+
+std::vector<std::uint8_t> read_image_file(const std::filesystem::path& file) {
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(file, ec)) throw Error(file.string() + ": no such image file");
+  const auto size = std::filesystem::file_size(file, ec);
+  if (ec || size > (std::uintmax_t{1} << 30)) throw Error(file.string() + ": cannot read the image (too large?)");
+  std::ifstream in(file, std::ios::binary);
+  std::vector<std::uint8_t> bytes(static_cast<std::size_t>(size));
+  if (!in.read(reinterpret_cast<char*>(bytes.data()), static_cast<std::streamsize>(bytes.size())))
+    throw Error(file.string() + ": cannot read the image");
+  return bytes;
+}
+
 void check_vertex_lines(const std::string& text) {
   std::size_t line_no = 0;
   std::size_t pos = 0;
@@ -166,7 +199,7 @@ SceneDesc load(const std::string& path) {
 
   tinyobj::ObjReaderConfig config;
   config.triangulate = true;
-  config.vertex_color = false;
+  config.vertex_color = true;  // "v x y z r g b": colours, where every vertex has them
   config.mtl_search_path = std::filesystem::path(path).parent_path().string();
   if (config.mtl_search_path.empty()) config.mtl_search_path = ".";
   tinyobj::ObjReader reader;
@@ -182,7 +215,38 @@ SceneDesc load(const std::string& path) {
   const std::size_t nn = attrib.normals.size() / 3;
 
   SceneDesc scene;
-  for (const tinyobj::material_t& mt : reader.GetMaterials()) scene.materials.push_back(convert_material(mt));
+  const std::filesystem::path folder = std::filesystem::path(path).parent_path();
+  std::map<std::string, int> decoded;  // map_Kd file -> scene texture, -1: failed
+  for (const tinyobj::material_t& mt : reader.GetMaterials()) {
+    Material mat = convert_material(mt);
+    if (!mt.diffuse_texname.empty()) {
+      // map_Kd: the diffuse colour's texture, sRGB, beside the OBJ (or where it says).
+      auto found = decoded.find(mt.diffuse_texname);
+      if (found == decoded.end()) {
+        int slot = -1;
+        // Files written on Windows name their textures with backslashes.
+        std::string name = mt.diffuse_texname;
+        std::replace(name.begin(), name.end(), '\\', '/');
+        const std::filesystem::path file = folder / name;
+        try {
+          scene.textures.push_back(decode_texture(read_image_file(file), mt.diffuse_texname, true));
+          slot = static_cast<int>(scene.textures.size()) - 1;
+        } catch (const Error& e) {
+          scene.warnings.push_back(path + ": material '" + mt.name + "': " + e.what() + "; using Kd alone");
+        }
+        found = decoded.emplace(mt.diffuse_texname, slot).first;
+      }
+      if (found->second >= 0) {
+        mat.base_color_texture.image = found->second;
+        // -s and -o of map_Kd: scale and offset of the coordinates.
+        const auto& o = mt.diffuse_texopt;
+        mat.base_color_texture.scale = {static_cast<float>(o.scale[0]), static_cast<float>(o.scale[1])};
+        mat.base_color_texture.offset = {static_cast<float>(o.origin_offset[0]), static_cast<float>(o.origin_offset[1])};
+        if (o.clamp) mat.base_color_texture.wrap_s = mat.base_color_texture.wrap_t = Wrap::Clamp;
+      }
+    }
+    scene.materials.push_back(std::move(mat));
+  }
   const std::size_t obj_materials = scene.materials.size();
   std::optional<MaterialId> default_material;
 
@@ -200,8 +264,10 @@ SceneDesc load(const std::string& path) {
         m.material_ids.size() != m.num_face_vertices.size())
       throw Error(what + ": inconsistent face data");
 
-    bool with_normals = true;
+    bool with_normals = true, with_uv = true;
+    const std::size_t nt = attrib.texcoords.size() / 2;
     for (const tinyobj::index_t& ix : m.indices) {
+      with_uv = with_uv && ix.texcoord_index >= 0 && static_cast<std::size_t>(ix.texcoord_index) < nt;
       // Relative (negative) indices are already resolved; below 0 they reached before the first.
       if (ix.vertex_index < 0)
         throw Error(what + ": a relative face vertex index is out of range (before the first of " +
@@ -220,9 +286,12 @@ SceneDesc load(const std::string& path) {
 
     // The shape's own vertices, in order of first use.
     Mesh mesh;
-    std::map<std::pair<int, int>, std::uint32_t> remap;
+    // Colours only where the file gave every vertex one (tinyobj fills in white otherwise).
+    const bool with_colors = attrib.colors.size() == attrib.vertices.size() && has_vertex_colors(text);
+    std::map<std::tuple<int, int, int>, std::uint32_t> remap;
     for (const tinyobj::index_t& ix : m.indices) {
-      const auto key = std::make_pair(ix.vertex_index, with_normals ? ix.normal_index : -1);
+      const auto key = std::make_tuple(ix.vertex_index, with_normals ? ix.normal_index : -1,
+                                       with_uv ? ix.texcoord_index : -1);
       auto [it, inserted] = remap.emplace(key, static_cast<std::uint32_t>(mesh.positions.size()));
       if (inserted) {
         const auto* p = &attrib.vertices[3 * static_cast<std::size_t>(ix.vertex_index)];
@@ -230,6 +299,15 @@ SceneDesc load(const std::string& path) {
         if (with_normals) {
           const auto* n = &attrib.normals[3 * static_cast<std::size_t>(ix.normal_index)];
           mesh.normals.emplace_back(n[0], n[1], n[2]);
+        }
+        if (with_uv) {
+          // OBJ's v goes up from the image's bottom; splitray's (as glTF's) down from its top.
+          const auto* t = &attrib.texcoords[2 * static_cast<std::size_t>(ix.texcoord_index)];
+          mesh.uv0.emplace_back(t[0], 1.0f - t[1]);
+        }
+        if (with_colors) {
+          const auto* c = &attrib.colors[3 * static_cast<std::size_t>(ix.vertex_index)];
+          mesh.colors.emplace_back(c[0], c[1], c[2]);
         }
       }
       mesh.indices.push_back(it->second);

@@ -19,6 +19,9 @@ struct Ray {
   glm::vec3 dir{0, 0, -1};
   float tnear = 0.0f;
   float tfar = std::numeric_limits<float>::infinity();
+  // The ray's footprint as a cone (for texture filtering; Embree does not see it): its
+  // width at the origin and how much it widens a unit of distance.
+  float cone_width = 0.0f, cone_spread = 0.0f;
 };
 
 // The closest hit of a ray: distance, object (the instance id), triangle and barycentrics.

@@ -59,6 +59,16 @@ void SceneDesc::validate() const {
       if (!finite(p)) throw Error(what + ": position is NaN or infinite");
     for (const auto& n : m.normals)
       if (!finite(n)) throw Error(what + ": normal is NaN or infinite");
+    for (const auto* uv : {&m.uv0, &m.uv1}) {
+      if (!uv->empty() && uv->size() != m.positions.size())
+        throw Error(what + ": texture coordinate count differs from position count");
+      for (const glm::vec2& t : *uv)
+        if (!std::isfinite(t.x) || !std::isfinite(t.y)) throw Error(what + ": texture coordinate is NaN or infinite");
+    }
+    if (!m.colors.empty() && m.colors.size() != m.positions.size())
+      throw Error(what + ": vertex colour count differs from position count");
+    for (const auto& c : m.colors)
+      if (!finite(c)) throw Error(what + ": vertex colour is NaN or infinite");
     if (!finite(o.transform)) throw Error(what + ": transform is NaN or infinite");
   }
   for (const Group& g : groups) {
@@ -71,6 +81,12 @@ void SceneDesc::validate() const {
     for (auto id : g.objects)
       if (id >= objects.size()) throw Error("group '" + g.name + "': object " + std::to_string(id) + " out of range");
   }
+  for (const Material& m : materials)
+    for (const TextureRef* t : {&m.base_color_texture, &m.emissive_texture, &m.occlusion_texture})
+      if (t->present() && (static_cast<std::size_t>(t->image) >= textures.size() || !textures[t->image] ||
+                           t->texcoord < 0 || t->texcoord > 1))
+        throw Error("material '" + m.name + "': texture " + std::to_string(t->image) + " or its texcoord " +
+                    std::to_string(t->texcoord) + " out of range");
   if (lights.size() > static_cast<std::size_t>(kMaxLights))
     throw Error("the scene has " + std::to_string(lights.size()) + " lights; at most " +
                 std::to_string(kMaxLights) + " are supported");

@@ -4,11 +4,14 @@
 
 #include <cstdint>
 #include <limits>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
 
 #include <glm/glm.hpp>
+
+#include "texture.h"
 
 namespace splitray {
 
@@ -48,6 +51,11 @@ struct Material {
   glm::vec3 transmission{0.0f}; // refraction weight (before Fresnel)
   float ior = 1.5f;             // index of refraction of the inside
   glm::vec3 emission{0.0f};     // emitted radiance, added unshadowed
+  // Textures (docs/scene_formats.md): the base colour (times the vertex colour) tints the
+  // diffuse and transmission colours, and the specular and mirror ones by `metallic`; the
+  // emissive one multiplies emission; occlusion (its red channel) the ambient term.
+  float metallic = 0.0f;
+  TextureRef base_color_texture, emissive_texture, occlusion_texture;
 
   bool operator==(const Material&) const = default;
 };
@@ -103,6 +111,8 @@ struct Sky {
 struct Mesh {
   std::vector<glm::vec3> positions;
   std::vector<glm::vec3> normals;          // per vertex, or empty (flat shading)
+  std::vector<glm::vec2> uv0, uv1;         // texture coordinates per vertex, or empty
+  std::vector<glm::vec3> colors;           // linear RGB per vertex (glTF COLOR_0), or empty
   std::vector<std::uint32_t> indices;      // three per triangle
   std::vector<MaterialId> materials;       // one per triangle
 
@@ -132,6 +142,8 @@ struct SceneDesc {
   std::vector<Material> materials;
   std::vector<Light> lights;
   std::vector<Group> groups;
+  std::vector<std::shared_ptr<const TextureImage>> textures;  // decoded once, shared by copies
+  std::vector<std::string> warnings;  // what the loader could not use (a missing image), one line each
   Camera camera;
   glm::vec3 ambient{0.05f};     // ambient light, times the diffuse colour
   glm::vec3 background{0.0f};   // radiance of rays that leave the scene (looking down, with a sky)

@@ -29,11 +29,29 @@ SurfaceHit surface_hit(const Scene& scene, const Ray& ray, const Hit& hit) {
   const glm::vec3 e2 = mesh.positions[i2] - mesh.positions[i0];
   glm::vec3 ng = glm::normalize(xf.normal_to_world * glm::cross(e1, e2));
   glm::vec3 ns = ng;
+  const float w = 1.0f - hit.u - hit.v;
   if (!mesh.normals.empty()) {
-    const float w = 1.0f - hit.u - hit.v;
     glm::vec3 n = w * mesh.normals[i0] + hit.u * mesh.normals[i1] + hit.v * mesh.normals[i2];
     if (glm::dot(n, n) > 0.0f) ns = glm::normalize(xf.normal_to_world * n);
   }
+  // What textures read: the coordinates at the hit, and how many uv units a world unit
+  // spans there (the triangle's uv area over its world area), for the filter width.
+  s.footprint = ray.cone_width + ray.cone_spread * hit.t;
+  s.cone_spread = ray.cone_spread;
+  if (!mesh.uv0.empty() || !mesh.uv1.empty()) {
+    const glm::mat3 m(xf.to_world);
+    const float world = glm::length(glm::cross(m * e1, m * e2));
+    const std::vector<glm::vec2>* sets[2] = {&mesh.uv0, &mesh.uv1};
+    for (int k = 0; k < 2; ++k) {
+      const auto& uv = *sets[k];
+      if (uv.empty()) continue;
+      s.uv[k] = w * uv[i0] + hit.u * uv[i1] + hit.v * uv[i2];
+      const glm::vec2 d1 = uv[i1] - uv[i0], d2 = uv[i2] - uv[i0];
+      const float area = std::abs(d1.x * d2.y - d1.y * d2.x);
+      s.uv_scale[k] = world > 0.0f ? std::sqrt(area / world) : 0.0f;
+    }
+  }
+  if (!mesh.colors.empty()) s.color = w * mesh.colors[i0] + hit.u * mesh.colors[i1] + hit.v * mesh.colors[i2];
   s.entering = glm::dot(ray.dir, ng) < 0.0f;
   if (!s.entering) {
     ng = -ng;
@@ -57,15 +75,47 @@ float schlick(float cos_theta, float n1, float n2) {
 
 }  // namespace
 
-LocalShading shade_local(const Scene& scene, const SurfaceHit& hit, const glm::vec3& d) {
+namespace {
+
+// The texture a reference names, read at the hit with the filter width of its footprint.
+glm::vec4 read(const SceneDesc& desc, const TextureRef& ref, const SurfaceHit& hit) {
+  const TextureImage& img = *desc.textures[static_cast<std::size_t>(ref.image)];
+  const float texels = hit.footprint * hit.uv_scale[ref.texcoord] *
+                       std::sqrt(std::abs(ref.scale.x * ref.scale.y)) *
+                       static_cast<float>(std::max(img.levels[0].width, img.levels[0].height));
+  return sample_texture(img, ref, transform_uv(ref, hit.uv[ref.texcoord]), texels);
+}
+
+}  // namespace
+
+Surface surface_of(const Scene& scene, const SurfaceHit& hit) {
   const Material& m = scene.material(hit.material);
+  const SceneDesc& desc = scene.desc();
+  Surface f{m.diffuse, m.specular, m.reflectance, m.transmission, m.emission, 1.0f};
+  glm::vec3 tint = hit.color;
+  if (m.base_color_texture.present()) tint *= glm::vec3(read(desc, m.base_color_texture, hit));
+  if (tint != glm::vec3(1.0f)) {
+    f.diffuse *= tint;
+    f.transmission *= tint;
+    const glm::vec3 metal_tint = glm::mix(glm::vec3(1.0f), tint, m.metallic);
+    f.specular *= metal_tint;
+    f.reflectance *= metal_tint;
+  }
+  if (m.emissive_texture.present()) f.emission *= glm::vec3(read(desc, m.emissive_texture, hit));
+  if (m.occlusion_texture.present()) f.occlusion = read(desc, m.occlusion_texture, hit).r;
+  return f;
+}
+
+LocalShading shade_local(const Scene& scene, const SurfaceHit& hit, const glm::vec3& d) {
+  const Material& mat = scene.material(hit.material);
+  const Surface m = surface_of(scene, hit);
   const SceneDesc& desc = scene.desc();
   const glm::vec3 n = hit.normal;
   const glm::vec3 v = -d;
   const float eps = scene.epsilon();
 
   LocalShading s;
-  s.base = m.emission + desc.ambient * m.diffuse;
+  s.base = m.emission + m.occlusion * desc.ambient * m.diffuse;
 
   const auto& lights = scene.lights();
   for (std::size_t l = 0; l < lights.size(); ++l) {
@@ -87,7 +137,7 @@ LocalShading shade_local(const Scene& scene, const SurfaceHit& hit, const glm::v
     if (has_weight(m.specular)) {
       glm::vec3 h = glm::normalize(to_light + v);
       float ndoth = glm::dot(n, h);
-      if (ndoth > 0.0f) term += m.specular * std::pow(ndoth, m.shininess);
+      if (ndoth > 0.0f) term += m.specular * std::pow(ndoth, mat.shininess);
     }
     term *= radiance;
     if (!has_weight(term)) continue;
@@ -99,13 +149,13 @@ LocalShading shade_local(const Scene& scene, const SurfaceHit& hit, const glm::v
   glm::vec3 reflect_weight = m.reflectance;
   if (has_weight(m.transmission)) {
     // Fresnel (Schlick) splits the transmitted share between reflection and refraction.
-    const float eta = hit.entering ? 1.0f / m.ior : m.ior;  // n1 / n2
+    const float eta = hit.entering ? 1.0f / mat.ior : mat.ior;  // n1 / n2
     const float sin2_t = eta * eta * (1.0f - cos_i * cos_i);
     if (sin2_t >= 1.0f) {
       reflect_weight += m.transmission;  // total internal reflection
     } else {
       const float cos_t = std::sqrt(1.0f - sin2_t);
-      const float n1 = hit.entering ? 1.0f : m.ior, n2 = hit.entering ? m.ior : 1.0f;
+      const float n1 = hit.entering ? 1.0f : mat.ior, n2 = hit.entering ? mat.ior : 1.0f;
       const float f = schlick(n1 <= n2 ? cos_i : cos_t, n1, n2);
       reflect_weight += m.transmission * f;
       s.refract_weight = m.transmission * (1.0f - f);
@@ -118,6 +168,9 @@ LocalShading shade_local(const Scene& scene, const SurfaceHit& hit, const glm::v
     s.reflected.org = hit.position + eps * hit.geom_normal;
     s.reflected.dir = glm::normalize(d + 2.0f * cos_i * n);
   }
+  // The children's cones go on from the footprint here, as off a flat mirror.
+  s.reflected.cone_width = s.refracted.cone_width = hit.footprint;
+  s.reflected.cone_spread = s.refracted.cone_spread = hit.cone_spread;
   return s;
 }
 

@@ -24,6 +24,11 @@ struct SurfaceHit {
   bool entering = true;   // the ray hit the side its geometric normal faces
   ObjectId object = 0;
   MaterialId material = 0;
+  glm::vec2 uv[2]{};        // texture coordinates of each set (0 where the mesh has none)
+  glm::vec3 color{1.0f};    // the vertex colour (white where the mesh has none)
+  float footprint = 0.0f;   // the ray's cone width at the hit, in world units
+  float cone_spread = 0.0f; // the ray's, passed on to the reflected and refracted rays
+  float uv_scale[2]{};      // sqrt(uv area / world area) of the hit's triangle, each set
 };
 
 SurfaceHit surface_hit(const Scene& scene, const Ray& ray, const Hit& hit);
@@ -42,6 +47,13 @@ struct LocalShading {
   Ray reflected;                                 // valid if reflect_weight != 0
   Ray refracted;                                 // valid if refract_weight != 0
 };
+
+// The material's colours at a hit, after its textures and vertex colour.
+struct Surface {
+  glm::vec3 diffuse, specular, reflectance, transmission, emission;
+  float occlusion;  // of the ambient term
+};
+Surface surface_of(const Scene& scene, const SurfaceHit& hit);
 
 LocalShading shade_local(const Scene& scene, const SurfaceHit& hit, const glm::vec3& ray_dir);
 

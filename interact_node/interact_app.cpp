@@ -47,6 +47,13 @@ void list_objects(const SceneDesc& scene, std::ostream& out) {
   }
 }
 
+// The scene, with a line for each thing of the file that could not be used.
+SceneDesc load_scene_warning(const InteractOptions& o, std::ostream& log) {
+  SceneDesc desc = load_scene(o.scene, o.look);
+  for (const std::string& w : desc.warnings) log << "interact_node: warning: " << w << '\n';
+  return desc;
+}
+
 bool have_display() {
   const char* x = std::getenv("DISPLAY");
   const char* w = std::getenv("WAYLAND_DISPLAY");
@@ -147,7 +154,7 @@ int run_interact(const InteractOptions& o, std::ostream& out) {
     if (!o.subscribe.empty() && o.view.empty()) throw Error("--subscribe needs --view (the view to render)");
     if (!o.view.empty() && o.subscribe.empty()) throw Error("--view needs --subscribe (the state owner's endpoint)");
     if (!o.subscribe.empty() && !o.headless) throw Error("a wall's view renders headless for now: add --headless");
-    Scene scene(load_scene(o.scene, o.look));
+    Scene scene(load_scene_warning(o, std::cerr));
     return o.publish.empty() ? run_wall_view(o, scene, std::cerr) : run_wall_owner(o, scene, std::cerr);
   }
   if (!o.wall.empty()) throw Error("--wall needs --publish (the state owner) or --subscribe and --view (a view)");
@@ -163,7 +170,7 @@ int run_interact(const InteractOptions& o, std::ostream& out) {
     throw Error("with --script, --out names a folder for the frames and stats.json, got '" + o.out +
                 "' (for PNG frames add --frame-format png)");
 
-  SceneDesc desc = load_scene(o.scene, o.look);
+  SceneDesc desc = load_scene_warning(o, std::cerr);
   desc.camera = start_camera(o, desc);
   if (o.list_objects) {
     list_objects(desc, out);

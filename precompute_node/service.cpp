@@ -163,6 +163,7 @@ class Service {
         link_(o.listen, o.allow_remote, curve_ ? &*curve_ : nullptr,
               [this](const std::string& why) { log_ << "precompute_node: " << why << std::endl; }) {
     limits_ = protocol::limits_for(desc_);
+    for (const std::string& w : desc_.warnings) log_ << "precompute_node: warning: " << w << std::endl;
     if (!o.shm.empty() && protocol::ShmRing::remove_abandoned(o.shm))
       log_ << "precompute_node: removed the ring " << o.shm << " that a stopped precompute node left" << std::endl;
     log_ << "precompute_node: listening on " << o.listen << (o.shm.empty() ? "" : ", frames into shared memory " + o.shm)

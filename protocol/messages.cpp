@@ -584,6 +584,10 @@ struct Fnv1a {
     u64(s.size());
     bytes(s.data(), s.size());
   }
+  void vec2s(const std::vector<glm::vec2>& v) {
+    u64(v.size());
+    for (const glm::vec2& e : v) f32(e.x), f32(e.y);
+  }
   void vec3s(const std::vector<glm::vec3>& v) {
     u64(v.size());
     bytes(v.data(), v.size() * sizeof(glm::vec3));
@@ -835,6 +839,9 @@ std::uint64_t scene_hash(const SceneDesc& s) {
     h.vec3s(o.mesh.normals);
     h.u32s(o.mesh.indices);
     h.u32s(o.mesh.materials);
+    h.vec2s(o.mesh.uv0);
+    h.vec2s(o.mesh.uv1);
+    h.vec3s(o.mesh.colors);
   }
   h.u64(s.materials.size());
   for (const Material& m : s.materials) {
@@ -846,6 +853,13 @@ std::uint64_t scene_hash(const SceneDesc& s) {
     h.vec3(m.transmission);
     h.f32(m.ior);
     h.vec3(m.emission);
+    h.f32(m.metallic);
+    for (const TextureRef* t : {&m.base_color_texture, &m.emissive_texture, &m.occlusion_texture}) {
+      h.u32(static_cast<std::uint32_t>(t->image));
+      h.u32(static_cast<std::uint32_t>(t->texcoord));
+      h.u32(static_cast<std::uint32_t>(t->wrap_s) | static_cast<std::uint32_t>(t->wrap_t) << 8);
+      h.f32(t->offset.x), h.f32(t->offset.y), h.f32(t->scale.x), h.f32(t->scale.y), h.f32(t->rotation);
+    }
   }
   h.u64(s.lights.size());
   for (const Light& l : s.lights) {
@@ -868,6 +882,14 @@ std::uint64_t scene_hash(const SceneDesc& s) {
   if (s.sky) {
     h.vec3(s.sky->zenith);
     h.vec3(s.sky->up);
+  }
+  // Textures: each one's colour space, size and texels (its mip levels follow from them).
+  h.u64(s.textures.size());
+  for (const auto& t : s.textures) {
+    h.u32(t->srgb ? 1u : 0u);
+    h.u32(static_cast<std::uint32_t>(t->levels[0].width));
+    h.u32(static_cast<std::uint32_t>(t->levels[0].height));
+    h.bytes(t->levels[0].rgba.data(), t->levels[0].rgba.size());
   }
   return h.h;
 }

@@ -142,7 +142,8 @@ TEST(CliScript, GBufferAndDebugOutputs) {
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto names = exr_channel_names(dir.file("g.exr"));
   for (const char* want : {"R", "G", "B", "P.X", "P.Y", "P.Z", "Z", "N.X", "N.Y", "N.Z", "objectId", "materialId",
-                           "reflection.P.X", "reflection.Z", "reflection.N.Z", "reflection.objectId"})
+                           "reflection.P.X", "reflection.Z", "reflection.N.Z", "reflection.objectId", "uv.U", "uv.V",
+                           "albedo.R", "albedo.G", "albedo.B"})
     EXPECT_NE(std::find(names.begin(), names.end(), want), names.end()) << want;
   EXPECT_EQ(read_png(dir.file("d.png")).width, 64);
 }

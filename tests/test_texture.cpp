@@ -1,0 +1,286 @@
+// Textures: decoding, sRGB, wrap modes, KHR_texture_transform, mip levels, texels landing
+// where the texture coordinates say, and files that carry them (glTF and OBJ/MTL).
+#include <cmath>
+#include <cstring>
+#include <numbers>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "camera.h"
+#include "error.h"
+#include "image.h"
+#include "scene.h"
+#include "scene_builders.h"
+#include "scene_io.h"
+#include "test_util.h"
+#include "texture.h"
+#include "tracer.h"
+
+namespace splitray {
+namespace {
+
+using json = nlohmann::json;
+
+// `n` texels in a row, linear (not sRGB), each one grey level.
+std::shared_ptr<const TextureImage> row_texture(std::initializer_list<std::uint8_t> greys, bool srgb = false) {
+  return make_texture(static_cast<int>(greys.size()), 1, 1, {greys.begin(), greys.size()}, "row", srgb);
+}
+
+float grey_at(const TextureImage& t, const TextureRef& ref, float u, float v = 0.5f) {
+  return sample_texture(t, ref, {u, v}, 0.0f).r;
+}
+
+TEST(Texture, SrgbDecodesAsTheStandardSays) {
+  EXPECT_EQ(srgb_to_linear(0), 0.0f);
+  EXPECT_FLOAT_EQ(srgb_to_linear(255), 1.0f);
+  EXPECT_NEAR(srgb_to_linear(188), 0.50289f, 1e-4f);  // sRGB 188 is about half the light
+  EXPECT_NEAR(srgb_to_linear(10), 10.0f / 255.0f / 12.92f, 1e-6f);  // the linear toe
+  const auto t = row_texture({188}, true);
+  EXPECT_NEAR(grey_at(*t, {}, 0.5f), 0.50289f, 1e-4f);
+  EXPECT_NEAR(grey_at(*row_texture({188}, false), {}, 0.5f), 188.0f / 255.0f, 1e-6f);
+}
+
+TEST(Texture, WrapModesRepeatClampAndMirror) {
+  const auto t = row_texture({0, 85, 170, 255});
+  auto at = [&](Wrap w, float u) {
+    TextureRef r;
+    r.wrap_s = w;
+    return std::lround(grey_at(*t, r, u) * 255.0f);
+  };
+  // Texel centres at u = 0.125, 0.375, ...: one period on, and one before.
+  EXPECT_EQ(at(Wrap::Repeat, 1.125f), 0);
+  EXPECT_EQ(at(Wrap::Repeat, -0.125f), 255);
+  EXPECT_EQ(at(Wrap::Clamp, 1.125f), 255);
+  EXPECT_EQ(at(Wrap::Clamp, -0.625f), 0);
+  EXPECT_EQ(at(Wrap::Mirror, 1.125f), 255);  // the mirror image: texel 3 first
+  EXPECT_EQ(at(Wrap::Mirror, 1.375f), 170);
+  EXPECT_EQ(at(Wrap::Mirror, -0.125f), 0);
+  // Between two texel centres: the mean (bilinear).
+  EXPECT_EQ(at(Wrap::Clamp, 0.25f), 43);
+}
+
+TEST(Texture, TransformOffsetRotationScale) {
+  TextureRef r;
+  r.offset = {0.5f, 0.0f};
+  r.scale = {2.0f, 3.0f};
+  r.rotation = std::numbers::pi_v<float> / 2.0f;
+  // KHR_texture_transform: T * R * S; R turns (x, y) into (x cos + y sin, -x sin + y cos).
+  const glm::vec2 got = transform_uv(r, {1.0f, 1.0f});
+  EXPECT_NEAR(got.x, 0.5f + 3.0f, 1e-5f);
+  EXPECT_NEAR(got.y, -2.0f, 1e-5f);
+  EXPECT_EQ(transform_uv(TextureRef{}, {0.25f, 0.75f}), glm::vec2(0.25f, 0.75f));
+}
+
+TEST(Texture, MipLevelsAverageInLinearLight) {
+  // Black and white texels, sRGB: a level down is half the light, which sRGB writes as 188.
+  const std::uint8_t bw[] = {0, 255, 255, 0};
+  const auto t = make_texture(2, 2, 1, bw, "bw", true);
+  ASSERT_EQ(t->levels.size(), 2u);
+  EXPECT_EQ(t->levels[1].rgba[0], 188);
+  EXPECT_NEAR(sample_texture(*t, {}, {0.5f, 0.5f}, 2.0f).r, 0.5f, 0.01f);  // footprint 2 texels: level 1
+  EXPECT_NEAR(sample_texture(*t, {}, {0.25f, 0.25f}, 0.5f).r, 0.0f, 1e-6f);  // level 0, a texel centre
+}
+
+TEST(Texture, BrokenImagesAreRefusedInOneLine) {
+  const std::uint8_t junk[] = {0x89, 'P', 'N', 'G', 0, 1, 2, 3};
+  try {
+    decode_texture(junk, "junk.png", true);
+    ADD_FAILURE() << "decoded junk";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("junk.png"), std::string::npos) << e.what();
+  }
+}
+
+// A unit quad facing +Z that fills a 45-degree camera's view exactly, uv (0, 0) at its upper
+// left; its material emits the texture (no light), so each pixel shows the texel.
+SceneDesc texture_card(std::shared_ptr<const TextureImage> tex, TextureRef ref) {
+  SceneDesc s;
+  Material m{.name = "card", .diffuse = glm::vec3(0.0f), .emission = glm::vec3(1.0f)};
+  ref.image = 0;
+  m.emissive_texture = ref;
+  s.textures.push_back(std::move(tex));
+  const MaterialId id = s.add_material(m);
+  Mesh mesh;
+  mesh.positions = {{-1, 1, 0}, {1, 1, 0}, {1, -1, 0}, {-1, -1, 0}};
+  mesh.uv0 = {{0, 0}, {1, 0}, {1, 1}, {0, 1}};
+  mesh.indices = {0, 3, 2, 0, 2, 1};
+  mesh.materials = {id, id};
+  add_object(s, "card", std::move(mesh));
+  s.camera = {.eye = {0, 0, 1.0f / std::tan(glm::radians(22.5f))}, .target = {0, 0, 0}, .up = {0, 1, 0}, .fov_deg = 45};
+  s.ambient = glm::vec3(0.0f);
+  return s;
+}
+
+// An 8x8 checker: red where (x + y) is even, blue elsewhere.
+std::shared_ptr<const TextureImage> checker(int n) {
+  std::vector<std::uint8_t> rgb;
+  for (int y = 0; y < n; ++y)
+    for (int x = 0; x < n; ++x) {
+      const bool red = (x + y) % 2 == 0;
+      rgb.insert(rgb.end(), {static_cast<std::uint8_t>(red ? 255 : 0), 0, static_cast<std::uint8_t>(red ? 0 : 255)});
+    }
+  return make_texture(n, n, 3, rgb, "checker", true);
+}
+
+// Mostly the one texel: bilinear filtering takes a share of the neighbours near an edge.
+bool reddish(const glm::vec3& c) { return c.r > c.b + 0.4f; }
+bool bluish(const glm::vec3& c) { return c.b > c.r + 0.4f; }
+
+TEST(Texture, TexelsLandWhereTheCoordinatesSay) {
+  constexpr int kSize = 64, kCell = kSize / 8;
+  Scene scene(texture_card(checker(8), {}));
+  const Image img = Tracer(scene, 0).render(scene.camera(), kSize, kSize);
+  // The middle of each texel's 8x8 pixels shows that texel (the border pixels blend).
+  for (int ty = 0; ty < 8; ++ty)
+    for (int tx = 0; tx < 8; ++tx) {
+      const glm::vec3 c = img.at(tx * kCell + kCell / 2, ty * kCell + kCell / 2);
+      EXPECT_TRUE((tx + ty) % 2 == 0 ? reddish(c) : bluish(c)) << "texel " << tx << "," << ty;
+    }
+
+  // Offset by one texel and scaled by two: pixel texel (x, y) shows texel (2x + 1, 2y) mod 8.
+  TextureRef moved;
+  moved.offset = {0.125f, 0.0f};
+  moved.scale = {2.0f, 2.0f};
+  Scene shifted(texture_card(checker(8), moved));
+  const Image img2 = Tracer(shifted, 0).render(shifted.camera(), kSize, kSize);
+  for (int py : {5, 21, 37, 53})
+    for (int px : {5, 21, 37, 53}) {
+      const float u = (px + 0.5f) / kSize, v = (py + 0.5f) / kSize;
+      const int tx = static_cast<int>(std::floor((0.125f + 2.0f * u) * 8.0f)) % 8;
+      const int ty = static_cast<int>(std::floor(2.0f * v * 8.0f)) % 8;
+      const glm::vec3 c = img2.at(px, py);
+      EXPECT_TRUE((tx + ty) % 2 == 0 ? reddish(c) : bluish(c)) << "pixel " << px << "," << py;
+    }
+}
+
+TEST(Texture, FarAwayTheMipLevelsTakeTheMean) {
+  // Seen from far, a 256-texel checker covers a few pixels: the mean of red and blue.
+  constexpr int kSize = 16;
+  SceneDesc desc = texture_card(checker(256), {});
+  Scene scene(desc);
+  const Image img = Tracer(scene, 0).render(scene.camera(), kSize, kSize);
+  const glm::vec3 c = img.at(8, 8);
+  EXPECT_NEAR(c.r, 0.5f, 0.05f);
+  EXPECT_NEAR(c.b, 0.5f, 0.05f);
+}
+
+// --------------------------------------------------------------------------------------
+// Files
+
+// A square of TEXCOORD_0 with a base colour texture `image` (a uri), sampler and transform.
+json textured_gltf(const std::string& image_uri, const json& sampler, const json& transform) {
+  const float pos[] = {-1, 1, 0, 1, 1, 0, 1, -1, 0, -1, -1, 0};
+  const float uv[] = {0, 0, 1, 0, 1, 1, 0, 1};
+  const std::uint16_t ind[] = {0, 3, 2, 0, 2, 1};
+  std::vector<unsigned char> bin(sizeof pos + sizeof uv + sizeof ind);
+  std::memcpy(bin.data(), pos, sizeof pos);
+  std::memcpy(bin.data() + sizeof pos, uv, sizeof uv);
+  std::memcpy(bin.data() + sizeof pos + sizeof uv, ind, sizeof ind);
+  json info = {{"index", 0}};
+  if (!transform.is_null()) info["extensions"] = {{"KHR_texture_transform", transform}};
+  json doc = {
+      {"asset", {{"version", "2.0"}}},
+      {"scene", 0},
+      {"scenes", json::array({{{"nodes", {0}}}})},
+      {"nodes", json::array({{{"name", "card"}, {"mesh", 0}}})},
+      {"meshes", json::array({{{"primitives", json::array({{{"attributes", {{"POSITION", 0}, {"TEXCOORD_0", 1}}},
+                                                              {"indices", 2},
+                                                              {"material", 0}}})}}})},
+      {"materials", json::array({{{"pbrMetallicRoughness", {{"baseColorTexture", info}, {"metallicFactor", 0}}}}})},
+      {"textures", json::array({{{"source", 0}, {"sampler", 0}}})},
+      {"samplers", json::array({sampler})},
+      {"images", json::array({{{"uri", image_uri}}})},
+      {"accessors", json::array({{{"bufferView", 0}, {"componentType", 5126}, {"count", 4}, {"type", "VEC3"}},
+                                 {{"bufferView", 1}, {"componentType", 5126}, {"count", 4}, {"type", "VEC2"}},
+                                 {{"bufferView", 2}, {"componentType", 5123}, {"count", 6}, {"type", "SCALAR"}}})},
+      {"bufferViews", json::array({{{"buffer", 0}, {"byteOffset", 0}, {"byteLength", sizeof pos}},
+                                   {{"buffer", 0}, {"byteOffset", sizeof pos}, {"byteLength", sizeof uv}},
+                                   {{"buffer", 0}, {"byteOffset", sizeof pos + sizeof uv}, {"byteLength", sizeof ind}}})},
+      {"buffers", json::array({{{"byteLength", bin.size()},
+                                {"uri", "data:application/octet-stream;base64,"}}})},
+  };
+  // Base64 of the buffer.
+  static const char* b64 = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string enc;
+  for (std::size_t i = 0; i < bin.size(); i += 3) {
+    const std::uint32_t n = (bin[i] << 16) | ((i + 1 < bin.size() ? bin[i + 1] : 0) << 8) |
+                            (i + 2 < bin.size() ? bin[i + 2] : 0);
+    enc += b64[(n >> 18) & 63];
+    enc += b64[(n >> 12) & 63];
+    enc += i + 1 < bin.size() ? b64[(n >> 6) & 63] : '=';
+    enc += i + 2 < bin.size() ? b64[n & 63] : '=';
+  }
+  doc["buffers"][0]["uri"] = doc["buffers"][0]["uri"].get<std::string>() + enc;
+  return doc;
+}
+
+void write_checker_png(const std::string& path) {
+  Image8 png{8, 8, {}};
+  for (int y = 0; y < 8; ++y)
+    for (int x = 0; x < 8; ++x) {
+      const bool red = (x + y) % 2 == 0;
+      png.rgb.insert(png.rgb.end(), {static_cast<std::uint8_t>(red ? 255 : 0), 0, static_cast<std::uint8_t>(red ? 0 : 255)});
+    }
+  write_png(path, png);
+}
+
+TEST(TextureFiles, GltfTexturesSamplersAndTransformsAreRead) {
+  test::TempDir dir;
+  write_checker_png(dir.file("checker.png"));
+  const json sampler = {{"wrapS", 33071}, {"wrapT", 33648}};  // clamp, mirrored repeat
+  const json transform = {{"offset", {0.25, 0.5}}, {"scale", {2, 3}}, {"rotation", 0.5}};
+  test::write_text(dir.file("card.gltf"), textured_gltf("checker.png", sampler, transform).dump());
+  const SceneDesc s = load_scene_file(dir.file("card.gltf"));
+  EXPECT_TRUE(s.warnings.empty());
+  ASSERT_EQ(s.textures.size(), 1u);
+  EXPECT_EQ(s.textures[0]->levels[0].width, 8);
+  EXPECT_TRUE(s.textures[0]->srgb);
+  const TextureRef& r = s.materials.at(0).base_color_texture;
+  ASSERT_TRUE(r.present());
+  EXPECT_EQ(r.wrap_s, Wrap::Clamp);
+  EXPECT_EQ(r.wrap_t, Wrap::Mirror);
+  EXPECT_EQ(r.offset, glm::vec2(0.25f, 0.5f));
+  EXPECT_EQ(r.scale, glm::vec2(2.0f, 3.0f));
+  EXPECT_FLOAT_EQ(r.rotation, 0.5f);
+  ASSERT_EQ(s.objects.at(0).mesh.uv0.size(), 4u);
+  EXPECT_EQ(s.objects[0].mesh.uv0[2], glm::vec2(1.0f, 1.0f));
+}
+
+TEST(TextureFiles, AMissingOrBrokenImageIsAWarningNotAFailure) {
+  test::TempDir dir;
+  test::write_text(dir.file("broken.png"), "\x89PNG\r\n\x1a\n truncated");
+  for (const char* uri : {"missing.png", "broken.png"}) {
+    test::write_text(dir.file("card.gltf"), textured_gltf(uri, json::object(), nullptr).dump());
+    const SceneDesc s = load_scene_file(dir.file("card.gltf"));
+    EXPECT_FALSE(s.materials.at(0).base_color_texture.present()) << uri;
+    ASSERT_EQ(s.warnings.size(), 1u) << uri;
+    EXPECT_NE(s.warnings[0].find("material 0"), std::string::npos) << s.warnings[0];
+    EXPECT_NE(s.warnings[0].find("factor alone"), std::string::npos) << s.warnings[0];
+    EXPECT_EQ(s.warnings[0].find('\n'), std::string::npos);
+  }
+}
+
+TEST(TextureFiles, ObjMapKdWithWindowsSeparatorsAndVertexColours) {
+  test::TempDir dir;
+  write_checker_png(dir.file("checker.png"));
+  test::write_text(dir.file("card.mtl"), "newmtl card\nKd 1 1 1\nmap_Kd .\\checker.png\nnewmtl lost\nmap_Kd none.png\n");
+  test::write_text(dir.file("card.obj"),
+                   "mtllib card.mtl\nv -1 -1 0 1 0 0\nv 1 -1 0 0 1 0\nv 1 1 0 0 0 1\nv -1 1 0 1 1 1\n"
+                   "vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nusemtl card\nf 1/1 2/2 3/3 4/4\n"
+                   "o other\nusemtl lost\nf 1/1 2/2 3/3\n");
+  const SceneDesc s = load_scene_file(dir.file("card.obj"));
+  ASSERT_EQ(s.textures.size(), 1u);
+  EXPECT_TRUE(s.materials.at(0).base_color_texture.present());
+  ASSERT_EQ(s.warnings.size(), 1u);
+  EXPECT_NE(s.warnings[0].find("material 'lost'"), std::string::npos) << s.warnings[0];
+  const Mesh& m = s.objects.at(0).mesh;
+  ASSERT_EQ(m.uv0.size(), m.positions.size());
+  // OBJ's v = 0 is the image's bottom row: splitray's v = 1.
+  EXPECT_EQ(m.uv0[0], glm::vec2(0.0f, 1.0f));
+  ASSERT_EQ(m.colors.size(), m.positions.size());
+  EXPECT_EQ(m.colors[0], glm::vec3(1, 0, 0));
+}
+
+}  // namespace
+}  // namespace splitray
