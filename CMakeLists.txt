@@ -33,6 +33,8 @@ find_package(PNG REQUIRED)
 find_package(TinyGLTF REQUIRED)
 find_package(tinyobjloader REQUIRED)
 find_package(nlohmann_json REQUIRED)
+# Draco decodes KHR_draco_mesh_compression meshes (Debian's libdraco-dev).
+find_package(draco REQUIRED)
 # stb_image decodes textures (Debian's libstb-dev, through pkg-config).
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(stb REQUIRED IMPORTED_TARGET stb)

@@ -16,11 +16,12 @@
 namespace {
 
 const char* kUsage = R"(usage: frame_bench [--scene PATH|demo] [--object NAME] [--size WxH] [--depth D]
-                   [--frames N] [--r-triangles T]
+                   [--frames N] [--r-triangles T] [--textured]
 The split path (precompute R once, then per frame: move O a little, trace O, update R's
 stored rays, composite) against a full trace of the same frame. Prints one JSON object
 with medians over the frames. --r-triangles T uses the demo with its glass ball
-tessellated to about T triangles (a heavy R). Defaults: demo, door, 1280x720, D=1, 10.
+tessellated to about T triangles (a heavy R); --textured gives the demo's floor, body and
+door a checker texture (base colour and emission) and vertex colours. Defaults: demo, door, 1280x720, D=1, 10.
 )";
 
 std::string rays_json(const splitray::RayCounts& c) {
@@ -38,12 +39,15 @@ int main(int argc, char** argv) {
   using namespace splitray::bench;
   std::string object = "door";
   int r_triangles = 0;
+  bool textured = false;
   try {
     const Options opt = parse_options(argc, argv, {.frames = 10}, [&](const std::string& a, const auto& next) {
       if (a == "--object")
         object = next();
       else if (a == "--r-triangles")
         r_triangles = std::stoi(next());
+      else if (a == "--textured")
+        textured = true;
       else
         return false;
       return true;
@@ -55,7 +59,10 @@ int main(int argc, char** argv) {
     const std::string& scene_name = opt.scene;
     const int width = opt.width, height = opt.height, depth = opt.depth, frames = opt.frames;
 
-    Scene scene(r_triangles > 0 ? demo_scene_heavy(r_triangles) : load_scene(scene_name));
+    SceneDesc desc = r_triangles > 0 ? demo_scene_heavy(r_triangles) : load_scene(scene_name);
+    // The demo's floor and car paint textured: what textures cost.
+    if (textured) add_checker_textures(desc, {"floor", "body", "door"});
+    Scene scene(std::move(desc));
     const std::vector<ObjectId> o = scene.desc().resolve(object);
     std::size_t triangles = 0, o_triangles = 0;
     for (ObjectId id = 0; id < scene.object_count(); ++id) triangles += scene.object(id).mesh.triangle_count();
@@ -106,7 +113,8 @@ int main(int argc, char** argv) {
 
     const double full_median = median(full_ms), interact_median = median(interact_ms);
     std::printf(
-        "{\n  \"benchmark\": \"frame_bench\",\n  \"scene\": \"%s\",\n  \"object\": \"%s\",\n  \"width\": %d,\n"
+        "{\n  \"benchmark\": \"frame_bench\",\n  \"scene\": \"%s\",\n  \"textured\": %s,\n  \"object\": \"%s\",\n"
+        "  \"width\": %d,\n"
         "  \"height\": %d,\n  \"depth\": %d,\n  \"frames\": %d,\n  \"triangles\": %zu,\n  \"o_triangles\": %zu,\n"
         "  \"full_ms\": %.3f,\n  \"precompute_ms\": %.3f,\n  \"interact_ms\": %.3f,\n  \"speedup\": %.2f,\n"
         "  \"interact_hz\": %.1f,\n  \"precompute_over_full\": %.3f,\n  \"o_coverage\": %.4f,\n"
@@ -114,7 +122,7 @@ int main(int argc, char** argv) {
         "  \"rays_full\": %s,\n  \"rays_precompute\": %s,\n  \"rays_split_o_tests\": %s,\n"
         "  \"rays_split_retraced\": %s,\n  \"split_rebuilt_hits\": %llu,\n  \"split_updated_pixels\": %llu,\n"
         "  \"split_tested_pixels\": %llu,\n  \"split_tiles_tested\": %llu,\n  \"tiles\": %zu\n}\n",
-        r_triangles > 0 ? "demo-heavy" : scene_name.c_str(), object.c_str(), width, height, depth, frames, triangles,
+        r_triangles > 0 ? "demo-heavy" : scene_name.c_str(), textured ? "true" : "false", object.c_str(), width, height, depth, frames, triangles,
         o_triangles, full_median, median(precompute_ms), interact_median, full_median / interact_median,
         1000.0 / interact_median, median(precompute_ms) / full_median, median(coverage), max_diff,
         g->bytes_per_pixel(), rays_json(full_rays).c_str(), rays_json(precompute_rays).c_str(),

@@ -2,6 +2,7 @@
 add_library(splitray_core
   camera.cpp
   error.cpp
+  gltf_draco.cpp
   gltf_loader.cpp
   gltf_writer.cpp
   image.cpp
@@ -25,4 +26,7 @@ target_include_directories(splitray_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(splitray_core
   PUBLIC glm::glm TBB::tbb embree
   PRIVATE OpenEXR::OpenEXR PNG::PNG PkgConfig::stb TinyGLTF::TinyGLTF tinyobjloader::tinyobjloader
-          nlohmann_json::nlohmann_json)
+          nlohmann_json::nlohmann_json
+          # After tinygltf: Debian's libdraco.so exports a tinygltf of its own (another
+          # version), which must not take the place of libtinygltf's symbols.
+          draco::draco)

@@ -30,6 +30,7 @@
 #include <vector>
 
 #include "error.h"
+#include "gltf_draco.h"
 #include "scene_desc.h"
 #include "scene_io.h"
 
@@ -361,9 +362,10 @@ class JsonChecker {
   const json& doc_;
 };
 
-const char* const kSupportedRequired[] = {"KHR_lights_punctual",    "KHR_materials_transmission",
-                                          "KHR_materials_ior",      "KHR_materials_emissive_strength",
-                                          "KHR_materials_specular", "KHR_texture_transform"};
+const char* const kSupportedRequired[] = {"KHR_draco_mesh_compression", "KHR_lights_punctual",
+                                          "KHR_materials_transmission", "KHR_materials_ior",
+                                          "KHR_materials_emissive_strength", "KHR_materials_specular",
+                                          "KHR_texture_transform"};
 
 // ---------------------------------------------------------------------------------------
 // Reading the file.
@@ -687,6 +689,36 @@ std::vector<std::uint32_t> read_indices(const tinygltf::Model& model, int a) {
   return out;
 }
 
+const tinygltf::Value* draco_extension(const tinygltf::Primitive& prim) {
+  const auto it = prim.extensions.find("KHR_draco_mesh_compression");
+  return it == prim.extensions.end() ? nullptr : &it->second;
+}
+
+// The primitive's KHR_draco_mesh_compression data: its buffer view's bytes, decoded.
+DracoPrimitive decode_draco(const tinygltf::Model& model, const tinygltf::Value& ext, const std::string& what) {
+  const std::string ewhat = what + ": KHR_draco_mesh_compression";
+  if (!ext.IsObject() || !ext.Has("bufferView") || !ext.Get("bufferView").IsInt() || !ext.Has("attributes") ||
+      !ext.Get("attributes").IsObject())
+    throw Error(ewhat + " needs a 'bufferView' index and an 'attributes' object");
+  const int bvi = ext.Get("bufferView").GetNumberAsInt();
+  if (bvi < 0 || static_cast<std::size_t>(bvi) >= model.bufferViews.size())
+    throw Error(ewhat + ": buffer view " + std::to_string(bvi) + " does not exist");
+  const tinygltf::BufferView& bv = model.bufferViews[bvi];
+  if (bv.buffer < 0 || static_cast<std::size_t>(bv.buffer) >= model.buffers.size())
+    throw Error(ewhat + ": buffer " + std::to_string(bv.buffer) + " does not exist");
+  const tinygltf::Buffer& buf = model.buffers[bv.buffer];
+  if (bv.byteOffset > buf.data.size() || bv.byteLength > buf.data.size() - bv.byteOffset)
+    throw Error(ewhat + ": buffer view " + std::to_string(bvi) + " reaches past the end of its buffer");
+  std::map<std::string, int> ids;
+  const tinygltf::Value& attrs = ext.Get("attributes");
+  for (const std::string& name : attrs.Keys()) {
+    const tinygltf::Value& id = attrs.Get(name);
+    if (!id.IsInt() || id.GetNumberAsInt() < 0) throw Error(ewhat + ": attribute " + name + " must be an id");
+    ids[name] = id.GetNumberAsInt();
+  }
+  return decode_draco_mesh({buf.data.data() + bv.byteOffset, bv.byteLength}, ids, ewhat);
+}
+
 class Converter {
  public:
   Converter(const tinygltf::Model& model, const ImageBytes& images, const std::string& path)
@@ -936,7 +968,31 @@ class Converter {
       auto key = std::make_tuple(pos_acc, nrm_acc, uv0_acc, uv1_acc, col_acc);
       auto found = vertex_sets.find(key);
       std::uint32_t base, count;
-      if (found != vertex_sets.end()) {
+      std::vector<std::uint32_t> ind;
+      bool have_indices = false;
+      if (const tinygltf::Value* draco = draco_extension(prim)) {
+        // Compressed: the vertices and indices come from the Draco data, not the accessors.
+        DracoPrimitive d = decode_draco(m_, *draco, what);
+        if (mesh.positions.size() + d.positions.size() > std::numeric_limits<std::uint32_t>::max())
+          throw Error(what + ": too many vertices");
+        base = static_cast<std::uint32_t>(mesh.positions.size());
+        count = static_cast<std::uint32_t>(d.positions.size());
+        if (with_normals && d.normals.empty()) throw Error(what + ": the Draco data has no NORMAL");
+        mesh.positions.insert(mesh.positions.end(), d.positions.begin(), d.positions.end());
+        if (with_normals) mesh.normals.insert(mesh.normals.end(), d.normals.begin(), d.normals.end());
+        auto add = [&](bool with, auto& from, auto& to, auto fill) {
+          if (!with) return;
+          if (from.empty()) from.assign(d.positions.size(), fill);
+          to.insert(to.end(), from.begin(), from.end());
+        };
+        add(with_uv0, d.uv0, mesh.uv0, glm::vec2(0.0f));
+        add(with_uv1, d.uv1, mesh.uv1, glm::vec2(0.0f));
+        add(with_colors, d.colors, mesh.colors, glm::vec3(1.0f));
+        ind = std::move(d.indices);
+        have_indices = true;
+        for (std::uint32_t i : ind)
+          if (i >= count) throw Error(what + ": Draco vertex index " + std::to_string(i) + " out of range");
+      } else if (found != vertex_sets.end()) {
         std::tie(base, count) = found->second;
       } else {
         std::vector<glm::vec3> pos = read_vec3(m_, pos_acc, "POSITION");
@@ -979,8 +1035,8 @@ class Converter {
         vertex_sets.emplace(key, std::make_pair(base, count));
       }
 
-      std::vector<std::uint32_t> ind;
-      if (prim.indices >= 0) {
+      if (have_indices) {
+      } else if (prim.indices >= 0) {
         ind = read_indices(m_, prim.indices);
         for (std::uint32_t i : ind)
           if (i >= count)
@@ -1236,12 +1292,67 @@ class Converter {
   int scene_index_ = -1;
 };
 
+// Draco-compressed primitives' accessors have no buffer view (their data is in the Draco
+// stream), which tinygltf, built without Draco, refuses. Each such accessor is pointed at
+// its primitive's Draco buffer view for tinygltf's sake; the loader reads the Draco data
+// for those primitives, never the accessors. Returns whether anything changed.
+bool point_draco_accessors(json& doc) {
+  bool changed = false;
+  const auto meshes = doc.find("meshes");
+  const auto accessors = doc.find("accessors");
+  if (meshes == doc.end() || accessors == doc.end() || !meshes->is_array() || !accessors->is_array()) return false;
+  for (json& mesh : *meshes) {
+    if (!mesh.is_object() || !mesh.contains("primitives")) continue;
+    for (json& prim : mesh["primitives"]) {
+      if (!prim.is_object() || !prim.contains("extensions")) continue;
+      const json& ext = prim["extensions"];
+      if (!ext.is_object() || !ext.contains("KHR_draco_mesh_compression")) continue;
+      const json& draco = ext["KHR_draco_mesh_compression"];
+      if (!draco.is_object() || !draco.contains("bufferView") || !draco["bufferView"].is_number_unsigned()) continue;
+      std::vector<json> refs;
+      if (prim.contains("attributes") && prim["attributes"].is_object())
+        for (const auto& [name, a] : prim["attributes"].items()) refs.push_back(a);
+      if (prim.contains("indices")) refs.push_back(prim["indices"]);
+      for (const json& r : refs) {
+        if (!r.is_number_unsigned() || r.get<std::size_t>() >= accessors->size()) continue;
+        json& acc = (*accessors)[r.get<std::size_t>()];
+        if (acc.is_object() && !acc.contains("bufferView")) {
+          acc["bufferView"] = draco["bufferView"];
+          changed = true;
+        }
+      }
+    }
+  }
+  return changed;
+}
+
+// A GLB with another JSON chunk, its binary chunk as it was.
+std::vector<unsigned char> with_json(const std::vector<unsigned char>& glb, std::string json_text) {
+  while (json_text.size() % 4) json_text.push_back(' ');
+  const std::uint32_t old_json = read_u32(glb.data() + 12);
+  const std::size_t rest = 20 + static_cast<std::size_t>(old_json);  // the chunks after the JSON one
+  std::vector<unsigned char> out(12);
+  std::memcpy(out.data(), glb.data(), 12);
+  auto put_u32 = [&](std::uint32_t v) {
+    unsigned char b[4];
+    std::memcpy(b, &v, 4);
+    out.insert(out.end(), b, b + 4);
+  };
+  put_u32(static_cast<std::uint32_t>(json_text.size()));
+  put_u32(0x4E4F534Au);
+  out.insert(out.end(), json_text.begin(), json_text.end());
+  if (rest < glb.size()) out.insert(out.end(), glb.begin() + static_cast<long>(rest), glb.end());
+  const std::uint32_t length = static_cast<std::uint32_t>(out.size());
+  std::memcpy(out.data() + 8, &length, 4);
+  return out;
+}
+
 SceneDesc load(const std::string& path) {
-  const std::vector<unsigned char> bytes = read_file(path);
+  std::vector<unsigned char> bytes = read_file(path);
   if (bytes.empty()) throw Error("file is empty");
   if (bytes.size() > std::numeric_limits<unsigned int>::max()) throw Error("file is too large");
   const bool binary = is_glb(bytes);
-  const std::string text = binary ? glb_json(bytes) : std::string(bytes.begin(), bytes.end());
+  std::string text = binary ? glb_json(bytes) : std::string(bytes.begin(), bytes.end());
 
   check_json_depth(text);
   json doc;
@@ -1258,6 +1369,10 @@ SceneDesc load(const std::string& path) {
           std::end(kSupportedRequired))
         throw Error("requires unsupported extension '" + name + "'");
     }
+  }
+  if (point_draco_accessors(doc)) {
+    text = doc.dump();
+    if (binary) bytes = with_json(bytes, text);
   }
 
   tinygltf::TinyGLTF loader;

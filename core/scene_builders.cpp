@@ -187,6 +187,31 @@ SceneDesc demo_scene_heavy(int triangles) {
   return demo_with_sphere(n);
 }
 
+void add_checker_textures(SceneDesc& s, const std::vector<std::string>& names, int texels) {
+  std::vector<std::uint8_t> rgb;
+  for (int y = 0; y < texels; ++y)
+    for (int x = 0; x < texels; ++x)
+      rgb.insert(rgb.end(), {static_cast<std::uint8_t>((x / 4 + y / 4) % 2 ? 230 : 40),
+                             static_cast<std::uint8_t>(255 * x / texels), static_cast<std::uint8_t>(255 * y / texels)});
+  const int image = static_cast<int>(s.textures.size());
+  s.textures.push_back(make_texture(texels, texels, 3, rgb, "checker", true));
+  for (const std::string& name : names)
+    for (ObjectId id : s.resolve(name)) {
+      Mesh& m = s.objects[id].mesh;
+      m.uv0.clear();
+      m.colors.clear();
+      for (const glm::vec3& p : m.positions) {
+        m.uv0.push_back({0.7f * p.x, 0.7f * p.z + 0.3f * p.y});
+        m.colors.push_back(glm::vec3(0.6f) + 0.4f * glm::abs(glm::sin(p)));
+      }
+      for (MaterialId mat : m.materials) {
+        s.materials[mat].base_color_texture.image = image;
+        s.materials[mat].emissive_texture = {.image = image, .wrap_s = Wrap::Mirror, .scale = {2.0f, 2.0f}};
+        s.materials[mat].emission = glm::max(s.materials[mat].emission, glm::vec3(0.02f));
+      }
+    }
+}
+
 bool is_builtin_scene(const std::string& name) { return name == "demo" || name == "stress"; }
 
 SceneDesc builtin_scene(const std::string& name) {

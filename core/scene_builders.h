@@ -3,6 +3,7 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include "scene_desc.h"
 #include "scene_look.h"
@@ -33,6 +34,11 @@ SceneDesc demo_scene_heavy(int triangles);
 // floor, a point and a directional light; O candidates "probe" (a box) and "ball" (a
 // sphere) start in front of the mirror.
 SceneDesc stress_scene();
+
+// Gives the named objects (and groups) a procedural checker texture of `texels` a side as
+// their base colour and emission, with planar texture coordinates from their positions
+// and vertex colours: the textured variant of a scene, for the tests and benchmarks.
+void add_checker_textures(SceneDesc& scene, const std::vector<std::string>& names, int texels = 64);
 
 // The built-in scene of a name ("demo"), or nullptr-equivalent: throws if unknown.
 // Built-in names: "demo", "stress".

@@ -14,10 +14,11 @@ packages=(
   libzmq3-dev cppzmq-dev
   liblz4-dev libzstd-dev
   libgtest-dev
-  libglfw3-dev libgl-dev libgl1-mesa-dri libimgui-dev libstb-dev
+  libglfw3-dev libgl-dev libgl1-mesa-dri libimgui-dev libstb-dev libdraco-dev
   xvfb xauth
   python3-flatbuffers python3-zmq
   iproute2
+  assimp-testmodels  # real glTF and OBJ files no one here wrote, for the tests of real files
 )
 
 missing=()

@@ -846,8 +846,20 @@ TEST(BrokenScene, GltfRecursiveNodes) {
 TEST(BrokenScene, GltfUnknownRequiredExtension) {
   TempDir dir;
   TriangleGltf g;
-  g.doc["extensionsRequired"] = {"KHR_lights_punctual", "KHR_draco_mesh_compression"};
-  expect_load_error(g.write(dir), "requires unsupported extension 'KHR_draco_mesh_compression'");
+  g.doc["extensionsRequired"] = {"KHR_lights_punctual", "EXT_meshopt_compression"};
+  expect_load_error(g.write(dir), "requires unsupported extension 'EXT_meshopt_compression'");
+}
+
+TEST(BrokenScene, GltfCorruptDracoData) {
+  TempDir dir;
+  TriangleGltf g;
+  g.doc["extensionsRequired"] = {"KHR_draco_mesh_compression"};
+  // The index view's bytes are no Draco stream.
+  g.doc["meshes"][0]["primitives"][0]["extensions"] = {
+      {"KHR_draco_mesh_compression", {{"bufferView", 1}, {"attributes", {{"POSITION", 0}}}}}};
+  expect_load_error(g.write(dir), "KHR_draco_mesh_compression: cannot decode");
+  g.doc["meshes"][0]["primitives"][0]["extensions"]["KHR_draco_mesh_compression"]["bufferView"] = 9;
+  expect_load_error(g.write(dir), "buffer view 9 does not exist");
 }
 
 TEST(BrokenScene, GltfBadMaterialIndex) {

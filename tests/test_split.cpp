@@ -118,24 +118,7 @@ TEST(Exactness, RigAndHeadlightOverTheSky) {
 // in the mirror; the filter width follows each ray's cone through the mirror too.
 TEST(Exactness, TexturedObjectOverATexturedFloorInAMirror) {
   SceneDesc desc = stress_scene();
-  std::vector<std::uint8_t> rgb;
-  for (int y = 0; y < 16; ++y)
-    for (int x = 0; x < 16; ++x)
-      rgb.insert(rgb.end(), {static_cast<std::uint8_t>((x + y) % 2 ? 230 : 20), static_cast<std::uint8_t>(8 * x),
-                             static_cast<std::uint8_t>(16 * y)});
-  desc.textures.push_back(make_texture(16, 16, 3, rgb, "checker", true));
-  for (const char* name : {"floor", "probe"}) {
-    Mesh& m = desc.objects[desc.resolve(name)[0]].mesh;
-    for (const glm::vec3& p : m.positions) {
-      m.uv0.push_back({0.7f * p.x, 0.7f * p.z + 0.3f * p.y});
-      m.colors.push_back(glm::vec3(0.6f) + 0.4f * glm::abs(glm::sin(p)));
-    }
-    for (MaterialId id : m.materials) {
-      desc.materials[id].base_color_texture.image = 0;
-      desc.materials[id].emissive_texture = {.image = 0, .wrap_s = Wrap::Mirror, .scale = {2.0f, 2.0f}};
-      desc.materials[id].emission = glm::vec3(0.05f);
-    }
-  }
+  add_checker_textures(desc, {"floor", "probe"}, 16);
   const Totals t = expect_exact(desc, {"probe"}, random_moves(11, 4, 0.8f), {1, 3});
   EXPECT_GT(t.updated, 0u);
 }
