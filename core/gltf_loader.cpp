@@ -737,6 +737,9 @@ class Converter {
       m.base_color_texture = texture_ref(gm.pbrMetallicRoughness.baseColorTexture, true, what);
       m.emissive_texture = texture_ref(gm.emissiveTexture, true, what);
       m.occlusion_texture = texture_ref(gm.occlusionTexture, false, what);
+      m.normal_texture = texture_ref(gm.normalTexture, false, what);
+      m.normal_scale = static_cast<float>(gm.normalTexture.scale);
+      if (!std::isfinite(m.normal_scale)) throw Error(what + ": normalTexture scale is NaN or infinite");
       scene_.materials.push_back(std::move(m));
     }
 

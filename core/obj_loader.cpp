@@ -216,35 +216,40 @@ SceneDesc load(const std::string& path) {
 
   SceneDesc scene;
   const std::filesystem::path folder = std::filesystem::path(path).parent_path();
-  std::map<std::string, int> decoded;  // map_Kd file -> scene texture, -1: failed
+  // A map of the MTL: the image beside the OBJ (backslashes, as Windows writes them, read
+  // as slashes), decoded once per file and colour space, with its -s, -o and -clamp.
+  std::map<std::pair<std::string, bool>, int> decoded;  // -> scene texture, -1: failed
+  auto texture_map = [&](const std::string& file_name, const tinyobj::texture_option_t& o, bool srgb,
+                         const std::string& material, const char* fallback) {
+    TextureRef ref;
+    if (file_name.empty()) return ref;
+    auto found = decoded.find({file_name, srgb});
+    if (found == decoded.end()) {
+      int slot = -1;
+      std::string name = file_name;
+      std::replace(name.begin(), name.end(), '\\', '/');
+      try {
+        scene.textures.push_back(decode_texture(read_image_file(folder / name), file_name, srgb));
+        slot = static_cast<int>(scene.textures.size()) - 1;
+      } catch (const Error& e) {
+        scene.warnings.push_back(path + ": material '" + material + "': " + e.what() + "; using " + fallback +
+                                 " alone");
+      }
+      found = decoded.emplace(std::make_pair(file_name, srgb), slot).first;
+    }
+    if (found->second < 0) return ref;
+    ref.image = found->second;
+    ref.scale = {static_cast<float>(o.scale[0]), static_cast<float>(o.scale[1])};
+    ref.offset = {static_cast<float>(o.origin_offset[0]), static_cast<float>(o.origin_offset[1])};
+    if (o.clamp) ref.wrap_s = ref.wrap_t = Wrap::Clamp;
+    return ref;
+  };
   for (const tinyobj::material_t& mt : reader.GetMaterials()) {
     Material mat = convert_material(mt);
-    if (!mt.diffuse_texname.empty()) {
-      // map_Kd: the diffuse colour's texture, sRGB, beside the OBJ (or where it says).
-      auto found = decoded.find(mt.diffuse_texname);
-      if (found == decoded.end()) {
-        int slot = -1;
-        // Files written on Windows name their textures with backslashes.
-        std::string name = mt.diffuse_texname;
-        std::replace(name.begin(), name.end(), '\\', '/');
-        const std::filesystem::path file = folder / name;
-        try {
-          scene.textures.push_back(decode_texture(read_image_file(file), mt.diffuse_texname, true));
-          slot = static_cast<int>(scene.textures.size()) - 1;
-        } catch (const Error& e) {
-          scene.warnings.push_back(path + ": material '" + mt.name + "': " + e.what() + "; using Kd alone");
-        }
-        found = decoded.emplace(mt.diffuse_texname, slot).first;
-      }
-      if (found->second >= 0) {
-        mat.base_color_texture.image = found->second;
-        // -s and -o of map_Kd: scale and offset of the coordinates.
-        const auto& o = mt.diffuse_texopt;
-        mat.base_color_texture.scale = {static_cast<float>(o.scale[0]), static_cast<float>(o.scale[1])};
-        mat.base_color_texture.offset = {static_cast<float>(o.origin_offset[0]), static_cast<float>(o.origin_offset[1])};
-        if (o.clamp) mat.base_color_texture.wrap_s = mat.base_color_texture.wrap_t = Wrap::Clamp;
-      }
-    }
+    mat.base_color_texture = texture_map(mt.diffuse_texname, mt.diffuse_texopt, true, mt.name, "Kd");
+    mat.emissive_texture = texture_map(mt.emissive_texname, mt.emissive_texopt, true, mt.name, "Ke");
+    // norm: a tangent-space normal map (bump, a height map, is not read).
+    mat.normal_texture = texture_map(mt.normal_texname, mt.normal_texopt, false, mt.name, "the mesh's normal");
     scene.materials.push_back(std::move(mat));
   }
   const std::size_t obj_materials = scene.materials.size();

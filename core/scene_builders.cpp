@@ -195,6 +195,16 @@ void add_checker_textures(SceneDesc& s, const std::vector<std::string>& names, i
                              static_cast<std::uint8_t>(255 * x / texels), static_cast<std::uint8_t>(255 * y / texels)});
   const int image = static_cast<int>(s.textures.size());
   s.textures.push_back(make_texture(texels, texels, 3, rgb, "checker", true));
+  // And a normal map of waves along u and v.
+  std::vector<std::uint8_t> waves;
+  for (int y = 0; y < texels; ++y)
+    for (int x = 0; x < texels; ++x) {
+      const float a = 0.5f * std::sin(0.7f * static_cast<float>(x)), b = 0.5f * std::cos(0.5f * static_cast<float>(y));
+      const glm::vec3 n = glm::normalize(glm::vec3(a, b, 1.0f));
+      for (int c = 0; c < 3; ++c) waves.push_back(static_cast<std::uint8_t>(std::lround((n[c] * 0.5f + 0.5f) * 255.0f)));
+    }
+  const int normals = static_cast<int>(s.textures.size());
+  s.textures.push_back(make_texture(texels, texels, 3, waves, "waves", false));
   for (const std::string& name : names)
     for (ObjectId id : s.resolve(name)) {
       Mesh& m = s.objects[id].mesh;
@@ -208,6 +218,7 @@ void add_checker_textures(SceneDesc& s, const std::vector<std::string>& names, i
         s.materials[mat].base_color_texture.image = image;
         s.materials[mat].emissive_texture = {.image = image, .wrap_s = Wrap::Mirror, .scale = {2.0f, 2.0f}};
         s.materials[mat].emission = glm::max(s.materials[mat].emission, glm::vec3(0.02f));
+        s.materials[mat].normal_texture.image = normals;
       }
     }
 }

@@ -36,8 +36,9 @@ SceneDesc demo_scene_heavy(int triangles);
 SceneDesc stress_scene();
 
 // Gives the named objects (and groups) a procedural checker texture of `texels` a side as
-// their base colour and emission, with planar texture coordinates from their positions
-// and vertex colours: the textured variant of a scene, for the tests and benchmarks.
+// their base colour and emission, a normal map of waves, planar texture coordinates from
+// their positions and vertex colours: the textured variant of a scene, for the tests and
+// benchmarks.
 void add_checker_textures(SceneDesc& scene, const std::vector<std::string>& names, int texels = 64);
 
 // The built-in scene of a name ("demo"), or nullptr-equivalent: throws if unknown.

@@ -56,6 +56,10 @@ struct Material {
   // emissive one multiplies emission; occlusion (its red channel) the ambient term.
   float metallic = 0.0f;
   TextureRef base_color_texture, emissive_texture, occlusion_texture;
+  // A tangent-space normal map (green up, as glTF), its x and y scaled by normal_scale;
+  // tangents from the triangle's texture coordinates.
+  TextureRef normal_texture;
+  float normal_scale = 1.0f;
 
   bool operator==(const Material&) const = default;
 };

@@ -1,6 +1,7 @@
 #include "shading.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 
 namespace splitray {
@@ -12,6 +13,44 @@ glm::vec3 background_radiance(const SceneDesc& scene, const glm::vec3& dir) {
   const float t = std::clamp(0.5f * (glm::dot(dir, scene.sky->up) + 1.0f), 0.0f, 1.0f);
   return scene.background + t * (scene.sky->zenith - scene.background);
 }
+
+namespace {
+
+// The texture a reference names, read at the hit with the filter width of its footprint.
+glm::vec4 read(const SceneDesc& desc, const TextureRef& ref, const SurfaceHit& hit) {
+  const TextureImage& img = *desc.textures[static_cast<std::size_t>(ref.image)];
+  const float texels = hit.footprint * hit.uv_scale[ref.texcoord] *
+                       std::sqrt(std::abs(ref.scale.x * ref.scale.y)) *
+                       static_cast<float>(std::max(img.levels[0].width, img.levels[0].height));
+  return sample_texture(img, ref, transform_uv(ref, hit.uv[ref.texcoord]), texels);
+}
+
+// The shading normal n bent by the material's normal map: tangent along +u of the
+// triangle's texture coordinates, bitangent n x tangent towards -v (the image's up, as
+// glTF's green-up maps say), flipped where the coordinates are mirrored.
+glm::vec3 normal_mapped(const Scene& scene, const Material& mat, const SurfaceHit& s, const Mesh& mesh,
+                        const std::array<std::uint32_t, 3>& v, const glm::vec3& e1, const glm::vec3& e2,
+                        const ObjectXform& xf, const glm::vec3& n) {
+  const std::vector<glm::vec2>& uv = mat.normal_texture.texcoord == 0 ? mesh.uv0 : mesh.uv1;
+  if (uv.empty()) return n;
+  const glm::vec2 d1 = uv[v[1]] - uv[v[0]], d2 = uv[v[2]] - uv[v[0]];
+  const float det = d1.x * d2.y - d1.y * d2.x;
+  if (!(std::abs(det) > 0.0f)) return n;
+  const glm::mat3 m(xf.to_world);
+  const glm::vec3 dpdu = m * ((d2.y * e1 - d1.y * e2) / det), dpdv = m * ((d1.x * e2 - d2.x * e1) / det);
+  glm::vec3 t = dpdu - glm::dot(dpdu, n) * n;
+  if (!(glm::dot(t, t) > 0.0f)) return n;
+  t = glm::normalize(t);
+  glm::vec3 b = glm::cross(n, t);
+  if (glm::dot(b, dpdv) > 0.0f) b = -b;
+  glm::vec3 tex = glm::vec3(read(scene.desc(), mat.normal_texture, s)) * 2.0f - 1.0f;
+  tex.x *= mat.normal_scale;
+  tex.y *= mat.normal_scale;
+  const glm::vec3 bent = tex.x * t + tex.y * b + tex.z * n;
+  return glm::dot(bent, bent) > 0.0f ? glm::normalize(bent) : n;
+}
+
+}  // namespace
 
 SurfaceHit surface_hit(const Scene& scene, const Ray& ray, const Hit& hit) {
   const ObjectDesc& obj = scene.object(hit.object);
@@ -52,6 +91,8 @@ SurfaceHit surface_hit(const Scene& scene, const Ray& ray, const Hit& hit) {
     }
   }
   if (!mesh.colors.empty()) s.color = w * mesh.colors[i0] + hit.u * mesh.colors[i1] + hit.v * mesh.colors[i2];
+  if (const Material& mat = scene.material(s.material); mat.normal_texture.present())
+    ns = normal_mapped(scene, mat, s, mesh, {i0, i1, i2}, e1, e2, xf, ns);
   s.entering = glm::dot(ray.dir, ng) < 0.0f;
   if (!s.entering) {
     ng = -ng;
@@ -71,19 +112,6 @@ float schlick(float cos_theta, float n1, float n2) {
   r0 *= r0;
   float m = 1.0f - cos_theta;
   return r0 + (1.0f - r0) * m * m * m * m * m;
-}
-
-}  // namespace
-
-namespace {
-
-// The texture a reference names, read at the hit with the filter width of its footprint.
-glm::vec4 read(const SceneDesc& desc, const TextureRef& ref, const SurfaceHit& hit) {
-  const TextureImage& img = *desc.textures[static_cast<std::size_t>(ref.image)];
-  const float texels = hit.footprint * hit.uv_scale[ref.texcoord] *
-                       std::sqrt(std::abs(ref.scale.x * ref.scale.y)) *
-                       static_cast<float>(std::max(img.levels[0].width, img.levels[0].height));
-  return sample_texture(img, ref, transform_uv(ref, hit.uv[ref.texcoord]), texels);
 }
 
 }  // namespace

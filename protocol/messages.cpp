@@ -854,7 +854,8 @@ std::uint64_t scene_hash(const SceneDesc& s) {
     h.f32(m.ior);
     h.vec3(m.emission);
     h.f32(m.metallic);
-    for (const TextureRef* t : {&m.base_color_texture, &m.emissive_texture, &m.occlusion_texture}) {
+    h.f32(m.normal_scale);
+    for (const TextureRef* t : {&m.base_color_texture, &m.emissive_texture, &m.occlusion_texture, &m.normal_texture}) {
       h.u32(static_cast<std::uint32_t>(t->image));
       h.u32(static_cast<std::uint32_t>(t->texcoord));
       h.u32(static_cast<std::uint32_t>(t->wrap_s) | static_cast<std::uint32_t>(t->wrap_t) << 8);

@@ -13,6 +13,7 @@
 #include "scene.h"
 #include "scene_builders.h"
 #include "scene_io.h"
+#include "shading.h"
 #include "test_util.h"
 #include "texture.h"
 #include "tracer.h"
@@ -152,6 +153,33 @@ TEST(Texture, TexelsLandWhereTheCoordinatesSay) {
       const glm::vec3 c = img2.at(px, py);
       EXPECT_TRUE((tx + ty) % 2 == 0 ? reddish(c) : bluish(c)) << "pixel " << px << "," << py;
     }
+}
+
+TEST(Texture, NormalMapsBendTheShadingNormalInTangentSpace) {
+  // The card's u runs along +X and its v down the image, along -Y: a map's +x bends the
+  // normal towards +X, its +y (green, up) towards +Y.
+  struct Case {
+    glm::vec3 tangent_space, world;
+  };
+  for (const Case c : {Case{{0.6f, 0.0f, 0.8f}, {0.6f, 0.0f, 0.8f}}, Case{{0.0f, 0.6f, 0.8f}, {0.0f, 0.6f, 0.8f}},
+                       Case{{0.0f, 0.0f, 1.0f}, {0.0f, 0.0f, 1.0f}}}) {
+    std::uint8_t texel[3];
+    for (int k = 0; k < 3; ++k) texel[k] = static_cast<std::uint8_t>(std::lround((c.tangent_space[k] * 0.5f + 0.5f) * 255.0f));
+    SceneDesc desc = texture_card(checker(8), {});
+    desc.textures.push_back(make_texture(1, 1, 3, texel, "normal", false));
+    desc.materials[0].normal_texture.image = 1;
+    Scene scene(desc);
+    Ray ray;
+    ray.org = {0.1f, 0.2f, 3.0f};
+    ray.dir = {0, 0, -1};
+    const auto hit = intersect(scene.all().handle(), ray);
+    ASSERT_TRUE(hit);
+    const SurfaceHit s = surface_hit(scene, ray, *hit);
+    EXPECT_NEAR(s.normal.x, c.world.x, 0.01f);
+    EXPECT_NEAR(s.normal.y, c.world.y, 0.01f);
+    EXPECT_NEAR(s.normal.z, c.world.z, 0.01f);
+    EXPECT_EQ(s.geom_normal, glm::vec3(0, 0, 1));
+  }
 }
 
 TEST(Texture, FarAwayTheMipLevelsTakeTheMean) {
