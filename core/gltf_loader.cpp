@@ -31,6 +31,7 @@
 
 #include "error.h"
 #include "gltf_draco.h"
+#include "pbr.h"
 #include "scene_desc.h"
 #include "scene_io.h"
 
@@ -510,14 +511,15 @@ Material convert_material(const tinygltf::Material& gm, std::size_t index) {
   if (gm.emissiveFactor.size() >= 3)
     emissive = {gm.emissiveFactor[0], gm.emissiveFactor[1], gm.emissiveFactor[2]};
 
-  const glm::dvec3 f0 = glm::mix(glm::dvec3(0.04), base, metal);
-  m.diffuse = to_float(base * (1.0 - metal) * (1.0 - t), what + " diffuse colour");
-  m.specular = to_float(f0 * (1.0 - rough), what + " specular colour");
-  const double r4 = rough * rough * rough * rough;
-  m.shininess = static_cast<float>(std::clamp(2.0 / std::max(r4, 1e-4) - 2.0, 1.0, 10000.0));
-  m.reflectance =
-      to_float(rough < 0.1 ? f0 * (1.0 - rough / 0.1) * metal : glm::dvec3(0.0), what + " reflectance");
-  m.transmission = to_float(t * base, what + " transmission");
+  const WhittedColours<double> w = whitted_from_pbr(base, metal, rough, t);
+  m.diffuse = to_float(w.diffuse, what + " diffuse colour");
+  m.specular = to_float(w.specular, what + " specular colour");
+  m.shininess = static_cast<float>(w.shininess);
+  m.reflectance = to_float(w.reflectance, what + " reflectance");
+  m.transmission = to_float(w.transmission, what + " transmission");
+  // Kept for a metallic-roughness texture, which changes m and r per hit.
+  m.pbr = PbrFactors{to_float(base, what + " base colour"), static_cast<float>(metal), static_cast<float>(rough),
+                     static_cast<float>(t)};
   m.ior = static_cast<float>(ior);
   if (!std::isfinite(m.ior)) throw Error(what + " ior is NaN or infinite");
   m.emission = to_float(emissive * strength, what + " emission");
@@ -526,6 +528,7 @@ Material convert_material(const tinygltf::Material& gm, std::size_t index) {
   if (const tinygltf::Value* s = splitray_extras(gm.extras, what)) {
     // Exact parameters: the textures' metal tint only where they say so too.
     m.metallic = 0.0f;
+    m.pbr.reset();
     for (const std::string& key : s->Keys()) {
       const tinygltf::Value& v = s->Get(key);
       const std::string vwhat = what + ": extras.splitray." + key;
@@ -738,6 +741,7 @@ class Converter {
       m.emissive_texture = texture_ref(gm.emissiveTexture, true, what);
       m.occlusion_texture = texture_ref(gm.occlusionTexture, false, what);
       m.normal_texture = texture_ref(gm.normalTexture, false, what);
+      if (m.pbr) m.metal_rough_texture = texture_ref(gm.pbrMetallicRoughness.metallicRoughnessTexture, false, what);
       m.normal_scale = static_cast<float>(gm.normalTexture.scale);
       if (!std::isfinite(m.normal_scale)) throw Error(what + ": normalTexture scale is NaN or infinite");
       scene_.materials.push_back(std::move(m));

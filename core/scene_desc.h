@@ -41,6 +41,13 @@ struct Bounds {
   Bounds transformed(const glm::mat4& m) const;
 };
 
+struct PbrFactors {
+  glm::vec3 base{1.0f};
+  float metallic = 0.0f, roughness = 1.0f, transmission = 0.0f;
+
+  bool operator==(const PbrFactors&) const = default;
+};
+
 // Whitted material. Colours are linear RGB. See docs/shading.md for the model.
 struct Material {
   std::string name;
@@ -60,6 +67,10 @@ struct Material {
   // tangents from the triangle's texture coordinates.
   TextureRef normal_texture;
   float normal_scale = 1.0f;
+  // glTF's factors, where the colours above came from them: a metallic-roughness texture
+  // (blue: metallic, green: roughness, times the factors) maps them anew at each hit.
+  std::optional<PbrFactors> pbr;
+  TextureRef metal_rough_texture;
 
   bool operator==(const Material&) const = default;
 };

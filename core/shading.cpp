@@ -1,5 +1,7 @@
 #include "shading.h"
 
+#include "pbr.h"
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -119,10 +121,21 @@ float schlick(float cos_theta, float n1, float n2) {
 Surface surface_of(const Scene& scene, const SurfaceHit& hit) {
   const Material& m = scene.material(hit.material);
   const SceneDesc& desc = scene.desc();
-  Surface f{m.diffuse, m.specular, m.reflectance, m.transmission, m.emission, 1.0f};
+  Surface f{m.diffuse, m.specular, m.reflectance, m.transmission, m.emission, m.shininess, 1.0f};
   glm::vec3 tint = hit.color;
   if (m.base_color_texture.present()) tint *= glm::vec3(read(desc, m.base_color_texture, hit));
-  if (tint != glm::vec3(1.0f)) {
+  if (m.metal_rough_texture.present() && m.pbr) {
+    // The glTF mapping anew, with this hit's metallic and roughness (and base colour).
+    const glm::vec4 mr = read(desc, m.metal_rough_texture, hit);
+    const WhittedColours<float> w =
+        whitted_from_pbr(m.pbr->base * tint, std::clamp(m.pbr->metallic * mr.b, 0.0f, 1.0f),
+                         std::clamp(m.pbr->roughness * mr.g, 0.0f, 1.0f), m.pbr->transmission);
+    f.diffuse = w.diffuse;
+    f.specular = w.specular;
+    f.reflectance = w.reflectance;
+    f.transmission = w.transmission;
+    f.shininess = w.shininess;
+  } else if (tint != glm::vec3(1.0f)) {
     f.diffuse *= tint;
     f.transmission *= tint;
     const glm::vec3 metal_tint = glm::mix(glm::vec3(1.0f), tint, m.metallic);
@@ -165,7 +178,7 @@ LocalShading shade_local(const Scene& scene, const SurfaceHit& hit, const glm::v
     if (has_weight(m.specular)) {
       glm::vec3 h = glm::normalize(to_light + v);
       float ndoth = glm::dot(n, h);
-      if (ndoth > 0.0f) term += m.specular * std::pow(ndoth, mat.shininess);
+      if (ndoth > 0.0f) term += m.specular * std::pow(ndoth, m.shininess);
     }
     term *= radiance;
     if (!has_weight(term)) continue;

@@ -51,6 +51,7 @@ struct LocalShading {
 // The material's colours at a hit, after its textures and vertex colour.
 struct Surface {
   glm::vec3 diffuse, specular, reflectance, transmission, emission;
+  float shininess;
   float occlusion;  // of the ambient term
 };
 Surface surface_of(const Scene& scene, const SurfaceHit& hit);

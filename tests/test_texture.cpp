@@ -182,6 +182,34 @@ TEST(Texture, NormalMapsBendTheShadingNormalInTangentSpace) {
   }
 }
 
+TEST(Texture, MetallicRoughnessTexturesMapTheFactorsAnewAtEachHit) {
+  // Factors metallic 1, roughness 1; the texel's blue scales metallic, its green roughness.
+  struct Case {
+    std::uint8_t green, blue;
+    float metal, rough;
+  };
+  const glm::vec3 base(0.8f, 0.2f, 0.1f);
+  for (const Case c : {Case{0, 0, 0.0f, 0.0f}, Case{0, 255, 1.0f, 0.0f}, Case{255, 255, 1.0f, 1.0f}}) {
+    SceneDesc desc = texture_card(checker(8), {});
+    const std::uint8_t texel[3] = {0, c.green, c.blue};
+    desc.textures.push_back(make_texture(1, 1, 3, texel, "mr", false));
+    Material& m = desc.materials[0];
+    m.pbr = PbrFactors{base, 1.0f, 1.0f, 0.0f};
+    m.metal_rough_texture.image = 1;
+    Scene scene(desc);
+    Ray ray;
+    ray.org = {0.1f, 0.2f, 3.0f};
+    ray.dir = {0, 0, -1};
+    const auto hit = intersect(scene.all().handle(), ray);
+    ASSERT_TRUE(hit);
+    const Surface f = surface_of(scene, surface_hit(scene, ray, *hit));
+    const glm::vec3 f0 = glm::mix(glm::vec3(0.04f), base, c.metal);
+    EXPECT_NEAR(glm::length(f.diffuse - base * (1.0f - c.metal)), 0.0f, 1e-5f);
+    EXPECT_NEAR(glm::length(f.specular - f0 * (1.0f - c.rough)), 0.0f, 1e-5f);
+    EXPECT_NEAR(glm::length(f.reflectance - (c.rough < 0.1f ? f0 * c.metal : glm::vec3(0.0f))), 0.0f, 1e-5f);
+  }
+}
+
 TEST(Texture, FarAwayTheMipLevelsTakeTheMean) {
   // Seen from far, a 256-texel checker covers a few pixels: the mean of red and blue.
   constexpr int kSize = 16;
