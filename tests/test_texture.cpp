@@ -155,6 +155,16 @@ TEST(Texture, TexelsLandWhereTheCoordinatesSay) {
     }
 }
 
+// The card's surface where a ray straight down -Z meets it.
+SurfaceHit card_hit(const Scene& scene) {
+  Ray ray;
+  ray.org = {0.1f, 0.2f, 3.0f};
+  ray.dir = {0, 0, -1};
+  const auto hit = intersect(scene.all().handle(), ray);
+  if (!hit) throw Error("the ray missed the card");
+  return surface_hit(scene, ray, *hit);
+}
+
 TEST(Texture, NormalMapsBendTheShadingNormalInTangentSpace) {
   // The card's u runs along +X and its v down the image, along -Y: a map's +x bends the
   // normal towards +X, its +y (green, up) towards +Y.
@@ -169,12 +179,7 @@ TEST(Texture, NormalMapsBendTheShadingNormalInTangentSpace) {
     desc.textures.push_back(make_texture(1, 1, 3, texel, "normal", false));
     desc.materials[0].normal_texture.image = 1;
     Scene scene(desc);
-    Ray ray;
-    ray.org = {0.1f, 0.2f, 3.0f};
-    ray.dir = {0, 0, -1};
-    const auto hit = intersect(scene.all().handle(), ray);
-    ASSERT_TRUE(hit);
-    const SurfaceHit s = surface_hit(scene, ray, *hit);
+    const SurfaceHit s = card_hit(scene);
     EXPECT_NEAR(s.normal.x, c.world.x, 0.01f);
     EXPECT_NEAR(s.normal.y, c.world.y, 0.01f);
     EXPECT_NEAR(s.normal.z, c.world.z, 0.01f);
@@ -197,12 +202,7 @@ TEST(Texture, MetallicRoughnessTexturesMapTheFactorsAnewAtEachHit) {
     m.pbr = PbrFactors{base, 1.0f, 1.0f, 0.0f};
     m.metal_rough_texture.image = 1;
     Scene scene(desc);
-    Ray ray;
-    ray.org = {0.1f, 0.2f, 3.0f};
-    ray.dir = {0, 0, -1};
-    const auto hit = intersect(scene.all().handle(), ray);
-    ASSERT_TRUE(hit);
-    const Surface f = surface_of(scene, surface_hit(scene, ray, *hit));
+    const Surface f = surface_of(scene, card_hit(scene));
     const glm::vec3 f0 = glm::mix(glm::vec3(0.04f), base, c.metal);
     EXPECT_NEAR(glm::length(f.diffuse - base * (1.0f - c.metal)), 0.0f, 1e-5f);
     EXPECT_NEAR(glm::length(f.specular - f0 * (1.0f - c.rough)), 0.0f, 1e-5f);
