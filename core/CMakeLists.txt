@@ -1,5 +1,6 @@
 # splitray_core: scenes, loaders, shading, the full tracer, images. No sockets, no windows.
 add_library(splitray_core
+  atomic_file.cpp
   camera.cpp
   error.cpp
   gltf_loader.cpp

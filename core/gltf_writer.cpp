@@ -16,11 +16,13 @@
 #include <iterator>
 #include <limits>
 #include <new>
+#include <sstream>
 #include <string>
 #include <tuple>
 #include <unordered_map>
 #include <vector>
 
+#include "atomic_file.h"
 #include "error.h"
 #include "scene_desc.h"
 #include "scene_io.h"
@@ -455,20 +457,34 @@ void write(const SceneDesc& scene, const std::string& path) {
   model.scenes.push_back(std::move(gscene));
   model.defaultScene = 0;
 
+  // Into memory (buffers embedded), then written whole: a full disk leaves no half file.
   tinygltf::TinyGLTF writer;
-  if (!writer.WriteGltfSceneToFile(&model, path, /*embedImages=*/true, /*embedBuffers=*/true,
-                                   /*prettyPrint=*/true,
-                                   /*writeBinary=*/false))
-    throw Error("cannot write file");
+  std::ostringstream text;
+  if (!writer.WriteGltfSceneToStream(&model, text, /*prettyPrint=*/true, /*writeBinary=*/false))
+    throw Error("cannot encode the scene");
+  write_file_atomically(path, text.str());
 }
 
 }  // namespace
 
+void check_gltf_path(const std::string& path) {
+  const bool gltf = path.size() > 5 && [&] {
+    std::string tail = path.substr(path.size() - 5);
+    std::transform(tail.begin(), tail.end(), tail.begin(), [](unsigned char c) { return std::tolower(c); });
+    return tail == ".gltf";
+  }();
+  if (!gltf) throw Error(path + ": the scene is written as glTF: name it .gltf");
+}
+
 void write_gltf(const SceneDesc& scene, const std::string& path) {
+  check_gltf_path(path);
   try {
     write(scene, path);
   } catch (const std::bad_alloc&) {
     throw Error(path + ": out of memory");
+  } catch (const Error& e) {
+    if (std::string(e.what()).rfind(path + ":", 0) == 0) throw;
+    throw Error(path + ": " + one_line(e.what()));
   } catch (const std::exception& e) {
     throw Error(path + ": " + one_line(e.what()));
   }

@@ -11,8 +11,10 @@
 #include <ImfHeader.h>
 #include <ImfInputFile.h>
 #include <ImfOutputFile.h>
+#include <ImfStdIO.h>
 #include <png.h>
 
+#include "atomic_file.h"
 #include "error.h"
 
 namespace splitray {
@@ -47,9 +49,17 @@ void write_exr_channels(const std::string& path, int width, int height, const st
         fb.insert(c.name, Imf::Slice(Imf::HALF, reinterpret_cast<char*>(h.data()), sizeof(half), sizeof(half) * width));
       }
     }
-    Imf::OutputFile file(path.c_str(), header);
-    file.setFrameBuffer(fb);
-    file.writePixels(height);
+    // Composed in memory, then written whole: OpenEXR's own file stream may lose a failed
+    // last flush in its destructor and leave a truncated file that looks written.
+    Imf::StdOSStream stream;
+    {
+      Imf::OutputFile file(stream, header);
+      file.setFrameBuffer(fb);
+      file.writePixels(height);
+    }
+    write_file_atomically(path, stream.str());
+  } catch (const Error&) {
+    throw;
   } catch (const std::exception& e) {
     throw Error(path + ": cannot write EXR: " + e.what());
   }
@@ -126,19 +136,25 @@ Image8 to_srgb8(const Image& image) {
 }
 
 void write_png(const std::string& path, const Image8& image) {
-  std::unique_ptr<std::FILE, FileCloser> f(std::fopen(path.c_str(), "wb"));
-  if (!f) throw Error(path + ": cannot open for writing");
   png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, nullptr);
   png_infop info = png ? png_create_info_struct(png) : nullptr;
   if (!info) {
     png_destroy_write_struct(&png, nullptr);
     throw Error(path + ": cannot initialise the PNG writer");
   }
+  // Encoded in memory, then written whole (see write_exr_channels).
+  std::vector<std::uint8_t> bytes;
   if (setjmp(png_jmpbuf(png))) {
     png_destroy_write_struct(&png, &info);
     throw Error(path + ": cannot write PNG");
   }
-  png_init_io(png, f.get());
+  png_set_write_fn(
+      png, &bytes,
+      [](png_structp p, png_bytep data, png_size_t n) {
+        auto* out = static_cast<std::vector<std::uint8_t>*>(png_get_io_ptr(p));
+        out->insert(out->end(), data, data + n);
+      },
+      [](png_structp) {});
   png_set_IHDR(png, info, image.width, image.height, 8, PNG_COLOR_TYPE_RGB, PNG_INTERLACE_NONE,
                PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
   png_set_sRGB_gAMA_and_cHRM(png, info, PNG_sRGB_INTENT_PERCEPTUAL);
@@ -147,6 +163,7 @@ void write_png(const std::string& path, const Image8& image) {
     png_write_row(png, const_cast<png_bytep>(&image.rgb[static_cast<std::size_t>(y) * image.width * 3]));
   png_write_end(png, nullptr);
   png_destroy_write_struct(&png, &info);
+  write_file_atomically(path, bytes);
 }
 
 void write_png(const std::string& path, const Image& image) { write_png(path, to_srgb8(image)); }
@@ -181,7 +198,7 @@ Image8 read_png(const std::string& path) {
   return out;
 }
 
-void write_image(const std::string& path, const Image& image, ExrPixel exr_pixel) {
+ImageFormat image_format(const std::string& path) {
   auto ends_with = [&](const char* ext) {
     std::string e(ext);
     if (path.size() < e.size()) return false;
@@ -189,12 +206,16 @@ void write_image(const std::string& path, const Image& image, ExrPixel exr_pixel
     std::transform(tail.begin(), tail.end(), tail.begin(), [](unsigned char c) { return std::tolower(c); });
     return tail == e;
   };
-  if (ends_with(".exr"))
+  if (ends_with(".exr")) return ImageFormat::Exr;
+  if (ends_with(".png")) return ImageFormat::Png;
+  throw Error(path + ": unknown image format (expected .exr or .png)");
+}
+
+void write_image(const std::string& path, const Image& image, ExrPixel exr_pixel) {
+  if (image_format(path) == ImageFormat::Exr)
     write_exr(path, image, exr_pixel);
-  else if (ends_with(".png"))
-    write_png(path, image);
   else
-    throw Error(path + ": unknown image format (expected .exr or .png)");
+    write_png(path, image);
 }
 
 }  // namespace splitray

@@ -1,4 +1,5 @@
 // Images in linear RGB, and their files: EXR (linear float32 or half) and PNG (sRGB, 8-bit).
+// Every file is written whole or not at all (atomic_file.h): a failure leaves no truncated one.
 #pragma once
 
 #include <cstdint>
@@ -60,6 +61,10 @@ void write_png(const std::string& path, const Image& image);
 void write_png(const std::string& path, const Image8& image);
 Image8 read_png(const std::string& path);
 
+enum class ImageFormat { Exr, Png };
+// By extension: .exr or .png. Throws splitray::Error for any other: what a command line
+// checks before any work.
+ImageFormat image_format(const std::string& path);
 // By extension: .exr or .png. Throws splitray::Error for any other.
 void write_image(const std::string& path, const Image& image, ExrPixel exr_pixel = ExrPixel::Float);
 
