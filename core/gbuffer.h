@@ -15,6 +15,7 @@
 // Layers are structs of arrays, one plane per field and node.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <memory>
 #include <span>
@@ -54,6 +55,12 @@ using Layer = std::vector<T, NoInitAllocator<T>>;
 // The deepest ray tree the split path stores: 2^(D+1) - 1 nodes a pixel.
 inline constexpr int kMaxSplitDepth = 4;
 inline constexpr int node_count(int depth) { return (2 << depth) - 1; }
+// The bytes a pixel of a G-buffer of `depth` takes in its layers (below), the tiles'
+// beams aside (about 1 B/px): what memory budgets are estimated from.
+inline constexpr std::size_t gbuffer_bytes_per_pixel(int depth) {
+  const std::size_t nodes = static_cast<std::size_t>(node_count(depth));
+  return 12 + 4 + nodes * (2 + 2) + (nodes - 1) * (4 + 2);
+}
 
 // Relative error allowed for the approximate segments (half floats: 2^-11 = 4.9e-4;
 // octahedral 16-bit directions: < 2e-4, tested), with room to spare; and the absolute part, in units of

@@ -99,6 +99,7 @@ PrecomputeOptions parse_precompute_options(int argc, const char* const* argv) {
     }
   }
   protocol::check_endpoint(o.listen, o.allow_remote);
+  if (!o.shm.empty()) protocol::ShmRing::check_name(o.shm);
   if (!o.curve_allow.empty() && o.curve_keys.empty()) throw Error("--curve-allow needs --curve-keys");
   return o;
 }
@@ -141,15 +142,17 @@ struct Peer {
 class Service {
  public:
   Service(const PrecomputeOptions& o, std::ostream& log)
-      : options_(o), log_(log), desc_(load_scene(o.scene)), scene_(desc_),
-        curve_(curve_of(o)),
+      : options_(o), log_(log),
+        ring_lock_(o.shm.empty() ? nullptr : std::make_unique<protocol::ShmWriterLock>(o.shm)),
+        desc_(load_scene(o.scene)), scene_(desc_), curve_(curve_of(o)),
         link_(o.listen, o.allow_remote, curve_ ? &*curve_ : nullptr,
               [this](const std::string& why) { log_ << "precompute_node: " << why << std::endl; }) {
     limits_ = protocol::limits_for(desc_);
     if (!o.shm.empty() && protocol::ShmRing::remove_abandoned(o.shm))
       log_ << "precompute_node: removed the ring " << o.shm << " that a stopped precompute node left" << std::endl;
-    log_ << "precompute_node: listening on " << o.listen << (o.shm.empty() ? "" : ", frames into shared memory " + o.shm)
-         << std::endl;
+    // What was bound, not what was asked for: the port that :0 or :* got.
+    log_ << "precompute_node: listening on " << link_.endpoint()
+         << (o.shm.empty() ? "" : ", frames into shared memory " + o.shm) << std::endl;
   }
 
   void run(const std::atomic<bool>& stop) {
@@ -159,6 +162,7 @@ class Service {
       compute();
       deliver();
     }
+    log_refusal_counts();
     log_ << "precompute_node: stopped (" << frames_computed_ << " frames computed, " << dropped_ << " messages dropped)"
          << std::endl;
   }
@@ -170,6 +174,51 @@ class Service {
 
   void log_once(const std::string& kind, const std::string& line) {
     if (logged_.insert(kind).second) log_ << "precompute_node: " << line << std::endl;
+  }
+
+  // A refused peer usually tries again at once (its hello every 250 ms): the first refusal
+  // of a peer and kind is logged, the rest counted, and the count logged when the peer
+  // has been quiet for a while, and at the stop.
+  void refuse(const std::string& peer, const std::string& kind, const std::string& why) {
+    Refusals& r = refusals_[{peer, kind}];
+    r.last = Clock::now();
+    if (r.count++ == 0) log_ << "precompute_node: refused a peer: " << why << std::endl;
+    r.why = why;
+  }
+  void log_refusal_counts(Clock::duration quiet_for = Clock::duration::zero()) {
+    const auto now = Clock::now();
+    for (auto it = refusals_.begin(); it != refusals_.end();) {
+      if (now - it->second.last < quiet_for) {
+        ++it;
+        continue;
+      }
+      if (it->second.count > 1)
+        log_ << "precompute_node: refused the same peer " << it->second.count - 1 << " more times ("
+             << it->first.second << "): " << it->second.why << std::endl;
+      it = refusals_.erase(it);
+    }
+  }
+
+  // A view state is served only if its frames can reach the peer and its G-buffers fit in
+  // memory: checked when it arrives, before any work. Empty if it may be served.
+  std::string state_refusal(const protocol::ViewStateMsg& s) const {
+    const int lights = static_cast<int>(desc_.lights.size());
+    for (const auto& view : s.views) {
+      const std::size_t frame = protocol::frame_bytes(view.width, view.height, s.depth, lights);
+      if (frame > limits_.max_message_bytes)
+        return "a view of " + std::to_string(view.width) + "x" + std::to_string(view.height) + " at depth " +
+               std::to_string(s.depth) + " makes frames of " + std::to_string(frame >> 20) + " MiB, more than the " +
+               std::to_string(limits_.max_message_bytes >> 20) +
+               " MiB a message may hold; not precomputed (a smaller size or depth is)";
+    }
+    // The G-buffers and their encoded frames: the state's views must fit the budget.
+    std::size_t bytes = 0;
+    for (const auto& view : s.views)
+      bytes += static_cast<std::size_t>(view.width) * view.height * gbuffer_bytes_per_pixel(s.depth) * 2;
+    if (bytes > kMaxStateBytes)
+      return "its views need about " + std::to_string(bytes >> 20) + " MiB, more than the " +
+             std::to_string(kMaxStateBytes >> 20) + " MiB a precompute node holds";
+    return {};
   }
 
   void receive(std::chrono::milliseconds first_wait) {
@@ -194,7 +243,7 @@ class Service {
                std::string("dropped a message: ") + protocol::kind_name(e.kind()) + ": " + e.what() +
                    " (more of this kind are counted, not logged)");
       if (e.kind() == protocol::DecodeError::Kind::WrongVersion || e.kind() == protocol::DecodeError::Kind::WrongScene) {
-        log_ << "precompute_node: refused a peer: " << e.what() << std::endl;
+        refuse(r.peer, protocol::kind_name(e.kind()), e.what());
         send(r.peer, protocol::encode(protocol::ErrorMsg{static_cast<std::uint32_t>(protocol::error_code(e.kind())), e.what()}));
         peers_.erase(r.peer);
       }
@@ -214,11 +263,17 @@ class Service {
       return;
     }
     if (auto* s = std::get_if<protocol::ViewStateMsg>(&msg)) {
-      if (s->version != peer.last_state) {
+      if (s->version == peer.last_state) return;
+      if (const std::string why = state_refusal(*s); !why.empty()) {
         peer.last_state = s->version;
-        peer.state = std::move(*s);
-        ++peer.state_serial;
+        refuse(r.peer, "view_state", why);
+        send(r.peer, protocol::encode(protocol::ErrorMsg{
+                         static_cast<std::uint32_t>(protocol::error_code(protocol::DecodeError::Kind::Oversized)), why}));
+        return;
       }
+      peer.last_state = s->version;
+      peer.state = std::move(*s);
+      ++peer.state_serial;
     } else if (auto* c = std::get_if<protocol::Credit>(&msg)) {
       peer.credit = std::min<std::uint32_t>(peer.credit + c->frames, 8);
     } else if (auto* e = std::get_if<protocol::ErrorMsg>(&msg)) {
@@ -243,6 +298,7 @@ class Service {
     if (beat_seq_ % 4 == 0)
       stats = protocol::encode(protocol::Stats{now_ns(), received_, dropped_, frames_sent_, frames_skipped_, 0,
                                                bytes_sent_, 0, frames_computed_, last_compute_ms_});
+    log_refusal_counts(std::chrono::seconds(10));
     for (auto it = peers_.begin(); it != peers_.end();) {
       if (now - it->second.last_seen > std::chrono::seconds(3)) {
         if (it->second.hello) log_ << "precompute_node: an interact node went silent; dropped it" << std::endl;
@@ -284,14 +340,6 @@ class Service {
 
   void compute_state(Peer& peer) {
     const protocol::ViewStateMsg& s = *peer.state;
-    // G-buffer bytes a pixel at this depth, about; the state's views must fit the budget.
-    const std::size_t nodes = static_cast<std::size_t>(node_count(s.depth));
-    std::size_t bytes = 0;
-    for (const auto& view : s.views)
-      bytes += static_cast<std::size_t>(view.width) * view.height * (16 + 4 * nodes + 6 * (nodes - 1)) * 2;
-    if (bytes > kMaxStateBytes)
-      throw Error("its views need about " + std::to_string(bytes >> 20) + " MiB, more than the " +
-                  std::to_string(kMaxStateBytes >> 20) + " MiB a precompute node holds");
     for (ObjectId id = 0; id < scene_.object_count() && id < s.transforms.size(); ++id)
       if (scene_.transform(id) != s.transforms[id]) scene_.set_transform(id, s.transforms[id]);
     for (const auto& view : s.views) {
@@ -348,6 +396,7 @@ class Service {
 
   PrecomputeOptions options_;
   std::ostream& log_;
+  std::unique_ptr<protocol::ShmWriterLock> ring_lock_;  // first: a second writer stops before it binds
   SceneDesc desc_;
   Scene scene_;
   protocol::Limits limits_;
@@ -366,6 +415,12 @@ class Service {
   std::string last_computed_;  // the peer whose state was computed last
   std::uint64_t ready_serial_ = 0;
   std::set<std::string> logged_;
+  struct Refusals {
+    std::uint64_t count = 0;
+    Clock::time_point last;
+    std::string why;
+  };
+  std::map<std::pair<std::string, std::string>, Refusals> refusals_;  // (peer, kind)
   Clock::time_point last_beat_;
   std::uint64_t beat_seq_ = 0, frames_computed_ = 0, dropped_ = 0, received_ = 0;
   std::uint64_t frames_sent_ = 0, frames_skipped_ = 0, bytes_sent_ = 0;

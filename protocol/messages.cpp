@@ -805,6 +805,15 @@ std::uint64_t message_hash(std::span<const std::uint8_t> bytes) {
   return h.h;
 }
 
+std::size_t frame_bytes(int width, int height, int depth, int lights) {
+  if (width <= 0 || height <= 0 || depth < 0 || depth > kMaxSplitDepth || lights < 0) return 0;
+  const FrameShape shape = shape_of(width, height, node_count(depth), static_cast<std::size_t>(lights));
+  // The frame's table and each layer's (name, sizes, alignment padding): well under these.
+  std::size_t bytes = 4096;
+  for (int layer = 0; layer < kLayerCount; ++layer) bytes += shape.raw_bytes(layer) + 256;
+  return bytes;
+}
+
 Limits limits_for(const SceneDesc& scene) {
   Limits l;
   l.object_count = scene.objects.size();

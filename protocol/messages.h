@@ -27,6 +27,11 @@ namespace splitray::protocol {
 inline constexpr std::uint32_t kVersion = 2;
 // The most views one ViewState may hold.
 inline constexpr std::size_t kMaxViews = 64;
+// The largest message a node accepts: the decoder's limit (Limits below), and every
+// socket's (zmq_link.h), so that a peer cannot make a node hold a bigger one. A view
+// state whose frames would not fit is refused when it arrives (frame_bytes), not after
+// the precompute.
+inline constexpr std::size_t kMaxMessageBytes = std::size_t{256} << 20;
 
 enum class Role : std::uint8_t { Precompute = 0, Interact = 1, StateOwner = 2 };
 
@@ -142,7 +147,7 @@ std::vector<std::uint8_t> encode(const FrameMsg& m, Compression compression);
 
 // What decode() accepts. object_count, light_count and scene_hash are the receiver's scene's.
 struct Limits {
-  std::size_t max_message_bytes = std::size_t{256} << 20;
+  std::size_t max_message_bytes = kMaxMessageBytes;
   int max_width = 16384, max_height = 16384;
   std::size_t object_count = 0;
   int light_count = 0;
@@ -150,6 +155,11 @@ struct Limits {
   // The most a frame's layers may take once decompressed.
   std::size_t max_raw_bytes = std::size_t{4} << 30;
 };
+
+// The most bytes a frame of this size, depth and light count takes as a message: its
+// layers uncompressed (a compressed layer is never sent bigger) and the encoding's
+// overhead. A view state is served only if each view's frame fits max_message_bytes so.
+std::size_t frame_bytes(int width, int height, int depth, int lights);
 
 // The limits for a receiver of `scene`: its objects, lights and hash; the rest default.
 Limits limits_for(const SceneDesc& scene);

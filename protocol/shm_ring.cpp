@@ -2,6 +2,7 @@
 
 #include <fcntl.h>
 #include <signal.h>
+#include <sys/file.h>
 #include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -102,13 +103,10 @@ std::string errno_text(int err) { return std::system_category().message(err); }
   throw Error(one_line("shared-memory ring " + name + ": " + what));
 }
 
-void check_name(const std::string& name) {
-  const bool ok = name.size() >= 2 && name.size() <= kMaxNameChars && name[0] == '/' &&
-                  name.find('/', 1) == std::string::npos && name != "/." && name != "/..";
-  if (!ok)
-    throw Error(one_line("shared-memory ring name '" + name + "': must be '/' and 1 to " +
-                         std::to_string(kMaxNameChars - 1) + " characters without another '/'"));
-}
+// The writer's lock lives beside the ring, as NAME + kLockSuffix: a ring name leaves room for it.
+constexpr const char* kLockSuffix = ".lock";
+constexpr std::size_t kMaxRingNameChars = kMaxNameChars - 5;
+
 
 std::size_t page_bytes() { return static_cast<std::size_t>(sysconf(_SC_PAGESIZE)); }
 std::size_t round_up(std::size_t n, std::size_t to) { return (n + to - 1) / to * to; }
@@ -191,6 +189,47 @@ std::uint64_t payload_checksum(std::span<const std::uint8_t> bytes) {
   h *= kP3;
   h ^= h >> 32;
   return h;
+}
+
+void ShmRing::check_name(const std::string& name) {
+  const bool ok = name.size() >= 2 && name.size() <= kMaxRingNameChars && name[0] == '/' &&
+                  name.find('/', 1) == std::string::npos && name != "/." && name != "/..";
+  if (!ok)
+    throw Error(one_line("shared-memory ring name '" + name + "': must be '/' and 1 to " +
+                         std::to_string(kMaxRingNameChars - 1) + " characters without another '/'"));
+}
+
+ShmWriterLock::ShmWriterLock(const std::string& ring_name) : name_(ring_name + kLockSuffix) {
+  ShmRing::check_name(ring_name);
+  // The lock is an flock on a small shared-memory object. Its holder unlinks the name when
+  // it is done; one that locked a name just unlinked so tries again on the new object, so
+  // that two writers can never hold locks on two different objects of one name.
+  for (int attempt = 0; attempt < 8; ++attempt) {
+    Fd f{shm_open(name_.c_str(), O_CREAT | O_RDWR | O_CLOEXEC, 0600)};
+    if (f.fd < 0) fail(ring_name, "shm_open of its lock " + name_, errno);
+    if (flock(f.fd, LOCK_EX | LOCK_NB) != 0) {
+      if (errno != EWOULDBLOCK) fail(ring_name, "flock of its lock " + name_, errno);
+      long pid = 0;
+      (void)!pread(f.fd, &pid, sizeof pid, 0);
+      throw Error(one_line("shared-memory ring " + ring_name + " is in use by another precompute node" +
+                           (pid > 0 ? " (pid " + std::to_string(pid) + ")" : std::string()) +
+                           ": give each its own --shm name"));
+    }
+    struct stat st;
+    if (fstat(f.fd, &st) != 0) fail(ring_name, "fstat of its lock", errno);
+    if (names_segment(name_, st.st_dev, st.st_ino) != 1) continue;  // unlinked meanwhile
+    const long pid = getpid();
+    if (ftruncate(f.fd, sizeof pid) == 0) (void)!pwrite(f.fd, &pid, sizeof pid, 0);
+    fd_ = std::exchange(f.fd, -1);
+    return;
+  }
+  fail(ring_name, "its lock " + name_ + " keeps being replaced");
+}
+
+ShmWriterLock::~ShmWriterLock() {
+  if (fd_ < 0) return;
+  shm_unlink(name_.c_str());  // while still holding it: see the constructor
+  ::close(fd_);
 }
 
 ShmRing ShmRing::create(const std::string& name, std::size_t slot_bytes, int slots, bool checksum) {

@@ -25,13 +25,32 @@ namespace splitray::protocol {
 // publish() and by the reader in claim_latest(); create() can switch it off.
 std::uint64_t payload_checksum(std::span<const std::uint8_t> bytes);
 
+// The one writer a ring name may have: an advisory lock beside the ring (the
+// shared-memory object NAME.lock, which names the holder's pid), held for the writer's
+// life. A second writer of the same name is refused when it starts instead of both
+// overwriting one another's ring. Throws Error naming the holder.
+class ShmWriterLock {
+ public:
+  explicit ShmWriterLock(const std::string& ring_name);
+  ~ShmWriterLock();
+  ShmWriterLock(const ShmWriterLock&) = delete;
+  ShmWriterLock& operator=(const ShmWriterLock&) = delete;
+
+ private:
+  std::string name_;
+  int fd_ = -1;
+};
+
 class ShmRing {
  public:
   static constexpr int kMinSlots = 3;  // one the reader holds, the latest, one to write
   static constexpr int kMaxSlots = 64;
 
-  // For the writer: creates the segment `name` ("/splitray-demo": a leading '/', no other,
-  // at most 255 characters) with `slots` slots of `slot_bytes` payload bytes each, and
+  // Throws Error unless `name` is a ring name: a leading '/', no other, at most 250
+  // characters (room for the writer's lock beside it). What a command line checks at start.
+  static void check_name(const std::string& name);
+
+  // For the writer: creates the segment `name` ("/splitray-demo": see check_name) with `slots` slots of `slot_bytes` payload bytes each, and
   // reserves its memory (so a full /dev/shm is an Error here, not a crash later). A segment
   // of that name left by a crashed writer is unlinked first; a reader still mapping it sees
   // replaced(). The destructor unlinks the name. The segment is the user's own (mode 0600):

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <charconv>
 #include <cstring>
 #include <set>
 #include <fstream>
@@ -11,12 +12,15 @@
 #include <thread>
 #include <utility>
 
+#include <sys/socket.h>
 #include <sys/stat.h>
+#include <sys/un.h>
 #include <unistd.h>
 
 #include <zmq.hpp>
 
 #include "error.h"
+#include "messages.h"
 
 namespace splitray::protocol {
 
@@ -35,6 +39,9 @@ void common_options(zmq::socket_t& s) {
   s.set(zmq::sockopt::rcvhwm, 16);
   s.set(zmq::sockopt::reconnect_ivl, 100);
   s.set(zmq::sockopt::reconnect_ivl_max, 1000);
+  // A peer that announces a bigger message is disconnected before ZeroMQ allocates it:
+  // the decoder's own limit, so that nothing it would refuse is ever held in memory.
+  s.set(zmq::sockopt::maxmsgsize, static_cast<std::int64_t>(kMaxMessageBytes));
 }
 
 std::optional<zmq::message_t> recv_part(zmq::socket_t& s) {
@@ -188,6 +195,13 @@ void check_endpoint(const std::string& e, bool allow_remote) {
   const std::string rest = e.substr(6);
   const auto colon = rest.rfind(':');
   if (colon == std::string::npos || colon + 1 >= rest.size()) throw Error("endpoint '" + e + "' has no port");
+  const std::string port = rest.substr(colon + 1);
+  if (port != "*") {
+    int n = -1;
+    const auto [end, ec] = std::from_chars(port.data(), port.data() + port.size(), n);
+    if (ec != std::errc() || end != port.data() + port.size() || n < 0 || n > 65535)
+      throw Error("endpoint '" + e + "' has port '" + port + "': expected 0..65535 or * (0 and *: any free port)");
+  }
   std::string host = rest.substr(0, colon);
   if (host.size() >= 2 && host.front() == '[' && host.back() == ']') host = host.substr(1, host.size() - 2);
   const bool loopback = host == "localhost" || host == "::1" || host.rfind("127.", 0) == 0;
@@ -316,9 +330,30 @@ struct IpcFile {
   }
 };
 
+// ZeroMQ binds an ipc path by unlinking whatever is there: a user's file given by mistake
+// would be lost, and a running node's socket silently taken over. Refuse both; a socket
+// that nobody listens on (a crashed node's) may be replaced.
+void check_ipc_path(const std::string& endpoint) {
+  const std::string path = endpoint.substr(6);
+  struct stat st{};
+  if (lstat(path.c_str(), &st) != 0) return;
+  if (!S_ISSOCK(st.st_mode))
+    throw Error("cannot listen on " + endpoint + ": " + path + " exists and is not a socket (not replacing it)");
+  sockaddr_un addr{};
+  if (path.size() >= sizeof addr.sun_path) return;  // ZeroMQ refuses it itself
+  addr.sun_family = AF_UNIX;
+  std::memcpy(addr.sun_path, path.c_str(), path.size() + 1);
+  const int fd = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+  if (fd < 0) return;
+  const bool listening = ::connect(fd, reinterpret_cast<const sockaddr*>(&addr), sizeof addr) == 0;
+  ::close(fd);
+  if (listening) throw Error("cannot listen on " + endpoint + ": another process is listening there");
+}
+
 void bind_or_throw(zmq::socket_t& socket, const std::string& endpoint, IpcFile& file) {
   if (endpoint.rfind("tcp://[", 0) == 0 || endpoint.find("::1") != std::string::npos)
     socket.set(zmq::sockopt::ipv6, 1);
+  if (endpoint.rfind("ipc://", 0) == 0) check_ipc_path(endpoint);
   try {
     socket.bind(endpoint);
   } catch (const zmq::error_t& err) {
@@ -357,6 +392,8 @@ RouterLink::RouterLink(const std::string& endpoint, bool allow_remote, const Cur
 }
 
 RouterLink::~RouterLink() { impl_->security->close(impl_->socket); }
+
+std::string RouterLink::endpoint() const { return impl_->socket.get(zmq::sockopt::last_endpoint); }
 
 std::optional<Received> RouterLink::receive(std::chrono::milliseconds wait) {
   impl_->security->poll_refusals();
@@ -440,6 +477,8 @@ int PublishLink::subscriptions() {
 }
 
 PublishLink::~PublishLink() { impl_->security->close(impl_->socket); }
+
+std::string PublishLink::endpoint() const { return impl_->socket.get(zmq::sockopt::last_endpoint); }
 
 void PublishLink::publish(std::span<const std::uint8_t> bytes) {
   impl_->security->poll_refusals();

@@ -2,6 +2,9 @@
 // blocking. The precompute node binds a ROUTER (several interact nodes may connect); an
 // interact node connects a DEALER. A projection wall's state owner binds a PUB that every
 // wall's interact node subscribes to. What the bytes mean is messages.h's business.
+// Every socket refuses a message over kMaxMessageBytes (messages.h) before reading it. A
+// bound ipc path must be free, or a socket nobody listens on: an existing file or a live
+// node's socket is refused, never replaced.
 #pragma once
 
 #include <chrono>
@@ -44,8 +47,9 @@ struct CurveClient {
   std::string server_key;
 };
 
-// Checks an endpoint: tcp://HOST:PORT or ipc://PATH. A tcp host other than loopback
-// needs allow_remote (binding to another address is an explicit choice). Throws Error.
+// Checks an endpoint: tcp://HOST:PORT (PORT 0..65535, or 0 or * for any free port) or
+// ipc://PATH. A tcp host other than loopback needs allow_remote (binding to another
+// address is an explicit choice). Throws Error.
 void check_endpoint(const std::string& endpoint, bool allow_remote);
 
 class RouterLink {
@@ -62,6 +66,8 @@ class RouterLink {
   std::optional<Received> receive(std::chrono::milliseconds wait);
   // False if the peer is gone or its queue is full: the message is dropped, not queued.
   bool send(const std::string& peer, std::span<const std::uint8_t> bytes);
+  // The endpoint bound, as ZeroMQ reports it: the port that tcp://HOST:0 or :* got.
+  std::string endpoint() const;
 
  private:
   struct Impl;
@@ -98,6 +104,8 @@ class PublishLink {
   void publish(std::span<const std::uint8_t> bytes);
   // Subscriptions seen so far (each subscriber's, again when it reconnects).
   int subscriptions();
+  // The endpoint bound, as ZeroMQ reports it (see RouterLink::endpoint).
+  std::string endpoint() const;
 
  private:
   struct Impl;

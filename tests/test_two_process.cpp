@@ -197,10 +197,11 @@ TEST(TwoProcess, BadMessagesAreDroppedAndThePrecomputeNodeCarriesOn) {
         std::vector<std::uint8_t>(hello.begin(), hello.begin() + 9),  // truncated
         protocol::encode(protocol::Hello{protocol::kVersion + 1, protocol::Role::Interact, demo_hash, "t"}),
         protocol::encode(protocol::Hello{protocol::kVersion, protocol::Role::Interact, demo_hash ^ 1, "t"}),
-        std::vector<std::uint8_t>((256u << 20) + 1, 0x5a),  // oversized
+        // Oversized: the socket refuses it before it is read (kMaxMessageBytes).
+        std::vector<std::uint8_t>(protocol::kMaxMessageBytes + 1, 0x5a),
     };
     for (const auto& b : bad) raw.send(b);
-    for (int i = 0; i < 250 && pre.err().find("oversized") == std::string::npos; ++i)
+    for (int i = 0; i < 250 && pre.err().find("refused") == std::string::npos; ++i)
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
     std::this_thread::sleep_for(std::chrono::milliseconds(300));
   }
@@ -341,7 +342,8 @@ TEST(TwoProcess, AViewStateTooBigIsRefusedAndThePrecomputeNodeCarriesOn) {
   EXPECT_TRUE(pre.running());
   expect_a_session_works(tmp, endpoint);
   stop(pre);
-  EXPECT_NE(pre.err().find("cannot precompute a view state"), std::string::npos) << pre.err();
+  // Refused when it arrived, before any work.
+  EXPECT_NE(pre.err().find("refused a peer"), std::string::npos) << pre.err();
 }
 
 }  // namespace
