@@ -14,12 +14,15 @@
 #include <tbb/global_control.h>
 
 #include "error.h"
+#include "memory_budget.h"
 #include "scene.h"
 #include "scene_builders.h"
 #include "scene_io.h"
 #include "script.h"
+#include "script_report.h"
 #include "remote.h"
 #include "session.h"
+#include "stop_signal.h"
 #include "wall_app.h"
 #include "window.h"
 
@@ -101,9 +104,76 @@ void write_last_outputs(const InteractOptions& o, const Scene& scene, const Sess
   if (!o.debug_out.empty()) write_image(o.debug_out, session.debug_image());
 }
 
+// Every output's name, checked before any work: a name found wrong after the render has
+// lost the render (and a glTF written under x.obj would mislead whoever opens it).
+void check_output_names(const InteractOptions& o) {
+  if (!o.export_scene.empty()) check_gltf_path(o.export_scene);
+  if (o.headless && o.script.empty() && o.subscribe.empty() && !o.out.empty()) (void)image_format(o.out);
+  if (!o.script.empty() && !o.out.empty() && std::filesystem::exists(o.out) && !std::filesystem::is_directory(o.out))
+    throw Error(o.out + ": with --script, --out names a folder (for the frames and stats.json), and this is a file");
+  if (!o.gbuffer_out.empty() && image_format(o.gbuffer_out) != ImageFormat::Exr)
+    throw Error(o.gbuffer_out + ": --gbuffer-out writes a multi-layer EXR: name it .exr");
+  if (!o.debug_out.empty()) (void)image_format(o.debug_out);
+  if (!o.window_dump.empty() && image_format(o.window_dump) != ImageFormat::Png)
+    throw Error(o.window_dump + ": --window-dump writes a PNG: name it .png");
+}
+
+// A script's frames, each written whole as it is done, and stats.json streamed beside
+// them. SIGINT or SIGTERM stops it at the next frame boundary with what was done written.
+void run_script(const InteractOptions& o, const std::vector<ScriptFrame>& script, const Scene& scene,
+                Session& session, RemoteSource* remote) {
+  std::error_code ec;
+  std::filesystem::create_directories(o.out, ec);
+  if (!std::filesystem::is_directory(o.out)) throw Error(o.out + ": cannot create the output folder");
+  ScriptReport report((std::filesystem::path(o.out) / "stats.json").string(),
+                      {{"scene", o.scene}, {"width", o.width}, {"height", o.height}, {"depth", o.depth}});
+  stop_on_signals();
+  for (std::size_t i = 0; i < script.size() && !stop_requested(); ++i) {
+    const auto start = std::chrono::steady_clock::now();
+    session.apply(script[i]);
+    const FrameStats s = session.render();
+    // An interactive pace: the precompute node's frames arrive while the frame is shown.
+    for (auto left = std::chrono::milliseconds(o.min_frame_ms) - (std::chrono::steady_clock::now() - start);
+         left > std::chrono::milliseconds(0) && !stop_requested();
+         left = std::chrono::milliseconds(o.min_frame_ms) - (std::chrono::steady_clock::now() - start)) {
+      const auto wait = std::chrono::duration_cast<std::chrono::milliseconds>(left);
+      if (remote)
+        remote->poll(std::min(wait, std::chrono::milliseconds(5)));
+      else
+        std::this_thread::sleep_for(std::min(wait, std::chrono::milliseconds(20)));
+    }
+    if (!o.stats_only)
+      write_exr((std::filesystem::path(o.out) / frame_name(static_cast<int>(i))).string(), session.image(), o.exr_pixel);
+    report.add_frame(stats_json(static_cast<int>(i), s));
+  }
+  if (report.frames() > 0) write_last_outputs(o, scene, session);
+  nlohmann::json tail = nlohmann::json::object();
+  if (stop_requested()) {
+    tail["stopped"] = {{"by", stop_signal_name()}, {"frames_planned", script.size()}};
+    std::cerr << "interact_node: stopped by " << stop_signal_name() << " after " << report.frames() << " of "
+              << script.size() << " frames; " << o.out << " has them" << std::endl;
+  }
+  if (remote) {
+    // What crossed the link, both ends' counters: the precompute node's as it last sent them.
+    const RemoteCounters& c = remote->counters();
+    nlohmann::json link{{"endpoint", o.connect},        {"shm", o.shm},
+                        {"received", c.received},       {"dropped_invalid", c.dropped_invalid},
+                        {"frames", c.frames},           {"frames_stale", c.frames_stale},
+                        {"states_sent", c.states_sent}};
+    if (const auto& p = remote->peer_stats())
+      link["precompute_node"] = {{"received", p->received},         {"dropped_invalid", p->dropped_invalid},
+                                 {"frames_sent", p->frames_sent},   {"frames_skipped", p->frames_skipped},
+                                 {"bytes_sent", p->bytes_sent},     {"precomputes", p->precomputes},
+                                 {"last_compute_ms", p->last_compute_ms}};
+    tail["link"] = link;
+  }
+  report.finish(tail);
+}
+
 }  // namespace
 
 int run_interact(const InteractOptions& o, std::ostream& out) {
+  check_output_names(o);
   std::unique_ptr<tbb::global_control> threads;
   if (o.threads > 0)
     threads = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, o.threads);
@@ -126,6 +196,8 @@ int run_interact(const InteractOptions& o, std::ostream& out) {
   if (o.headless && o.out.empty()) throw Error("--headless needs --out (a .exr or .png file; a folder with --script)");
   if (o.full_mode && (!o.gbuffer_out.empty() || !o.debug_out.empty()))
     throw Error("--gbuffer-out and --debug-out need --mode split");
+  if (!o.list_objects && o.export_scene.empty())
+    check_render_memory(o.width, o.height, o.depth, !o.full_mode, o.max_memory_mib);
 
   SceneDesc desc = load_scene(o.scene);
   if (o.list_objects) {
@@ -156,49 +228,7 @@ int run_interact(const InteractOptions& o, std::ostream& out) {
     return 0;
   }
 
-  std::error_code ec;
-  std::filesystem::create_directories(o.out, ec);
-  if (!std::filesystem::is_directory(o.out)) throw Error(o.out + ": cannot create the output folder");
-  nlohmann::json frames = nlohmann::json::array();
-  for (std::size_t i = 0; i < script.size(); ++i) {
-    const auto start = std::chrono::steady_clock::now();
-    session.apply(script[i]);
-    const FrameStats s = session.render();
-    // An interactive pace: the precompute node's frames arrive while the frame is shown.
-    for (auto left = std::chrono::milliseconds(o.min_frame_ms) - (std::chrono::steady_clock::now() - start);
-         left > std::chrono::milliseconds(0); left = std::chrono::milliseconds(o.min_frame_ms) -
-                                                     (std::chrono::steady_clock::now() - start)) {
-      const auto wait = std::chrono::duration_cast<std::chrono::milliseconds>(left);
-      if (remote)
-        remote->poll(std::min(wait, std::chrono::milliseconds(5)));
-      else
-        std::this_thread::sleep_for(wait);
-    }
-    if (!o.stats_only)
-      write_exr((std::filesystem::path(o.out) / frame_name(static_cast<int>(i))).string(), session.image(), o.exr_pixel);
-    frames.push_back(stats_json(static_cast<int>(i), s));
-  }
-  if (!script.empty()) write_last_outputs(o, scene, session);
-  const std::string stats_path = (std::filesystem::path(o.out) / "stats.json").string();
-  std::ofstream f(stats_path);
-  nlohmann::json report{{"scene", o.scene}, {"width", o.width}, {"height", o.height}, {"depth", o.depth},
-                        {"frames", frames}};
-  if (remote) {
-    // What crossed the link, both ends' counters: the precompute node's as it last sent them.
-    const RemoteCounters& c = remote->counters();
-    nlohmann::json link{{"endpoint", o.connect},        {"shm", o.shm},
-                        {"received", c.received},       {"dropped_invalid", c.dropped_invalid},
-                        {"frames", c.frames},           {"frames_stale", c.frames_stale},
-                        {"states_sent", c.states_sent}};
-    if (const auto& p = remote->peer_stats())
-      link["precompute_node"] = {{"received", p->received},         {"dropped_invalid", p->dropped_invalid},
-                                 {"frames_sent", p->frames_sent},   {"frames_skipped", p->frames_skipped},
-                                 {"bytes_sent", p->bytes_sent},     {"precomputes", p->precomputes},
-                                 {"last_compute_ms", p->last_compute_ms}};
-    report["link"] = link;
-  }
-  f << report.dump(2) << '\n';
-  if (!f) throw Error(stats_path + ": cannot write");
+  run_script(o, script, scene, session, remote.get());
   return 0;
 }
 

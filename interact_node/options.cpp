@@ -51,6 +51,8 @@ options:
                          reflection and refraction (default: 1); up to 4 in split mode,
                          16 in full mode
   --threads N            worker threads (default: all cores)
+  --max-memory MIB       refuse, before any work, a render whose memory is estimated
+                         above MIB (default: half of this host's memory)
   --list-objects         print each object's name, id, triangle count and bounds, and the
                          groups (names that select several objects), then exit
   --export-scene FILE    write the loaded scene as glTF (.gltf, buffers embedded) and exit
@@ -125,6 +127,8 @@ InteractOptions parse_interact_options(int argc, const char* const* argv) {
       o.depth = parse_int(arg, value(), 0, 16);
     } else if (arg == "--threads") {
       o.threads = parse_int(arg, value(), 1, 1024);
+    } else if (arg == "--max-memory") {
+      o.max_memory_mib = static_cast<std::size_t>(parse_int(arg, value(), 1, 1 << 30));
     } else if (arg == "--script") {
       o.script = value();
     } else if (arg == "--mode") {

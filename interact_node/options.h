@@ -1,6 +1,7 @@
 // interact_node's command line.
 #pragma once
 
+#include <cstddef>
 #include <optional>
 #include <string>
 
@@ -16,6 +17,7 @@ struct InteractOptions {
   int width = 1280, height = 720;
   int depth = 1;
   int threads = 0;  // 0: all cores
+  std::size_t max_memory_mib = 0;  // refuse a render estimated above this (0: half the host's memory)
   std::string out;
   std::string export_scene;
   std::string script;      // headless script: --out is then a folder

@@ -1,11 +1,8 @@
 #include "wall_app.h"
 
-#include <atomic>
 #include <chrono>
-#include <csignal>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <map>
 #include <optional>
 #include <ostream>
@@ -14,6 +11,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "atomic_file.h"
 #include "error.h"
 #include "image.h"
 #include "messages.h"
@@ -21,6 +19,7 @@
 #include "remote.h"
 #include "script.h"
 #include "session.h"
+#include "stop_signal.h"
 #include "wall.h"
 #include "zmq_link.h"
 
@@ -29,15 +28,6 @@ namespace splitray {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-
-std::atomic<bool> g_stop{false};
-void on_signal(int) { g_stop.store(true); }
-
-void stop_on_signals() {
-  g_stop.store(false);
-  std::signal(SIGINT, on_signal);
-  std::signal(SIGTERM, on_signal);
-}
 
 // How often the owner repeats its hello and the current state: a view that starts (or
 // restarts) late has both within this time.
@@ -90,28 +80,28 @@ int run_wall_owner(const InteractOptions& o, Scene& scene, std::ostream& log) {
   };
 
   stop_on_signals();
-  log << "interact_node: state owner of " << views.size() << " views on " << o.publish << std::endl;
+  log << "interact_node: state owner of " << views.size() << " views on " << bus.endpoint() << std::endl;
   if (o.wait_subscribers > 0) {
     log << "interact_node: waiting for " << o.wait_subscribers << " views to subscribe" << std::endl;
-    while (!g_stop.load() && bus.subscriptions() < o.wait_subscribers) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    while (!stop_requested() && bus.subscriptions() < o.wait_subscribers) std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
   const auto pace = std::chrono::milliseconds(std::max(o.min_frame_ms, 1));
   bus.publish(hello);
   // Version 1 is the wall file's head and the scene as loaded; version i + 2 the state
   // after script frame i. Each is shown for `pace` at least.
-  for (std::size_t i = 0; i <= script.size() && !g_stop.load(); ++i) {
+  for (std::size_t i = 0; i <= script.size() && !stop_requested(); ++i) {
     const auto start = Clock::now();
     if (i > 0 && script[i - 1].head) head = *script[i - 1].head;
     if (i > 0) session.apply(script[i - 1]);
     make_state();
     bus.publish(state_bytes);
-    while (!g_stop.load() && Clock::now() - start < pace) {
+    while (!stop_requested() && Clock::now() - start < pace) {
       repeat();
       std::this_thread::sleep_for(std::chrono::milliseconds(1));
     }
   }
   log << "interact_node: state owner at version " << state.version << "; holding it until stopped" << std::endl;
-  while (!g_stop.load()) {
+  while (!stop_requested()) {
     repeat();
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
@@ -169,7 +159,7 @@ int run_wall_view(const InteractOptions& o, Scene& scene, std::ostream& log) {
   stop_on_signals();
   log << "interact_node: wall view '" << me.name << "' (view " << me.id << ") of the states on " << o.subscribe
       << std::endl;
-  while (!g_stop.load()) {
+  while (!stop_requested()) {
     // Every message there is; the newest state wins.
     std::optional<protocol::ViewStateMsg> next;
     std::uint64_t next_hash = 0;
@@ -253,9 +243,7 @@ int run_wall_view(const InteractOptions& o, Scene& scene, std::ostream& log) {
                                              {"frames_skipped", p->frames_skipped},
                                              {"last_compute_ms", p->last_compute_ms}};
     }
-    std::ofstream f(path);
-    f << report.dump(2) << '\n';
-    if (!f) throw Error(path + ": cannot write");
+    write_file_atomically(path, report.dump(2) + '\n');
   }
   return 0;
 }
