@@ -7,7 +7,6 @@
 #include <cstdio>
 #include <deque>
 #include <filesystem>
-#include <fstream>
 #include <iostream>
 #include <memory>
 #include <sstream>
@@ -20,6 +19,7 @@
 #include <imgui.h>
 #include <tbb/parallel_for.h>
 
+#include "atomic_file.h"
 #include "controls.h"
 #include "error.h"
 #include "gbuffer.h"
@@ -537,11 +537,7 @@ int run_window(const InteractOptions& o, Scene& scene, RemoteSource* remote, std
     draw(std::chrono::steady_clock::now());
     write_png(o.window_dump, read_back(fb_w, fb_h));
   }
-  if (!o.state_out.empty()) {
-    std::ofstream f(o.state_out, std::ios::binary);
-    f << controls.log_json();
-    if (!f) throw Error(o.state_out + ": cannot write");
-  }
+  if (!o.state_out.empty()) write_file_atomically(o.state_out, controls.log_json());
   if (o.auto_exit_after_frames > 0)
     out << "window: " << frames << " frames in " << seconds << " s ("
         << (seconds > 0 ? frames / seconds : 0.0) << " Hz) at " << fb_w << "x" << fb_h << std::endl;
