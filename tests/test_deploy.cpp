@@ -153,5 +153,84 @@ TEST(Deploy, ABadWallConfigIsOneLine) {
   }
 }
 
+// The node's pid from the launcher's "started ... (pid N)" line; 0 if not there (yet).
+int started_pid(test::Background& launcher, const std::string& node) {
+  for (int i = 0; i < 500; ++i) {
+    const std::string err = launcher.err();
+    const auto at = err.find("started " + node + " node (pid ");
+    if (at != std::string::npos) return std::stoi(err.substr(err.find("(pid ", at) + 5));
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  return 0;
+}
+
+// A node that fails fails the launcher, which says which and how (systemd's
+// Restart=on-failure then restarts it).
+TEST(Deploy, ANodeThatFailsFailsTheLauncher) {
+  test::TempDir tmp;
+  test::write_text(tmp.file("notes.txt"), "not a socket\n");
+  for (const std::string& listen : {std::string("http://x"), "ipc://" + tmp.file("notes.txt")}) {
+    nlohmann::json cfg = {{"mode", "precompute"}, {"bin", kBin}, {"precompute", {{"listen", listen}}}};
+    test::write_text(tmp.file("p.json"), cfg.dump());
+    const auto r = launch({tmp.file("p.json")});
+    EXPECT_NE(r.exit_code, 0) << listen << ": " << r.err;
+    EXPECT_NE(r.err.find("splitray-launch: precompute node failed: exit status 1"), std::string::npos) << r.err;
+  }
+  // Killed from outside.
+  nlohmann::json cfg = {{"mode", "precompute"}, {"bin", kBin}, {"precompute", {{"listen", "ipc://" + tmp.file("l")}}}};
+  test::write_text(tmp.file("k.json"), cfg.dump());
+  test::Background launcher({"/usr/bin/python3", kLaunch, tmp.file("k.json")});
+  const int pid = started_pid(launcher, "precompute");
+  ASSERT_GT(pid, 0) << launcher.err();
+  ::kill(pid, SIGKILL);
+  EXPECT_EQ(launcher.wait(30.0), 1) << launcher.err();
+  EXPECT_NE(launcher.err().find("precompute node failed: killed by signal 9 (SIGKILL)"), std::string::npos)
+      << launcher.err();
+}
+
+// A wall's state owner that cannot bind (or dies) would leave every view waiting: the
+// launcher stops them and fails.
+TEST(Deploy, AWallWhoseOwnerFailsStopsTheViewsAndFails) {
+  test::TempDir tmp;
+  test::write_text(tmp.file("w.json"), R"({"size": [32, 24], "head": {"position": [0, 0.5, 2]}, "screens": [
+    {"name": "front", "lower_left": [-1, 0, 0], "lower_right": [1, 0, 0], "upper_left": [-1, 1, 0]}]})");
+  test::write_text(tmp.file("notes.txt"), "not a socket\n");
+  const nlohmann::json cfg = {{"mode", "wall"},
+                              {"bin", kBin},
+                              {"wall", tmp.file("w.json")},
+                              {"owner", {{"publish", "ipc://" + tmp.file("notes.txt")}}},
+                              {"views", {{"out", tmp.file("o")}}}};
+  test::write_text(tmp.file("wall.json"), cfg.dump());
+  const auto r = launch({tmp.file("wall.json")});
+  EXPECT_NE(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("state owner node failed: exit status 1"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("view front node stopped"), std::string::npos) << r.err;
+  EXPECT_EQ(test::read_text(tmp.file("notes.txt")), "not a socket\n");
+}
+
+TEST(Deploy, BadArgumentsAndFilesAreOneLineWithoutATraceback) {
+  test::TempDir tmp;
+  test::write_text(tmp.file("cores.json"), R"({"mode": "embedded", "interact": {"cores": [99999]}})");
+  test::write_text(tmp.file("latin1.json"), "{\"mode\": \"embedded\", \"scene\": \"caf\xe9\"}");
+  test::write_text(tmp.file("deep.json"), std::string(100000, '[') + std::string(100000, ']'));
+  test::write_text(tmp.file("big.json"), "{\"mode\": \"embedded\", \"scene\": \"" + std::string(2 << 20, 'x') + "\"}");
+  test::write_text(tmp.file("e.json"), R"({"mode": "embedded"})");
+  const std::vector<std::pair<std::vector<std::string>, std::string>> cases = {
+      {{tmp.file("cores.json")}, "CPU 99999"},
+      {{tmp.file("e.json"), "--bin"}, "--bin needs a value"},
+      {{tmp.file("latin1.json")}, "not UTF-8"},
+      {{tmp.file("deep.json")}, "nested too deeply"},
+      {{"/dev/zero"}, "not a regular file"},
+      {{tmp.file("big.json")}, "a config is at most"},
+  };
+  for (const auto& [args, want] : cases) {
+    const auto r = launch(args);
+    EXPECT_EQ(r.exit_code, 2) << want << ": " << r.err;
+    EXPECT_EQ(r.err.find("Traceback"), std::string::npos) << r.err;
+    EXPECT_EQ(r.err.find('\n'), r.err.size() - 1) << r.err;
+    EXPECT_NE(r.err.find(want), std::string::npos) << r.err;
+  }
+}
+
 }  // namespace
 }  // namespace splitray

@@ -125,12 +125,20 @@ int free_port() {
   }
 }
 
-long rss_kib(int pid) {
+namespace {
+
+long status_kib(int pid, const std::string& field) {
   std::ifstream f("/proc/" + std::to_string(pid) + "/status");
   for (std::string line; std::getline(f, line);)
-    if (line.rfind("VmRSS:", 0) == 0) return std::stol(line.substr(6));
+    if (line.rfind(field, 0) == 0) return std::stol(line.substr(field.size()));
   return -1;
 }
+
+}  // namespace
+
+long rss_kib(int pid) { return status_kib(pid, "VmRSS:"); }
+
+long peak_rss_kib(int pid) { return status_kib(pid, "VmHWM:"); }
 
 std::string sanitizer_report(const std::string& log) {
   for (const char* mark : {"ERROR: AddressSanitizer", "ERROR: LeakSanitizer", "WARNING: ThreadSanitizer",

@@ -67,6 +67,8 @@ int free_port();
 
 // The resident set of process `pid` in KiB (VmRSS in /proc/PID/status); -1 if it is gone.
 long rss_kib(int pid);
+// The peak resident set of process `pid` so far in KiB (VmHWM); -1 if it is gone.
+long peak_rss_kib(int pid);
 
 // The first line of a sanitizer's report in a process's log (AddressSanitizer, LeakSanitizer,
 // ThreadSanitizer, UndefinedBehaviorSanitizer), or empty if there is none.
