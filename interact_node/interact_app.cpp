@@ -120,7 +120,7 @@ void check_output_names(const InteractOptions& o) {
 
 // A script's frames, each written whole as it is done, and stats.json streamed beside
 // them. SIGINT or SIGTERM stops it at the next frame boundary with what was done written.
-void run_script(const InteractOptions& o, const std::vector<ScriptFrame>& script, const Scene& scene,
+void run_script(const InteractOptions& o, const std::string& script, std::size_t planned, const Scene& scene,
                 Session& session, RemoteSource* remote) {
   std::error_code ec;
   std::filesystem::create_directories(o.out, ec);
@@ -128,9 +128,11 @@ void run_script(const InteractOptions& o, const std::vector<ScriptFrame>& script
   ScriptReport report((std::filesystem::path(o.out) / "stats.json").string(),
                       {{"scene", o.scene}, {"width", o.width}, {"height", o.height}, {"depth", o.depth}});
   stop_on_signals();
-  for (std::size_t i = 0; i < script.size() && !stop_requested(); ++i) {
+  // The script is parsed again as it runs, a frame at a time (it was checked whole before).
+  for_each_script_frame(script, o.script, scene.desc(), scene.desc().camera, [&](std::size_t i, const ScriptFrame& f) {
+    if (stop_requested()) return false;
     const auto start = std::chrono::steady_clock::now();
-    session.apply(script[i]);
+    session.apply(f);
     const FrameStats s = session.render();
     // An interactive pace: the precompute node's frames arrive while the frame is shown.
     for (auto left = std::chrono::milliseconds(o.min_frame_ms) - (std::chrono::steady_clock::now() - start);
@@ -145,13 +147,14 @@ void run_script(const InteractOptions& o, const std::vector<ScriptFrame>& script
     if (!o.stats_only)
       write_exr((std::filesystem::path(o.out) / frame_name(static_cast<int>(i))).string(), session.image(), o.exr_pixel);
     report.add_frame(stats_json(static_cast<int>(i), s));
-  }
+    return !stop_requested();
+  });
   if (report.frames() > 0) write_last_outputs(o, scene, session);
   nlohmann::json tail = nlohmann::json::object();
   if (stop_requested()) {
-    tail["stopped"] = {{"by", stop_signal_name()}, {"frames_planned", script.size()}};
+    tail["stopped"] = {{"by", stop_signal_name()}, {"frames_planned", planned}};
     std::cerr << "interact_node: stopped by " << stop_signal_name() << " after " << report.frames() << " of "
-              << script.size() << " frames; " << o.out << " has them" << std::endl;
+              << planned << " frames; " << o.out << " has them" << std::endl;
   }
   if (remote) {
     // What crossed the link, both ends' counters: the precompute node's as it last sent them.
@@ -209,11 +212,17 @@ int run_interact(const InteractOptions& o, std::ostream& out) {
     return 0;
   }
 
-  std::vector<ScriptFrame> script;
-  if (!o.script.empty()) script = load_script(o.script, desc, desc.camera);
-  for (std::size_t i = 0; i < script.size(); ++i)
-    if (script[i].head)
-      throw Error(o.script + ": frame " + std::to_string(i) + ": 'head' moves a projection wall's head; it needs --wall");
+  // The whole script is checked before any work, and none of it kept (it may be long).
+  std::string script;
+  std::size_t planned = 0;
+  if (!o.script.empty()) {
+    script = read_script(o.script);
+    planned = for_each_script_frame(script, o.script, desc, desc.camera, [&](std::size_t i, const ScriptFrame& f) {
+      if (f.head)
+        throw Error(o.script + ": frame " + std::to_string(i) + ": 'head' moves a projection wall's head; it needs --wall");
+      return true;
+    });
+  }
   Scene scene(std::move(desc));
   const std::unique_ptr<RemoteSource> remote = connect_remote(o, scene, std::cerr);
   if (!o.headless) return run_window(o, scene, remote.get(), out);
@@ -228,7 +237,7 @@ int run_interact(const InteractOptions& o, std::ostream& out) {
     return 0;
   }
 
-  run_script(o, script, scene, session, remote.get());
+  run_script(o, script, planned, scene, session, remote.get());
   return 0;
 }
 

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <functional>
 #include <sstream>
 
 #include <nlohmann/json.hpp>
@@ -54,93 +55,133 @@ void only_keys(const Context& c, const json& obj, std::initializer_list<const ch
   }
 }
 
+// One frame, against the camera and head the frames before it left (both persist, each
+// key of theirs separately).
+ScriptFrame frame_of(const json& f, const Context& c, const SceneDesc& scene, Camera& camera, HeadPose& head) {
+  if (!f.is_object()) c.fail("a frame must be an object");
+  only_keys(c, f, {"camera", "select", "translate", "rotate", "head"}, "the frame");
+  ScriptFrame out;
+  if (f.contains("camera")) {
+    const json& j = f["camera"];
+    if (!j.is_object()) c.fail("'camera' must be an object");
+    only_keys(c, j, {"eye", "target", "up", "fov_deg"}, "'camera'");
+    if (j.contains("eye")) camera.eye = vec3_of(c, j["eye"], "eye");
+    if (j.contains("target")) camera.target = vec3_of(c, j["target"], "target");
+    if (j.contains("up")) camera.up = vec3_of(c, j["up"], "up");
+    if (j.contains("fov_deg")) {
+      if (!j["fov_deg"].is_number()) c.fail("'fov_deg' must be a number");
+      camera.fov_deg = j["fov_deg"].get<float>();
+    }
+    if (const std::string problem = camera_problem(camera); !problem.empty()) c.fail("the camera " + problem);
+    out.camera = camera;
+  }
+  if (f.contains("head")) {
+    const json& j = f["head"];
+    if (!j.is_object()) c.fail("'head' must be an object");
+    only_keys(c, j, {"position", "right"}, "'head'");
+    if (j.contains("position")) head.position = vec3_of(c, j["position"], "position");
+    if (j.contains("right")) {
+      const glm::vec3 right = vec3_of(c, j["right"], "right");
+      if (!(glm::length(right) > 0.0f)) c.fail("'right' must not be zero");
+      head.right = glm::normalize(right);
+    }
+    out.head = head;
+  }
+  if (f.contains("select")) {
+    const json& j = f["select"];
+    if (!j.is_array()) c.fail("'select' must be an array of names");
+    std::vector<ObjectId> ids;
+    for (const json& name : j) {
+      const auto more = objects_of(c, name, scene);
+      ids.insert(ids.end(), more.begin(), more.end());
+    }
+    out.select = ids;
+  }
+  if (f.contains("translate")) {
+    const json& j = f["translate"];
+    if (!j.is_object()) c.fail("'translate' must be an object");
+    only_keys(c, j, {"object", "by"}, "'translate'");
+    out.translate = ScriptFrame::Translate{objects_of(c, field(c, j, "object"), scene), vec3_of(c, field(c, j, "by"), "by")};
+  }
+  if (f.contains("rotate")) {
+    const json& j = f["rotate"];
+    if (!j.is_object()) c.fail("'rotate' must be an object");
+    only_keys(c, j, {"object", "axis", "deg", "pivot"}, "'rotate'");
+    ScriptFrame::Rotate r{objects_of(c, field(c, j, "object"), scene), vec3_of(c, field(c, j, "axis"), "axis"), 0.0f, {}};
+    if (glm::length(r.axis) == 0.0f) c.fail("'axis' must not be zero");
+    const json& deg = field(c, j, "deg");
+    if (!deg.is_number()) c.fail("'deg' must be a number");
+    r.deg = deg.get<float>();
+    if (j.contains("pivot")) r.pivot = vec3_of(c, j["pivot"], "pivot");
+    out.rotate = r;
+  }
+  return out;
+}
+
+// Thrown from the parser's callback when the caller asks to stop early.
+struct StopParsing {};
+
 }  // namespace
+
+std::size_t for_each_script_frame(const std::string& text, const std::string& where, const SceneDesc& scene,
+                                  const Camera& start,
+                                  const std::function<bool(std::size_t, const ScriptFrame&)>& on_frame) {
+  Camera camera = start;
+  HeadPose head;
+  std::size_t count = 0;
+  // Where the parser is: each element of the root's "frames" array is converted as soon as
+  // it is whole and then dropped from the document, so that memory stays flat however
+  // many frames there are.
+  std::string root_key;
+  bool in_frames = false, had_frames = false;
+  auto callback = [&](int depth, json::parse_event_t event, json& parsed) {
+    using E = json::parse_event_t;
+    if (depth == 1 && event == E::key) {
+      root_key = parsed.get<std::string>();
+      if (root_key == "frames" && had_frames) Context{where}.fail("'frames' is given twice");
+    }
+    if (depth == 1 && event == E::array_start && root_key == "frames") in_frames = had_frames = true;
+    if (depth == 1 && event == E::array_end) in_frames = false;
+    if (!in_frames || depth != 2 || !(event == E::object_end || event == E::array_end || event == E::value))
+      return true;
+    const std::size_t i = count++;
+    const ScriptFrame frame = frame_of(parsed, Context{where + ": frame " + std::to_string(i)}, scene, camera, head);
+    if (!on_frame(i, frame)) throw StopParsing{};
+    return false;  // dropped: the frame is done with
+  };
+  json root;
+  try {
+    root = json::parse(text, callback);
+  } catch (const json::exception& e) {
+    throw Error(where + ": not valid JSON: " + one_line(e.what()));
+  } catch (const StopParsing&) {
+    return count;
+  }
+  if (!root.is_object() || !had_frames || !root.contains("frames") || !root["frames"].is_array())
+    Context{where}.fail("expected an object {\"frames\": [...]}");
+  return count;
+}
 
 std::vector<ScriptFrame> parse_script(const std::string& text, const std::string& where, const SceneDesc& scene,
                                       const Camera& start) {
-  json root;
-  try {
-    root = json::parse(text);
-  } catch (const json::exception& e) {
-    throw Error(where + ": not valid JSON: " + one_line(e.what()));
-  }
-  const Context top{where};
-  if (!root.is_object() || !root.contains("frames") || !root["frames"].is_array())
-    top.fail("expected an object {\"frames\": [...]}");
   std::vector<ScriptFrame> frames;
-  Camera camera = start;
-  HeadPose head;
-  for (std::size_t i = 0; i < root["frames"].size(); ++i) {
-    const json& f = root["frames"][i];
-    const Context c{where + ": frame " + std::to_string(i)};
-    if (!f.is_object()) c.fail("a frame must be an object");
-    only_keys(c, f, {"camera", "select", "translate", "rotate", "head"}, "the frame");
-    ScriptFrame out;
-    if (f.contains("camera")) {
-      const json& j = f["camera"];
-      if (!j.is_object()) c.fail("'camera' must be an object");
-      only_keys(c, j, {"eye", "target", "up", "fov_deg"}, "'camera'");
-      if (j.contains("eye")) camera.eye = vec3_of(c, j["eye"], "eye");
-      if (j.contains("target")) camera.target = vec3_of(c, j["target"], "target");
-      if (j.contains("up")) camera.up = vec3_of(c, j["up"], "up");
-      if (j.contains("fov_deg")) {
-        if (!j["fov_deg"].is_number()) c.fail("'fov_deg' must be a number");
-        camera.fov_deg = j["fov_deg"].get<float>();
-      }
-      if (const std::string problem = camera_problem(camera); !problem.empty()) c.fail("the camera " + problem);
-      out.camera = camera;
-    }
-    if (f.contains("head")) {
-      const json& j = f["head"];
-      if (!j.is_object()) c.fail("'head' must be an object");
-      only_keys(c, j, {"position", "right"}, "'head'");
-      if (j.contains("position")) head.position = vec3_of(c, j["position"], "position");
-      if (j.contains("right")) {
-        const glm::vec3 right = vec3_of(c, j["right"], "right");
-        if (!(glm::length(right) > 0.0f)) c.fail("'right' must not be zero");
-        head.right = glm::normalize(right);
-      }
-      out.head = head;
-    }
-    if (f.contains("select")) {
-      const json& j = f["select"];
-      if (!j.is_array()) c.fail("'select' must be an array of names");
-      std::vector<ObjectId> ids;
-      for (const json& name : j) {
-        const auto more = objects_of(c, name, scene);
-        ids.insert(ids.end(), more.begin(), more.end());
-      }
-      out.select = ids;
-    }
-    if (f.contains("translate")) {
-      const json& j = f["translate"];
-      if (!j.is_object()) c.fail("'translate' must be an object");
-      only_keys(c, j, {"object", "by"}, "'translate'");
-      out.translate = ScriptFrame::Translate{objects_of(c, field(c, j, "object"), scene), vec3_of(c, field(c, j, "by"), "by")};
-    }
-    if (f.contains("rotate")) {
-      const json& j = f["rotate"];
-      if (!j.is_object()) c.fail("'rotate' must be an object");
-      only_keys(c, j, {"object", "axis", "deg", "pivot"}, "'rotate'");
-      ScriptFrame::Rotate r{objects_of(c, field(c, j, "object"), scene), vec3_of(c, field(c, j, "axis"), "axis"), 0.0f, {}};
-      if (glm::length(r.axis) == 0.0f) c.fail("'axis' must not be zero");
-      const json& deg = field(c, j, "deg");
-      if (!deg.is_number()) c.fail("'deg' must be a number");
-      r.deg = deg.get<float>();
-      if (j.contains("pivot")) r.pivot = vec3_of(c, j["pivot"], "pivot");
-      out.rotate = r;
-    }
-    frames.push_back(std::move(out));
-  }
+  for_each_script_frame(text, where, scene, start, [&](std::size_t, const ScriptFrame& f) {
+    frames.push_back(f);
+    return true;
+  });
   return frames;
 }
 
-std::vector<ScriptFrame> load_script(const std::string& path, const SceneDesc& scene, const Camera& start) {
+std::string read_script(const std::string& path) {
   std::ifstream f(path, std::ios::binary);
   if (!f) throw Error(path + ": cannot open script");
   std::stringstream text;
   text << f.rdbuf();
-  return parse_script(text.str(), path, scene, start);
+  return text.str();
+}
+
+std::vector<ScriptFrame> load_script(const std::string& path, const SceneDesc& scene, const Camera& start) {
+  return parse_script(read_script(path), path, scene, start);
 }
 
 }  // namespace splitray

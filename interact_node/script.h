@@ -9,6 +9,8 @@
 // from frame to frame, each key of theirs separately.
 #pragma once
 
+#include <cstddef>
+#include <functional>
 #include <optional>
 #include <string>
 #include <vector>
@@ -46,6 +48,15 @@ struct ScriptFrame {
 };
 
 // Parses and resolves names against `scene`. Errors name the file and the frame's index.
+// Calls `on_frame` with each frame in order as soon as the parser has it, keeping none of
+// them: memory stays flat in the number of frames (a run of millions of frames parses it
+// twice, once to check it all before any work and once as it renders). `on_frame` returns
+// false to stop there. Returns the number of frames given to it.
+std::size_t for_each_script_frame(const std::string& text, const std::string& where, const SceneDesc& scene,
+                                  const Camera& start,
+                                  const std::function<bool(std::size_t index, const ScriptFrame&)>& on_frame);
+// The text of a script file; Error naming it if it cannot be read.
+std::string read_script(const std::string& path);
 std::vector<ScriptFrame> load_script(const std::string& path, const SceneDesc& scene, const Camera& start);
 std::vector<ScriptFrame> parse_script(const std::string& text, const std::string& where, const SceneDesc& scene,
                                       const Camera& start);

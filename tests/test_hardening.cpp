@@ -130,6 +130,37 @@ TEST(Hardening, StatsStreamWhileTheScriptRuns) {
   EXPECT_TRUE(partial_files(out).empty());
 }
 
+// The peak resident set of a scripted run of `frames` empty frames, sampled while it runs.
+long script_peak_kib(const test::TempDir& tmp, int frames) {
+  const std::string script = tmp.file("flat" + std::to_string(frames) + ".json");
+  std::string text = "{\"frames\": [{}";
+  for (int i = 1; i < frames; ++i) text += ", {}";
+  test::write_text(script, text + "]}");
+  test::Background node({kInteract, "--headless", "--size", "8x8", "--script", script, "--out",
+                         tmp.file("flat" + std::to_string(frames)), "--stats-only"});
+  long peak = -1;
+  while (node.running()) {
+    peak = std::max(peak, test::peak_rss_kib(node.pid()));
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  EXPECT_EQ(node.wait(1.0), 0) << node.err();
+  return peak;
+}
+
+// Neither the script nor the stats are held whole: 25 times the frames, about the same
+// memory (it took 783 MB for 100k frames, 15 MB now). A sanitizer's allocator keeps freed
+// memory in quarantine, which breaks the comparison by design (as for the chaos soak).
+TEST(Hardening, MemoryStaysFlatInTheNumberOfFrames) {
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+  GTEST_SKIP() << "a sanitizer's allocator keeps freed memory; the release run checks this";
+#endif
+  test::TempDir tmp;
+  const long small = script_peak_kib(tmp, 2000), big = script_peak_kib(tmp, 50000);
+  ASSERT_GT(small, 0);
+  ASSERT_GT(big, 0);
+  EXPECT_LT(big - small, 16 * 1024) << "2000 frames: " << small << " KiB, 50000 frames: " << big << " KiB";
+}
+
 // Runs `argv` in a mount namespace with a tmpfs of `size` (e.g. "40k") on `mount`, then copies
 // what is there to `copy`. Exit 99: no tmpfs could be mounted here.
 test::ProcessResult run_on_small_disk(const std::string& size, const std::string& mount, const std::string& copy,
