@@ -208,6 +208,27 @@ TEST(Deploy, AWallWhoseOwnerFailsStopsTheViewsAndFails) {
   EXPECT_EQ(test::read_text(tmp.file("notes.txt")), "not a socket\n");
 }
 
+// A launcher killed outright (no chance to stop anything) still takes its nodes with it.
+TEST(Deploy, ALauncherKilledTakesItsNodesWithIt) {
+  test::TempDir tmp;
+  nlohmann::json cfg = {{"mode", "precompute"}, {"bin", kBin}, {"precompute", {{"listen", "ipc://" + tmp.file("l")}}}};
+  test::write_text(tmp.file("p.json"), cfg.dump());
+  test::Background launcher({"/usr/bin/python3", kLaunch, tmp.file("p.json")});
+  ASSERT_GT(started_pid(launcher, "precompute"), 0) << launcher.err();
+  for (int i = 0; i < 1500 && launcher.err().find("listening on") == std::string::npos; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  launcher.signal(SIGKILL);
+  EXPECT_EQ(launcher.wait(10.0), -1);
+  // The node shares the launcher's log: it says it stopped, cleanly, on its own SIGTERM,
+  // and then removes its socket file.
+  for (int i = 0; i < 1500 && (launcher.err().find("precompute_node: stopped") == std::string::npos ||
+                               std::filesystem::exists(tmp.file("l")));
+       ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  EXPECT_NE(launcher.err().find("precompute_node: stopped"), std::string::npos) << launcher.err();
+  EXPECT_FALSE(std::filesystem::exists(tmp.file("l"))) << "its socket file outlived it";
+}
+
 TEST(Deploy, BadArgumentsAndFilesAreOneLineWithoutATraceback) {
   test::TempDir tmp;
   test::write_text(tmp.file("cores.json"), R"({"mode": "embedded", "interact": {"cores": [99999]}})");
