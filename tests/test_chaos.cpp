@@ -553,14 +553,26 @@ class Soak {
     run_b_.reset();
   }
 
-  // Midway, by SIGKILL or SIGTERM (which it does not catch); a new session starts at once.
+  // Midway, by SIGKILL, or by SIGTERM, on which it stops at a frame boundary with what it
+  // did written whole (stats.json says "stopped"); a new session starts at once.
   void restart_run_b() {
-    run_b_->proc->signal(event_rng_() % 2 ? SIGKILL : SIGTERM);
+    const int sig = event_rng_() % 2 ? SIGKILL : SIGTERM;
+    run_b_->proc->signal(sig);
     const int status = run_b_->proc->wait(10.0);
-    if (status == 0) {  // it had just finished
+    const json stats =
+        status == 0 ? json::parse(test::read_text(run_b_->out + "/stats.json"), nullptr, false) : json();
+    const bool stopped = stats.is_object() && stats.contains("stopped");
+    if (status == 0 && !stopped) {  // it had just finished
       end_run_b();
     } else {
-      EXPECT_EQ(status, -1) << run_b_->name << ": " << run_b_->proc->err();
+      if (stopped) {
+        run_b_->on_time();
+        EXPECT_EQ(sig, SIGTERM) << run_b_->name;
+        EXPECT_EQ(stats["stopped"]["by"], "SIGTERM") << run_b_->name;
+        EXPECT_EQ(static_cast<int>(stats["frames"].size()), run_b_->written) << run_b_->name << ": stats.json";
+      } else {
+        EXPECT_EQ(status, -1) << run_b_->name << ": " << run_b_->proc->err();
+      }
       EXPECT_TRUE(test::sanitizer_report(run_b_->proc->err()).empty()) << run_b_->proc->err();
       ++interact_restarts_;
       std::filesystem::remove_all(run_b_->out);
