@@ -204,6 +204,7 @@ void RemoteSource::reject_current(const std::string& why) {
 
 std::unique_ptr<RemoteSource> connect_remote(const InteractOptions& o, const Scene& scene, std::ostream& log) {
   if (!o.shm.empty() && o.connect.empty()) throw Error("--shm needs --connect (the precompute node's endpoint)");
+  if (!o.shm.empty()) protocol::ShmRing::check_name(o.shm);  // at start, not when the first frame is due
   if (!o.connect.empty() && o.full_mode) throw Error("--connect needs --mode split");
   if (o.curve_keys.empty() != o.curve_server.empty())
     throw Error("--curve-keys and --curve-server go together (this node's keys, the precompute node's public key)");

@@ -250,6 +250,7 @@ TEST(Hardening, AHugeMessageIsRefusedBeforeItIsHeld) {
     ASSERT_TRUE(handshake(raw)) << pre.err();
   }
   const long peak = test::peak_rss_kib(pre.pid());
+  RecordProperty("peak_growth_kib", static_cast<int>(peak - before));
   EXPECT_LT(peak - before, static_cast<long>(protocol::kMaxMessageBytes >> 10) / 2)
       << "peak " << peak << " KiB, before " << before << " KiB";
   ASSERT_TRUE(pre.running()) << pre.err();
@@ -382,6 +383,15 @@ TEST(Hardening, BadEndpointsAndRingNamesAreRefusedAtStart) {
     EXPECT_TRUE(one_line(node.err())) << node.err();
     EXPECT_NE(node.err().find(want), std::string::npos) << node.err();
   }
+  // The interact node's side of the ring, too.
+  test::TempDir tmp;
+  const auto r = test::run_process({kInteract, "--headless", "--size", "8x8", "--out", tmp.file("x.png"), "--connect",
+                                    "ipc://" + tmp.file("none"), "--shm", "a/b/c"},
+                                   {}, 60.0);
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_TRUE(one_line(r.err)) << r.err;
+  EXPECT_NE(r.err.find("ring name 'a/b/c'"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(tmp.file("x.png")));
 }
 
 TEST(Hardening, AnyPortListensOnTheOneItLogs) {
