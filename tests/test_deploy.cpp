@@ -206,6 +206,19 @@ TEST(Deploy, AWallWhoseOwnerFailsStopsTheViewsAndFails) {
   EXPECT_NE(r.err.find("state owner node failed: exit status 1"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("view front node stopped"), std::string::npos) << r.err;
   EXPECT_EQ(test::read_text(tmp.file("notes.txt")), "not a socket\n");
+
+  // An owner that dies while its views wait for it.
+  nlohmann::json live = cfg;
+  live["owner"]["publish"] = "ipc://" + tmp.file("bus");
+  test::write_text(tmp.file("live.json"), live.dump());
+  test::Background launcher({"/usr/bin/python3", kLaunch, tmp.file("live.json")});
+  const int owner = started_pid(launcher, "state owner");
+  ASSERT_GT(owner, 0) << launcher.err();
+  ASSERT_GT(started_pid(launcher, "view front"), 0) << launcher.err();
+  ::kill(owner, SIGKILL);
+  EXPECT_EQ(launcher.wait(60.0), 1) << launcher.err();
+  EXPECT_NE(launcher.err().find("state owner node failed: killed by signal 9"), std::string::npos) << launcher.err();
+  EXPECT_NE(launcher.err().find("view front node stopped (0)"), std::string::npos) << launcher.err();
 }
 
 // A launcher killed outright (no chance to stop anything) still takes its nodes with it.
