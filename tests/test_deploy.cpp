@@ -215,6 +215,10 @@ TEST(Deploy, AWallWhoseOwnerFailsStopsTheViewsAndFails) {
   const int owner = started_pid(launcher, "state owner");
   ASSERT_GT(owner, 0) << launcher.err();
   ASSERT_GT(started_pid(launcher, "view front"), 0) << launcher.err();
+  // Once the view waits for the owner's states (its log says so: it shares the launcher's).
+  for (int i = 0; i < 3000 && launcher.err().find("wall view 'front'") == std::string::npos; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  ASSERT_NE(launcher.err().find("wall view 'front'"), std::string::npos) << launcher.err();
   ::kill(owner, SIGKILL);
   EXPECT_EQ(launcher.wait(60.0), 1) << launcher.err();
   EXPECT_NE(launcher.err().find("state owner node failed: killed by signal 9"), std::string::npos) << launcher.err();
