@@ -125,8 +125,11 @@ void run_script(const InteractOptions& o, const std::string& script, std::size_t
   std::error_code ec;
   std::filesystem::create_directories(o.out, ec);
   if (!std::filesystem::is_directory(o.out)) throw Error(o.out + ": cannot create the output folder");
-  ScriptReport report((std::filesystem::path(o.out) / "stats.json").string(),
-                      {{"scene", o.scene}, {"width", o.width}, {"height", o.height}, {"depth", o.depth}});
+  // A stats.json in the folder is this run's or none: an earlier run's would describe frames
+  // that this one may be replacing.
+  const std::string stats_path = (std::filesystem::path(o.out) / "stats.json").string();
+  std::filesystem::remove(stats_path, ec);
+  ScriptReport report(stats_path, {{"scene", o.scene}, {"width", o.width}, {"height", o.height}, {"depth", o.depth}});
   stop_on_signals();
   // The script is parsed again as it runs, a frame at a time (it was checked whole before).
   for_each_script_frame(script, o.script, scene.desc(), scene.desc().camera, [&](std::size_t i, const ScriptFrame& f) {
