@@ -29,10 +29,13 @@ view state that interact nodes send, and streams them back. Stops on SIGINT or S
 
 options:
   --scene PATH|demo      the same scene as the interact node's (default: demo)
-  --listen ENDPOINT      tcp://HOST:PORT or ipc://PATH (default: tcp://127.0.0.1:5560)
+  --listen ENDPOINT      tcp://HOST:PORT or ipc://PATH (default: tcp://127.0.0.1:5560);
+                         PORT 0 or * takes a free port, which the log names; an ipc PATH
+                         must be free or a socket nobody listens on
   --allow-remote         allow a tcp address other than loopback
   --shm NAME             same host: write frames into the shared-memory ring NAME
-                         (e.g. /splitray) instead of sending them over the link
+                         (e.g. /splitray) instead of sending them over the link; one
+                         precompute node a name (a second is refused)
   --shm-checksum         also checksum every frame in the ring (~0.06 ms per MB on each
                          side; the ring's sequence numbers already catch torn frames)
   --compression C        lz4 (default), zstd or none, for frames sent over the link
