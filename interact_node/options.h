@@ -1,6 +1,7 @@
 // interact_node's command line.
 #pragma once
 
+#include <cstddef>
 #include <optional>
 #include <string>
 
@@ -40,6 +41,7 @@ struct InteractOptions {
   float exposure = 0.0f;         // EV: the image shown is scaled by 2^exposure
   bool frame_png = false;        // --frame-format png: scripts write frame_NNNN.png
   int threads = 0;  // 0: all cores
+  std::size_t max_memory_mib = 0;  // refuse a render estimated above this (0: half the host's memory)
   std::string out;
   std::string export_scene;
   std::string script;      // headless script: --out is then a folder
