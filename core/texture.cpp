@@ -60,6 +60,12 @@ void build_mips(TextureImage& t) {
   }
 }
 
+// stb_image's reason for a failure, where its build keeps them.
+std::string reason() {
+  const char* r = stbi_failure_reason();
+  return r && *r ? std::string(" (") + r + ")" : std::string();
+}
+
 int wrap(int i, int n, Wrap mode) {
   switch (mode) {
     case Wrap::Clamp: return std::clamp(i, 0, n - 1);
@@ -137,13 +143,13 @@ std::shared_ptr<const TextureImage> decode_texture(std::span<const std::uint8_t>
   int w = 0, h = 0, n = 0;
   // The declared size first: a small file may claim a huge image.
   if (!stbi_info_from_memory(bytes.data(), len, &w, &h, &n))
-    throw Error(name + ": not a PNG or JPEG image stb_image can read (" + stbi_failure_reason() + ")");
+    throw Error(name + ": not a PNG or JPEG image stb_image can read" + reason());
   if (w <= 0 || h <= 0 || w > kMaxTextureSide || h > kMaxTextureSide)
     throw Error(name + ": image of " + std::to_string(w) + "x" + std::to_string(h) + " texels (at most " +
                 std::to_string(kMaxTextureSide) + " a side)");
   std::unique_ptr<stbi_uc, void (*)(void*)> pixels(stbi_load_from_memory(bytes.data(), len, &w, &h, &n, 4),
                                                    stbi_image_free);
-  if (!pixels) throw Error(name + ": cannot decode the image (" + stbi_failure_reason() + ")");
+  if (!pixels) throw Error(name + ": cannot decode the image, truncated or corrupt" + reason());
   return make_texture(w, h, 4, {pixels.get(), static_cast<std::size_t>(w) * h * 4}, name, srgb);
 }
 

@@ -30,4 +30,4 @@ endforeach()
 
 # Writes the seed corpus (make_corpus.cpp says when to run it).
 add_executable(fuzz_make_corpus make_corpus.cpp)
-target_link_libraries(fuzz_make_corpus PRIVATE splitray_protocol)
+target_link_libraries(fuzz_make_corpus PRIVATE splitray_protocol nlohmann_json::nlohmann_json)

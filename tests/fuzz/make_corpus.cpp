@@ -14,11 +14,13 @@
 #include <filesystem>
 #include <fstream>
 #include <glm/gtc/matrix_transform.hpp>
+#include <nlohmann/json.hpp>
 #include <iterator>
 #include <string>
 #include <vector>
 
 #include "error.h"
+#include "image.h"
 #include "messages.h"
 #include "precompute.h"
 #include "scene.h"
@@ -67,6 +69,46 @@ SceneDesc small_demo() {
   return s;
 }
 
+std::string base64(const Bytes& in) {
+  static const char* digits = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string out;
+  for (std::size_t i = 0; i < in.size(); i += 3) {
+    const std::uint32_t n = (std::uint32_t{in[i]} << 16) | (i + 1 < in.size() ? std::uint32_t{in[i + 1]} << 8 : 0u) |
+                            (i + 2 < in.size() ? std::uint32_t{in[i + 2]} : 0u);
+    out += digits[(n >> 18) & 63];
+    out += digits[(n >> 12) & 63];
+    out += i + 1 < in.size() ? digits[(n >> 6) & 63] : '=';
+    out += i + 2 < in.size() ? digits[n & 63] : '=';
+  }
+  return out;
+}
+
+// The box with a base colour texture of texture coordinates' own, the image embedded as
+// a data URI: whole, and cut short (a broken image is a warning, never a crash).
+void textured_seeds(const fs::path& tmp, const Bytes& box_gltf) {
+  Image8 png{4, 4, {}};
+  for (int i = 0; i < 16; ++i) png.rgb.insert(png.rgb.end(), {static_cast<std::uint8_t>(16 * i), 40, 200});
+  write_png((tmp / "t.png").string(), png);
+  const Bytes image = read_bytes(tmp / "t.png");
+  auto doc = nlohmann::json::parse(box_gltf.begin(), box_gltf.end());
+  doc["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"] = {{"index", 0}};
+  doc["textures"] = nlohmann::json::array({{{"source", 0}, {"sampler", 0}}});
+  doc["samplers"] = nlohmann::json::array({{{"wrapS", 33648}, {"wrapT", 33071}}});
+  // Texture coordinates: the positions' x and y, read as a VEC2 accessor of the same view.
+  auto uv = doc["accessors"][doc["meshes"][0]["primitives"][0]["attributes"]["POSITION"].get<int>()];
+  uv["type"] = "VEC2";
+  uv.erase("min");
+  uv.erase("max");
+  doc["accessors"].push_back(uv);
+  doc["meshes"][0]["primitives"][0]["attributes"]["TEXCOORD_0"] = doc["accessors"].size() - 1;
+  for (const auto& [name, bytes] : {std::pair{"textured.gltf", image}, std::pair{"textured_cut_png.gltf",
+                                                                                  Bytes(image.begin(), image.begin() + 40)}}) {
+    doc["images"] = nlohmann::json::array({{{"uri", "data:image/png;base64," + base64(bytes)}}});
+    const std::string text = doc.dump();
+    put("gltf", name, Bytes(text.begin(), text.end()));
+  }
+}
+
 void gltf_seeds(const fs::path& tmp) {
   const fs::path path = tmp / "small.gltf";
   write_gltf(small_demo(), path.string());
@@ -94,6 +136,7 @@ void gltf_seeds(const fs::path& tmp) {
   tiny.camera = {{0, 1, 5}, {0, 1, 0}, {0, 1, 0}, 45.0f};
   write_gltf(tiny, path.string());
   put("gltf", "box.gltf", read_bytes(path));
+  textured_seeds(tmp, read_bytes(path));
 }
 
 void obj_seeds() {
