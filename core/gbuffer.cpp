@@ -68,12 +68,46 @@ bool ViewState::serves_another_camera(const Scene& scene, int w, int h, int d, c
   return true;
 }
 
+LayerShape GBuffer::shape() const {
+  return {pixels(), pixels() * static_cast<std::size_t>(std::max(0, nodes)), tile_count(width(), height()),
+          static_cast<std::size_t>(std::max(0, light_count))};
+}
+
+std::span<const std::uint8_t> GBuffer::layer_bytes(int layer) const {
+  auto bytes = [](auto span) {
+    return std::span<const std::uint8_t>(reinterpret_cast<const std::uint8_t*>(span.data()), span.size_bytes());
+  };
+  switch (layer) {
+    case kRadiance:
+      return bytes(radiance);
+    case kPrimaryT:
+      return bytes(primary_t);
+    case kObject:
+      return bytes(object);
+    case kVisible:
+      return bytes(visible);
+    case kDirOct:
+      return bytes(dir_oct);
+    case kTHalf:
+      return bytes(t_half);
+    case kTiles:
+      return bytes(tile_beams);
+  }
+  return {};
+}
+
+bool GBuffer::consistent() const {
+  const LayerShape s = shape();
+  bool ok = tiles_x == tiles_along(width()) && tiles_y == tiles_along(height()) &&
+            s.pixels == static_cast<std::size_t>(width()) * static_cast<std::size_t>(height());
+  for (int i = 0; i < kLayerCount; ++i) ok = ok && layer_bytes(i).size() == s.bytes(i);
+  return ok;
+}
+
 double GBuffer::bytes_per_pixel() const {
   if (pixels() == 0) return 0.0;
-  std::size_t bytes = radiance.size() * sizeof(glm::vec3) + primary_t.size() * sizeof(float) +
-                      object.size() * sizeof(std::uint16_t) + visible.size() * sizeof(std::uint16_t) +
-                      dir_oct.size() * sizeof(std::uint32_t) + t_half.size() * sizeof(std::uint16_t) +
-                      tile_beams.size_bytes();
+  std::size_t bytes = 0;
+  for (int i = 0; i < kLayerCount; ++i) bytes += layer_bytes(i).size();
   return static_cast<double>(bytes) / static_cast<double>(pixels());
 }
 

@@ -24,8 +24,10 @@
 
 #include <glm/glm.hpp>
 
+#include "gbuffer_layout.h"
 #include "image.h"
 #include "scene.h"
+#include "tiling.h"
 
 namespace splitray {
 
@@ -99,7 +101,7 @@ struct Beam {
 void add_shadow_ray(Beam& beam, const Light& light, const glm::vec3& origin);
 
 // A beam is 19 floats, as on the wire, so that received tile bounds are used in place.
-static_assert(sizeof(Beam) == 19 * sizeof(float) && std::is_trivially_copyable_v<Beam>);
+static_assert(sizeof(Beam) == element_bytes(Element::Beam) && std::is_trivially_copyable_v<Beam>);
 
 // The per-pixel layers' memory, when a G-buffer owns it (the precompute's).
 struct GBufferLayers {
@@ -150,9 +152,28 @@ struct GBuffer {
     return static_cast<std::size_t>(node - 1) * pixels() + pixel;
   }
 
+  // What the layers should hold for this G-buffer's size, nodes and lights.
+  LayerShape shape() const;
+  // Whether every layer and the tile grid have the sizes that shape() says.
+  bool consistent() const;
+  // Layer `layer` (kGBufferLayers' numbering) as bytes.
+  std::span<const std::uint8_t> layer_bytes(int layer) const;
   // Bytes stored per pixel over all layers (tiles amortised).
   double bytes_per_pixel() const;
 };
+
+// Calls f(layer, view, storage) for each layer in kGBufferLayers' order, with the
+// GBuffer's typed view and the GBufferLayers vector that may own its memory.
+template <class F>
+void visit_layers(GBuffer& g, GBufferLayers& own, F&& f) {
+  f(kRadiance, g.radiance, own.radiance);
+  f(kPrimaryT, g.primary_t, own.primary_t);
+  f(kObject, g.object, own.object);
+  f(kVisible, g.visible, own.visible);
+  f(kDirOct, g.dir_oct, own.dir_oct);
+  f(kTHalf, g.t_half, own.t_half);
+  f(kTiles, g.tile_beams, own.tile_beams);
+}
 
 std::uint32_t encode_oct(const glm::vec3& unit);
 glm::vec3 decode_oct(std::uint32_t code);

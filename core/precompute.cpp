@@ -75,26 +75,17 @@ std::shared_ptr<GBuffer> precompute(Scene& scene, const Camera& camera, int widt
   g->state = {camera, width, height, depth, selection, {}};
   for (ObjectId id = 0; id < scene.object_count(); ++id) g->state.transforms.push_back(scene.transform(id));
   g->nodes = node_count(depth);
+  g->tiles_x = tiles_along(width);
+  g->tiles_y = tiles_along(height);
+  g->light_count = static_cast<int>(scene.lights().size());
   const std::size_t n = static_cast<std::size_t>(width) * height;
+  const LayerShape shape{n, n * g->nodes, g->tiles(), static_cast<std::size_t>(g->light_count)};
   // Left uninitialised here; each tile initialises its own pixels below.
   GBufferLayers& out = *g->layers;
-  out.radiance.resize(n);
-  out.primary_t.resize(n);
-  out.object.resize(n * g->nodes);
-  out.visible.resize(n * g->nodes);
-  out.dir_oct.resize(n * (g->nodes - 1));
-  out.t_half.resize(n * (g->nodes - 1));
-  g->radiance = out.radiance;
-  g->primary_t = out.primary_t;
-  g->object = out.object;
-  g->visible = out.visible;
-  g->dir_oct = out.dir_oct;
-  g->t_half = out.t_half;
-  g->tiles_x = (width + kTileSize - 1) / kTileSize;
-  g->tiles_y = (height + kTileSize - 1) / kTileSize;
-  g->light_count = static_cast<int>(scene.lights().size());
-  out.tile_beams.resize(g->tiles() * g->beams_per_tile());
-  g->tile_beams = out.tile_beams;
+  visit_layers(*g, out, [&](int layer, auto& view, auto& storage) {
+    storage.resize(shape.elements(layer));
+    view = storage;
+  });
 
   std::vector<ObjectId> rest;
   for (ObjectId id = 0; id < scene.object_count(); ++id)
@@ -107,7 +98,7 @@ std::shared_ptr<GBuffer> precompute(Scene& scene, const Camera& camera, int widt
   tbb::enumerable_thread_specific<RayCounts> local;
   for_each_tile(width, height, [&](int x0, int y0, int x1, int y1) {
     RayCounts& c = local.local();
-    const std::size_t t = static_cast<std::size_t>(y0 / kTileSize) * g->tiles_x + x0 / kTileSize;
+    const std::size_t t = tile_index(width, x0, y0);
     Beam* tile = &out.tile_beams[t * g->beams_per_tile()];
     std::fill(tile, tile + g->beams_per_tile(), Beam{});
     for (int y = y0; y < y1; ++y)

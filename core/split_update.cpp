@@ -206,7 +206,7 @@ UpdateStats SplitFrame::update() {
   tbb::enumerable_thread_specific<UpdateStats> local;
   for_each_tile(st.width, st.height, [&](int x0, int y0, int x1, int y1) {
     UpdateStats& stats = local.local();
-    const std::size_t tile = static_cast<std::size_t>(y0 / kTileSize) * g.tiles_x + x0 / kTileSize;
+    const std::size_t tile = tile_index(st.width, x0, y0);
     for (std::uint32_t p : dirty_[tile]) {
       frame_.pixels()[p] = g.radiance[p];
       classes_[p] = PixelClass::Reused;

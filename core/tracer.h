@@ -9,6 +9,7 @@
 #include "image.h"
 #include "scene.h"
 #include "shading.h"
+#include "tiling.h"
 
 namespace splitray {
 
@@ -114,11 +115,4 @@ glm::vec3 Tracer::shade_node(const Ray& ray, const std::optional<Hit>& hit, int 
   return combine(s, visible, reflected, refracted);
 }
 
-// Runs f(x0, y0, x1, y1) over the image's tiles in parallel (pixel -> tile -> frame).
-inline constexpr int kTileSize = 16;
-template <class F>
-void for_each_tile(int width, int height, F&& f);
-
 }  // namespace splitray
-
-#include "tiles.inl"

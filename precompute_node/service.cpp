@@ -321,11 +321,14 @@ class Service {
 
   void compute_state(Peer& peer) {
     const protocol::ViewStateMsg& s = *peer.state;
-    // G-buffer bytes a pixel at this depth, about; the state's views must fit the budget.
+    // The state's views' G-buffers (two of each: one sent, one computed) must fit the budget.
     const std::size_t nodes = static_cast<std::size_t>(node_count(s.depth));
     std::size_t bytes = 0;
-    for (const auto& view : s.views)
-      bytes += static_cast<std::size_t>(view.width) * view.height * (16 + 4 * nodes + 6 * (nodes - 1)) * 2;
+    for (const auto& view : s.views) {
+      const std::size_t pixels = static_cast<std::size_t>(view.width) * view.height;
+      bytes += LayerShape{pixels, pixels * nodes, tile_count(view.width, view.height), scene_.lights().size()}
+                   .total_bytes() * 2;
+    }
     if (bytes > kMaxStateBytes)
       throw Error("its views need about " + std::to_string(bytes >> 20) + " MiB, more than the " +
                   std::to_string(kMaxStateBytes >> 20) + " MiB a precompute node holds");

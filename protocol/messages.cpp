@@ -33,56 +33,29 @@ using Kind = DecodeError::Kind;
   throw DecodeError(kind, what);
 }
 
-// ---- The layers of a frame ----
+// ---- The layers of a frame (gbuffer_layout.h's table) ----
 
-enum LayerIndex { kRadiance, kPrimaryT, kObject, kVisible, kDirOct, kTHalf, kTiles, kLayerCount };
-
-struct LayerSpec {
-  const char* name;
-  wire::Encoding encoding;
-};
-constexpr std::array<LayerSpec, kLayerCount> kLayers{{
-    {"radiance", wire::Encoding::F32x3},
-    {"primary_t", wire::Encoding::F32},
-    {"object", wire::Encoding::U16},
-    {"visible", wire::Encoding::U16},
-    {"dir_oct", wire::Encoding::U32},
-    {"t_half", wire::Encoding::U16},
-    {"tiles", wire::Encoding::F32},
-}};
-
-// Floats a beam takes on the wire: origin lo, hi; dir lo, hi; box lo, hi; tmax.
-constexpr std::size_t kBeamFloats = 19;
-
-struct FrameShape {
-  std::size_t pixels = 0, nodes = 0, tiles = 0, lights = 0;
-
-  // Bytes of each layer, as gbuffer.h lays them out.
-  std::size_t raw_bytes(int layer) const {
-    switch (layer) {
-      case kRadiance:
-        return pixels * 12;
-      case kPrimaryT:
-        return pixels * 4;
-      case kObject:
-      case kVisible:
-        return pixels * nodes * 2;
-      case kDirOct:
-        return pixels * (nodes - 1) * 4;
-      case kTHalf:
-        return pixels * (nodes - 1) * 2;
-      default:
-        return tiles * (1 + lights) * kBeamFloats * 4;
-    }
+constexpr wire::Encoding encoding_of(Element e) {
+  switch (e) {
+    case Element::F32:
+    case Element::Beam:  // a beam is its 19 floats
+      return wire::Encoding::F32;
+    case Element::F32x3:
+      return wire::Encoding::F32x3;
+    case Element::U16:
+      return wire::Encoding::U16;
+    case Element::U32:
+      return wire::Encoding::U32;
   }
-};
-
-FrameShape shape_of(int width, int height, int nodes, std::size_t lights) {
-  const int tx = (width + kTileSize - 1) / kTileSize, ty = (height + kTileSize - 1) / kTileSize;
-  return {static_cast<std::size_t>(width) * static_cast<std::size_t>(height), static_cast<std::size_t>(nodes),
-          static_cast<std::size_t>(tx) * static_cast<std::size_t>(ty), lights};
+  return wire::Encoding::F32;
 }
 
+constexpr std::size_t kBeamFloats = element_bytes(Element::Beam) / sizeof(float);
+
+LayerShape shape_of(int width, int height, int nodes, std::size_t lights) {
+  const std::size_t pixels = static_cast<std::size_t>(width) * static_cast<std::size_t>(height);
+  return {pixels, pixels * static_cast<std::size_t>(nodes), tile_count(width, height), lights};
+}
 
 template <class T>
 std::span<const std::uint8_t> as_bytes_of(std::span<const T> s) {
@@ -431,7 +404,7 @@ FrameMsg decode_frame(const wire::Frame& f, const Limits& limits, std::shared_pt
     fail(Kind::Inconsistent, what + " for " + std::to_string(f.light_count()) + " lights, the scene has " +
                                  std::to_string(limits.light_count));
   const int width = static_cast<int>(f.width()), height = static_cast<int>(f.height());
-  const FrameShape shape = shape_of(width, height, node_count(depth), f.light_count());
+  const LayerShape shape = shape_of(width, height, node_count(depth), f.light_count());
 
   // Every layer exactly once, of its encoding and size.
   std::array<LayerIn, kLayerCount> in;
@@ -440,17 +413,18 @@ FrameMsg decode_frame(const wire::Frame& f, const Limits& limits, std::shared_pt
     if (!layer->name()) fail(Kind::Malformed, what + " has a layer without a name");
     const std::string name = layer->name()->str();
     int index = 0;
-    while (index < kLayerCount && name != kLayers[index].name) ++index;
+    while (index < kLayerCount && name != kGBufferLayers[index].name) ++index;
     if (index == kLayerCount) fail(Kind::Inconsistent, what + " has an unknown layer '" + name + "'");
     if (in[index].layer) fail(Kind::Inconsistent, what + " has layer '" + name + "' twice");
-    if (layer->encoding() != kLayers[index].encoding)
+    const wire::Encoding encoding = encoding_of(kGBufferLayers[index].element);
+    if (layer->encoding() != encoding)
       fail(Kind::Inconsistent, what + ": layer '" + name + "' has encoding " +
                                    std::to_string(static_cast<int>(layer->encoding())) + ", expected " +
-                                   wire::EnumNameEncoding(kLayers[index].encoding));
+                                   wire::EnumNameEncoding(encoding));
     if (layer->compression() > wire::Compression::MAX)
       fail(Kind::Malformed, what + ": layer '" + name + "' has unknown compression " +
                                 std::to_string(static_cast<int>(layer->compression())));
-    const std::size_t expected = shape.raw_bytes(index);
+    const std::size_t expected = shape.bytes(index);
     if (layer->raw_bytes() != expected)
       fail(Kind::Inconsistent, what + ": layer '" + name + "' has raw_bytes " +
                                    std::to_string(layer->raw_bytes()) + ", expected " +
@@ -466,7 +440,7 @@ FrameMsg decode_frame(const wire::Frame& f, const Limits& limits, std::shared_pt
   }
   std::size_t total = 0;
   for (int i = 0; i < kLayerCount; ++i) {
-    if (!in[i].layer) fail(Kind::Inconsistent, what + " lacks layer '" + kLayers[i].name + "'");
+    if (!in[i].layer) fail(Kind::Inconsistent, what + " lacks layer '" + kGBufferLayers[i].name + "'");
     total += in[i].raw;
   }
   if (total > limits.max_raw_bytes)
@@ -479,18 +453,11 @@ FrameMsg decode_frame(const wire::Frame& f, const Limits& limits, std::shared_pt
   g->state.height = height;
   g->state.depth = depth;
   g->nodes = node_count(depth);
-  g->tiles_x = (width + kTileSize - 1) / kTileSize;
-  g->tiles_y = (height + kTileSize - 1) / kTileSize;
+  g->tiles_x = tiles_along(width);
+  g->tiles_y = tiles_along(height);
   g->layers = std::make_shared<GBufferLayers>();
-  GBufferLayers& own = *g->layers;
   const bool in_place = keep_alive != nullptr;
-  place(in[kRadiance], g->radiance, own.radiance, in_place);
-  place(in[kPrimaryT], g->primary_t, own.primary_t, in_place);
-  place(in[kObject], g->object, own.object, in_place);
-  place(in[kVisible], g->visible, own.visible, in_place);
-  place(in[kDirOct], g->dir_oct, own.dir_oct, in_place);
-  place(in[kTHalf], g->t_half, own.t_half, in_place);
-  place(in[kTiles], g->tile_beams, own.tile_beams, in_place);
+  visit_layers(*g, *g->layers, [&](int layer, auto& view, auto& storage) { place(in[layer], view, storage, in_place); });
   g->light_count = static_cast<int>(shape.lights);
   bool any_in_place = false;
   for (const LayerIn& l : in) any_in_place = any_in_place || !l.dst;
@@ -501,10 +468,11 @@ FrameMsg decode_frame(const wire::Frame& f, const Limits& limits, std::shared_pt
 
   // The big layers are independent: decompress them side by side.
   tbb::parallel_for(0, static_cast<int>(kLayerCount), [&](int i) {
-    if (in[i].dst) unpack(kLayers[i].name, in[i].layer->compression(), in[i].data, {in[i].dst, in[i].raw});
+    if (in[i].dst) unpack(kGBufferLayers[i].name, in[i].layer->compression(), in[i].data, {in[i].dst, in[i].raw});
   });
 
   // Every object id a later reader will look up, and the tree's shape that it walks.
+  const std::size_t tree_nodes = static_cast<std::size_t>(g->nodes);
   const std::uint16_t lights_mask = static_cast<std::uint16_t>((1u << shape.lights) - 1u);
   const std::size_t objects = std::min(limits.object_count, GBuffer::kMaxObjects);
   std::atomic<std::size_t> bad{std::numeric_limits<std::size_t>::max()};
@@ -512,7 +480,7 @@ FrameMsg decode_frame(const wire::Frame& f, const Limits& limits, std::shared_pt
       tbb::blocked_range<std::size_t>(0, shape.pixels, 4096), [&](const tbb::blocked_range<std::size_t>& r) {
         for (std::size_t p = r.begin(); p != r.end(); ++p) {
           bool ok = true;
-          for (std::size_t node = 0; node < shape.nodes; ++node) {
+          for (std::size_t node = 0; node < tree_nodes; ++node) {
             const std::uint16_t obj = g->object[node * shape.pixels + p];
             const std::uint16_t visible = g->visible[node * shape.pixels + p];
             const bool traced = obj != GBuffer::kUntraced;
@@ -536,7 +504,7 @@ FrameMsg decode_frame(const wire::Frame& f, const Limits& limits, std::shared_pt
       });
   if (const std::size_t p = bad.load(); p != std::numeric_limits<std::size_t>::max()) {
     std::string why = "an inconsistent ray tree";
-    for (std::size_t node = 0; node < shape.nodes; ++node) {
+    for (std::size_t node = 0; node < tree_nodes; ++node) {
       const std::uint16_t obj = g->object[node * shape.pixels + p];
       if (obj >= objects && obj != GBuffer::kMiss && obj != GBuffer::kUntraced) {
         why = "object " + std::to_string(obj) + " out of range (" + std::to_string(limits.object_count) +
@@ -708,30 +676,11 @@ std::vector<std::uint8_t> encode_frame(const GBuffer& g, std::uint64_t state_ver
     throw Error("cannot encode a G-buffer of size " + std::to_string(width) + "x" + std::to_string(height) +
                 " depth " + std::to_string(depth) + " with " + std::to_string(g.nodes) + " nodes");
   const std::size_t lights = static_cast<std::size_t>(std::max(0, g.light_count));
-  const FrameShape shape = shape_of(width, height, g.nodes, lights);
-  const std::array<std::size_t, kLayerCount> have{
-      g.radiance.size_bytes(),
-      g.primary_t.size_bytes(),
-      g.object.size_bytes(),
-      g.visible.size_bytes(),
-      g.dir_oct.size_bytes(),
-      g.t_half.size_bytes(),
-      g.tile_beams.size_bytes()};
-  bool ok = g.tiles() == shape.tiles && lights <= static_cast<std::size_t>(kMaxLights) &&
-            g.tiles_x == (width + kTileSize - 1) / kTileSize &&
-            g.tiles_y == (height + kTileSize - 1) / kTileSize;
-  for (int i = 0; i < kLayerCount; ++i) ok = ok && have[i] == shape.raw_bytes(i);
-  if (!ok) throw Error("cannot encode an inconsistent G-buffer (layer or tile sizes do not match its size)");
+  if (lights > static_cast<std::size_t>(kMaxLights) || !g.consistent())
+    throw Error("cannot encode an inconsistent G-buffer (layer or tile sizes do not match its size)");
 
   std::array<Packed, kLayerCount> packed;
-  packed[kRadiance].raw = as_bytes_of(g.radiance);
-  packed[kPrimaryT].raw = as_bytes_of(g.primary_t);
-  packed[kObject].raw = as_bytes_of(g.object);
-  packed[kVisible].raw = as_bytes_of(g.visible);
-  packed[kDirOct].raw = as_bytes_of(g.dir_oct);
-  packed[kTHalf].raw = as_bytes_of(g.t_half);
-  // A Beam is its 19 wire floats in order: origin, dir, box (lo then hi each), tmax.
-  packed[kTiles].raw = as_bytes_of(g.tile_beams);
+  for (int i = 0; i < kLayerCount; ++i) packed[i].raw = g.layer_bytes(i);
   tbb::parallel_for(0, static_cast<int>(kLayerCount), [&](int i) { pack(packed[i], compression); });
 
   std::size_t size = 1024;
@@ -742,7 +691,7 @@ std::vector<std::uint8_t> encode_frame(const GBuffer& g, std::uint64_t state_ver
   fb::FlatBufferBuilder b(size, &allocator);
   std::vector<fb::Offset<wire::Layer>> layers;
   for (int i = 0; i < kLayerCount; ++i) {
-    const auto name = b.CreateString(kLayers[i].name);
+    const auto name = b.CreateString(kGBufferLayers[i].name);
     const std::span<const std::uint8_t> bytes = packed[i].bytes();
     // Aligned so that the receiver can read an uncompressed layer in place.
     b.ForceVectorAlignment(bytes.size(), 1, 16);
@@ -750,7 +699,7 @@ std::vector<std::uint8_t> encode_frame(const GBuffer& g, std::uint64_t state_ver
     const auto data = b.CreateUninitializedVector(bytes.size(), 1, &dst);
     if (!bytes.empty()) std::memcpy(dst, bytes.data(), bytes.size());
     layers.push_back(
-        wire::CreateLayer(b, name, kLayers[i].encoding, packed[i].compression, packed[i].raw.size(), data));
+        wire::CreateLayer(b, name, encoding_of(kGBufferLayers[i].element), packed[i].compression, packed[i].raw.size(), data));
   }
   const wire::Camera camera = to_wire(g.state.camera);
   const auto body = wire::CreateFrameDirect(

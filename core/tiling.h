@@ -1,0 +1,41 @@
+// The image's tiles: 16x16 pixels, row-major, the unit of parallel work (pixel -> tile ->
+// frame) and of the G-buffer's per-tile ray bounds. Every tile count and index is derived
+// here, so the precompute, the update and the frame codec cannot disagree about them.
+#pragma once
+
+#include <algorithm>
+#include <cstddef>
+
+#include <tbb/blocked_range2d.h>
+#include <tbb/parallel_for.h>
+
+namespace splitray {
+
+inline constexpr int kTileSize = 16;
+
+// Tiles along a side of `pixels` pixels.
+inline constexpr int tiles_along(int pixels) { return (pixels + kTileSize - 1) / kTileSize; }
+inline constexpr std::size_t tile_count(int width, int height) {
+  return static_cast<std::size_t>(tiles_along(width)) * static_cast<std::size_t>(tiles_along(height));
+}
+// The row-major index of the tile that holds pixel (x, y).
+inline constexpr std::size_t tile_index(int width, int x, int y) {
+  return static_cast<std::size_t>(y / kTileSize) * static_cast<std::size_t>(tiles_along(width)) +
+         static_cast<std::size_t>(x / kTileSize);
+}
+
+// Runs f(x0, y0, x1, y1) over the image's tiles in parallel. Each tile is computed by one
+// task, so results never depend on the thread count as long as f writes only its own pixels.
+template <class F>
+void for_each_tile(int width, int height, F&& f) {
+  tbb::parallel_for(tbb::blocked_range2d<int>(0, tiles_along(height), 1, 0, tiles_along(width), 1),
+                    [&](const tbb::blocked_range2d<int>& r) {
+                      for (int ty = r.rows().begin(); ty != r.rows().end(); ++ty)
+                        for (int tx = r.cols().begin(); tx != r.cols().end(); ++tx) {
+                          const int x0 = tx * kTileSize, y0 = ty * kTileSize;
+                          f(x0, y0, std::min(x0 + kTileSize, width), std::min(y0 + kTileSize, height));
+                        }
+                    });
+}
+
+}  // namespace splitray
