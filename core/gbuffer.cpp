@@ -69,8 +69,7 @@ bool ViewState::serves_another_camera(const Scene& scene, int w, int h, int d, c
 }
 
 LayerShape GBuffer::shape() const {
-  return {pixels(), pixels() * static_cast<std::size_t>(std::max(0, nodes)), tile_count(width(), height()),
-          static_cast<std::size_t>(std::max(0, light_count))};
+  return {pixels(), nodes(), tile_count(width(), height()), static_cast<std::size_t>(std::max(0, light_count))};
 }
 
 std::span<const std::uint8_t> GBuffer::layer_bytes(int layer) const {
@@ -82,10 +81,14 @@ std::span<const std::uint8_t> GBuffer::layer_bytes(int layer) const {
       return bytes(radiance);
     case kPrimaryT:
       return bytes(primary_t);
+    case kTileStart:
+      return bytes(tile_start);
     case kObject:
       return bytes(object);
     case kVisible:
       return bytes(visible);
+    case kChildren:
+      return bytes(children);
     case kDirOct:
       return bytes(dir_oct);
     case kTHalf:
@@ -99,7 +102,7 @@ std::span<const std::uint8_t> GBuffer::layer_bytes(int layer) const {
 bool GBuffer::consistent() const {
   const LayerShape s = shape();
   bool ok = tiles_x == tiles_along(width()) && tiles_y == tiles_along(height()) &&
-            s.pixels == static_cast<std::size_t>(width()) * static_cast<std::size_t>(height());
+            s.pixels == static_cast<std::size_t>(width()) * static_cast<std::size_t>(height()) && s.nodes >= s.pixels;
   for (int i = 0; i < kLayerCount; ++i) ok = ok && layer_bytes(i).size() == s.bytes(i);
   return ok;
 }
@@ -147,18 +150,19 @@ void write_gbuffer_exr(const std::string& path, const Scene& scene, const GBuffe
   std::vector<float> layers[2];
   for (auto& l : layers) l.assign(n * kChannels, 0.0f);
   const CameraRays rays(g.state.camera, g.width(), g.height());
-  for (int y = 0; y < g.height(); ++y)
-    for (int x = 0; x < g.width(); ++x) {
-      const std::size_t p = static_cast<std::size_t>(y) * g.width() + x;
-      Ray ray = rays.primary(x, y);
-      for (int layer = 0; layer < 2; ++layer) {
-        const int node = layer == 0 ? 0 : 1;
-        float* c = &layers[layer][p * kChannels];
+  for (std::size_t t = 0; t < g.tiles(); ++t)
+    g.for_each_tree(t, [&](const TreeAt& at) {
+      Ray ray = rays.primary(at.x, at.y);
+      std::size_t node = at.first;
+      for (auto& l : layers) {
+        float* c = &l[at.pixel * kChannels];
         c[3] = inf;
         c[7] = c[8] = -1.0f;
-        if (node >= g.nodes) break;
-        const std::uint16_t obj = g.object[g.at(node, p)];
-        if (obj == GBuffer::kUntraced || obj == GBuffer::kMiss) break;
+      }
+      for (int layer = 0; layer < 2; ++layer) {
+        float* c = &layers[layer][at.pixel * kChannels];
+        const std::uint16_t obj = g.object[node];
+        if (obj == GBuffer::kMiss) break;
         const std::optional<Hit> hit = intersect(scene.solo(obj).handle(), ray);
         if (!hit) break;
         const SurfaceHit sh = surface_hit(scene, ray, *hit);
@@ -167,9 +171,12 @@ void write_gbuffer_exr(const std::string& path, const Scene& scene, const GBuffe
         c[4] = sh.normal.x, c[5] = sh.normal.y, c[6] = sh.normal.z;
         c[7] = static_cast<float>(obj);
         c[8] = static_cast<float>(sh.material);
+        // The reflection layer: the node's reflected child, which follows it where traced.
+        if (!(g.children[node] & kReflectedChild)) break;
         ray = shade_local(scene, sh, ray.dir).reflected;
+        ++node;
       }
-    }
+    });
   const char* names[kChannels] = {"P.X", "P.Y", "P.Z", "Z", "N.X", "N.Y", "N.Z", "objectId", "materialId"};
   std::vector<ExrChannel> channels;
   const float* rgb = &g.radiance.data()->x;

@@ -2,19 +2,22 @@
 // scene without the manipulated objects O), stored compactly enough to be tested against
 // O every frame and rebuilt exactly where O changes it.
 //
-// Node k of a pixel's tree is one ray segment; node 0 is the primary ray, node k's
-// reflected child is 2k+1 and its refracted child 2k+2 (as Tracer::shade_node numbers
-// them). What a node stores:
-//   - the object R's closest hit lies on (or kMiss, or kUntraced): with the exact ray,
-//     rebuilt from the parent, a query against that object alone gives back R's hit bit
-//     for bit (t, u, v, triangle), so nothing else of the hit needs storing;
+// A node of a pixel's tree is one ray segment; only traced nodes are stored, depth-first
+// (a node, its reflected subtree, its refracted subtree), so a G-buffer costs the rays it
+// traced, not 2^(D+1) a pixel. A tile's nodes lie together (gbuffer_layout.h). What a
+// node stores:
+//   - the object R's closest hit lies on (or kMiss): with the exact ray, rebuilt from the
+//     parent, a query against that object alone gives back R's hit bit for bit (t, u, v,
+//     triangle), so nothing else of the hit needs storing;
 //   - its R-visible lights (one bit each): the shadow rays that O may now block;
+//   - which children follow it: the shading rebuilt from R's hit spawns the same ones;
 //   - for culling only, an approximate segment: the primary's exact t; for secondary
 //     nodes an octahedral direction (2 x 16 bit) and a half-float length. Culling widens
 //     every test by a margin that covers these approximations (kCullMargin).
-// Layers are structs of arrays, one plane per field and node.
+// Layers are structs of arrays, one plane per field.
 #pragma once
 
+#include <bit>
 #include <cstdint>
 #include <memory>
 #include <span>
@@ -27,6 +30,7 @@
 #include "gbuffer_layout.h"
 #include "image.h"
 #include "scene.h"
+#include "shading.h"
 #include "tiling.h"
 
 namespace splitray {
@@ -53,8 +57,8 @@ struct NoInitAllocator : std::allocator<T> {
 template <class T>
 using Layer = std::vector<T, NoInitAllocator<T>>;
 
-// The deepest ray tree the split path stores: 2^(D+1) - 1 nodes a pixel.
-inline constexpr int kMaxSplitDepth = 4;
+// The deepest ray tree the split path stores is the full tracer's (kMaxDepth); a pixel's
+// tree holds at most node_count(depth) nodes, in practice far fewer: only those traced.
 inline constexpr int node_count(int depth) { return (2 << depth) - 1; }
 
 // Relative error allowed for the approximate segments (half floats: 2^-11 = 4.9e-4;
@@ -103,32 +107,51 @@ void add_shadow_ray(Beam& beam, const Light& light, const glm::vec3& origin);
 // A beam is 19 floats, as on the wire, so that received tile bounds are used in place.
 static_assert(sizeof(Beam) == element_bytes(Element::Beam) && std::is_trivially_copyable_v<Beam>);
 
-// The per-pixel layers' memory, when a G-buffer owns it (the precompute's).
+// One tile's trees while the precompute traces them, before they are laid out in place.
+struct TileNodes {
+  Layer<std::uint16_t> object, visible, t_half;
+  Layer<std::uint8_t> children;
+  Layer<std::uint32_t> dir_oct;
+};
+
+// The layers' memory, when a G-buffer owns it (the precompute's, or a decoded copy).
 struct GBufferLayers {
   Layer<glm::vec3> radiance;
   Layer<float> primary_t;
+  Layer<std::uint32_t> tile_start;
   Layer<std::uint16_t> object, visible, t_half;
+  Layer<std::uint8_t> children;
   Layer<std::uint32_t> dir_oct;
   Layer<Beam> tile_beams;
+  std::vector<TileNodes> scratch;  // the precompute's, per tile; kept for the next one
+};
+
+// Where one pixel's tree lies: its primary is node `first`; a secondary node i's
+// approximate segment is at dir_oct[i - shift] (shift: the pixel's place in node order + 1).
+struct TreeAt {
+  int x, y;
+  std::size_t pixel;         // y * width + x
+  std::size_t first, shift;  // nodes
 };
 
 // The layers are views: into its own GBufferLayers, or into memory that `external`
-// keeps alive (a frame received from a precompute node, read in place).
+// keeps alive (a frame received from a precompute node, read in place). Sizes per layer:
+// gbuffer_layout.h.
 struct GBuffer {
-  static constexpr std::uint16_t kMiss = 0xFFFF;      // the ray left the scene (R has no hit)
-  static constexpr std::uint16_t kUntraced = 0xFFFE;  // no such ray (no weight, or too deep)
+  static constexpr std::uint16_t kMiss = 0xFFFF;  // the ray left the scene (R has no hit)
   static constexpr std::size_t kMaxObjects = 0xFFFD;
 
   ViewState state;
-  int nodes = 0;  // per pixel
   int tiles_x = 0, tiles_y = 0;
 
-  std::span<const glm::vec3> radiance;      // 12 B/px: the pixel against R alone, I(R)
-  std::span<const float> primary_t;         //  4 B/px: R's primary hit distance (exact)
-  std::span<const std::uint16_t> object;    //  2 B/px per node: [node * pixels + pixel]
-  std::span<const std::uint16_t> visible;   //  2 B/px per node: R-visible lights
-  std::span<const std::uint32_t> dir_oct;   //  4 B/px per secondary node: [(node-1) * pixels + pixel]
-  std::span<const std::uint16_t> t_half;    //  2 B/px per secondary node
+  std::span<const glm::vec3> radiance;       // 12 B/px: the pixel against R alone, I(R)
+  std::span<const float> primary_t;          //  4 B/px: R's primary hit distance (exact)
+  std::span<const std::uint32_t> tile_start;  //  4 B/tile: its first node
+  std::span<const std::uint16_t> object;      //  2 B/node
+  std::span<const std::uint16_t> visible;     //  2 B/node: R-visible lights
+  std::span<const std::uint8_t> children;     //  1 B/node: kReflectedChild | kRefractedChild
+  std::span<const std::uint32_t> dir_oct;     //  4 B/secondary node
+  std::span<const std::uint16_t> t_half;      //  2 B/secondary node
   // Conservative bounds of each 16x16 tile's stored secondary and shadow rays (not its
   // primaries, which O's screen rectangle covers): per tile, beams_per_tile() beams,
   // [0] for every reflected and refracted segment, [1 + l] for the R-visible shadow rays
@@ -140,6 +163,7 @@ struct GBuffer {
   std::shared_ptr<const void> external;     // memory of a received frame, or null
 
   std::size_t pixels() const { return radiance.size(); }
+  std::size_t nodes() const { return object.size(); }
   std::size_t tiles() const { return static_cast<std::size_t>(tiles_x) * tiles_y; }
   int beams_per_tile() const { return 1 + light_count; }
   std::span<const Beam> tile(std::size_t t) const {
@@ -147,9 +171,23 @@ struct GBuffer {
   }
   int width() const { return state.width; }
   int height() const { return state.height; }
-  std::size_t at(int node, std::size_t pixel) const { return static_cast<std::size_t>(node) * pixels() + pixel; }
-  std::size_t at_secondary(int node, std::size_t pixel) const {
-    return static_cast<std::size_t>(node - 1) * pixels() + pixel;
+
+  // The node after the subtree that starts at `node` (the children masks say its extent).
+  std::size_t subtree_end(std::size_t node) const {
+    for (int open = 1; open > 0; ++node) open += std::popcount(children[node]) - 1;
+    return node;
+  }
+  // Calls f(TreeAt) for each pixel of tile t, in node order.
+  template <class F>
+  void for_each_tree(std::size_t t, F&& f) const {
+    const TileRect r = tile_rect(width(), height(), t);
+    std::size_t node = tile_start[t], ordinal = r.first_pixel;
+    for (int y = r.y0; y < r.y1; ++y)
+      for (int x = r.x0; x < r.x1; ++x, ++ordinal) {
+        const TreeAt at{x, y, static_cast<std::size_t>(y) * width() + x, node, ordinal + 1};
+        node = subtree_end(node);
+        f(at);
+      }
   }
 
   // What the layers should hold for this G-buffer's size, nodes and lights.
@@ -168,8 +206,10 @@ template <class F>
 void visit_layers(GBuffer& g, GBufferLayers& own, F&& f) {
   f(kRadiance, g.radiance, own.radiance);
   f(kPrimaryT, g.primary_t, own.primary_t);
+  f(kTileStart, g.tile_start, own.tile_start);
   f(kObject, g.object, own.object);
   f(kVisible, g.visible, own.visible);
+  f(kChildren, g.children, own.children);
   f(kDirOct, g.dir_oct, own.dir_oct);
   f(kTHalf, g.t_half, own.t_half);
   f(kTiles, g.tile_beams, own.tile_beams);

@@ -2,7 +2,10 @@
 
 #include <algorithm>
 
+#include <limits>
+
 #include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
 
 #include "error.h"
 
@@ -10,34 +13,36 @@ namespace splitray {
 
 namespace {
 
-// Writes one pixel's tree into the G-buffer and grows its tile's bounds.
+// Appends one pixel's tree to its tile's nodes, depth-first, and grows the tile's bounds.
 struct RecordPixel {
   const Scene& scene;
-  const GBuffer& g;
-  GBufferLayers& out;
+  TileNodes& out;
   Beam* tile;  // the pixel's tile's beams: [0] secondary, [1 + l] shadow rays to light l
-  std::size_t p;
+  float& primary_t;
 
   void miss(int node, const Ray& ray) {
-    out.object[g.at(node, p)] = GBuffer::kMiss;
+    out.object.push_back(GBuffer::kMiss);
+    out.visible.push_back(0);
+    out.children.push_back(0);
     if (node == 0) {
-      out.primary_t[p] = std::numeric_limits<float>::infinity();
+      primary_t = std::numeric_limits<float>::infinity();
       return;
     }
-    out.dir_oct[g.at_secondary(node, p)] = encode_oct(ray.dir);
-    out.t_half[g.at_secondary(node, p)] = encode_half(std::numeric_limits<float>::infinity());
+    out.dir_oct.push_back(encode_oct(ray.dir));
+    out.t_half.push_back(encode_half(std::numeric_limits<float>::infinity()));
     tile[0].add(ray.org, ray.dir, std::numeric_limits<float>::infinity());
   }
 
   void hit(int node, const Ray& ray, const Hit& hit, const SurfaceHit& surface, const LocalShading&,
-           LightMask visible) {
-    out.object[g.at(node, p)] = static_cast<std::uint16_t>(hit.object);
-    out.visible[g.at(node, p)] = static_cast<std::uint16_t>(visible);
+           LightMask visible, std::uint8_t children) {
+    out.object.push_back(static_cast<std::uint16_t>(hit.object));
+    out.visible.push_back(static_cast<std::uint16_t>(visible));
+    out.children.push_back(children);
     if (node == 0) {
-      out.primary_t[p] = hit.t;
+      primary_t = hit.t;
     } else {
-      out.dir_oct[g.at_secondary(node, p)] = encode_oct(ray.dir);
-      out.t_half[g.at_secondary(node, p)] = encode_half(hit.t);
+      out.dir_oct.push_back(encode_oct(ray.dir));
+      out.t_half.push_back(encode_half(hit.t));
       tile[0].add(ray.org, ray.dir, hit.t);
     }
     // Only shadow rays that O could block need a beam: lights without shadows have none.
@@ -47,6 +52,11 @@ struct RecordPixel {
       if ((traced >> l) & 1u) add_shadow_ray(tile[1 + l], scene.lights()[l], origin);
   }
 };
+
+template <class T>
+void copy_into(const Layer<T>& from, Layer<T>& to, std::size_t at) {
+  std::copy(from.begin(), from.end(), to.begin() + static_cast<std::ptrdiff_t>(at));
+}
 
 }  // namespace
 
@@ -60,9 +70,8 @@ std::vector<ObjectId> normalise_selection(const Scene& scene, std::vector<Object
 
 std::shared_ptr<GBuffer> precompute(Scene& scene, const Camera& camera, int width, int height, int depth,
                                     std::vector<ObjectId> selection, RayCounts* counts, std::shared_ptr<GBuffer> recycle) {
-  if (depth < 0 || depth > kMaxSplitDepth)
-    throw Error("the split path stores ray trees to depth " + std::to_string(kMaxSplitDepth) + " at most, got " +
-                std::to_string(depth));
+  if (depth < 0 || depth > kMaxDepth)
+    throw Error("ray depth must be in 0.." + std::to_string(kMaxDepth) + ", got " + std::to_string(depth));
   if (scene.object_count() > GBuffer::kMaxObjects)
     throw Error("the split path supports at most " + std::to_string(GBuffer::kMaxObjects) + " objects");
   selection = normalise_selection(scene, std::move(selection));
@@ -74,18 +83,16 @@ std::shared_ptr<GBuffer> precompute(Scene& scene, const Camera& camera, int widt
     g->layers = std::make_shared<GBufferLayers>();
   g->state = {camera, width, height, depth, selection, {}};
   for (ObjectId id = 0; id < scene.object_count(); ++id) g->state.transforms.push_back(scene.transform(id));
-  g->nodes = node_count(depth);
   g->tiles_x = tiles_along(width);
   g->tiles_y = tiles_along(height);
   g->light_count = static_cast<int>(scene.lights().size());
   const std::size_t n = static_cast<std::size_t>(width) * height;
-  const LayerShape shape{n, n * g->nodes, g->tiles(), static_cast<std::size_t>(g->light_count)};
-  // Left uninitialised here; each tile initialises its own pixels below.
   GBufferLayers& out = *g->layers;
-  visit_layers(*g, out, [&](int layer, auto& view, auto& storage) {
-    storage.resize(shape.elements(layer));
-    view = storage;
-  });
+  // Left uninitialised here; each tile writes its own pixels below.
+  out.radiance.resize(n);
+  out.primary_t.resize(n);
+  out.tile_beams.resize(g->tiles() * g->beams_per_tile());
+  out.scratch.resize(g->tiles());
 
   std::vector<ObjectId> rest;
   for (ObjectId id = 0; id < scene.object_count(); ++id)
@@ -95,32 +102,54 @@ std::shared_ptr<GBuffer> precompute(Scene& scene, const Camera& camera, int widt
   const CameraRays rays(camera, width, height);
   const float margin = kCullEpsilons * scene.epsilon();
 
+  // Each tile traces into its own list of nodes; the lists are then laid end to end.
   tbb::enumerable_thread_specific<RayCounts> local;
   for_each_tile(width, height, [&](int x0, int y0, int x1, int y1) {
     RayCounts& c = local.local();
     const std::size_t t = tile_index(width, x0, y0);
     Beam* tile = &out.tile_beams[t * g->beams_per_tile()];
     std::fill(tile, tile + g->beams_per_tile(), Beam{});
+    TileNodes& nodes = out.scratch[t];
+    for (auto* l : {&nodes.object, &nodes.visible, &nodes.t_half}) l->clear();
+    nodes.children.clear();
+    nodes.dir_oct.clear();
     for (int y = y0; y < y1; ++y)
       for (int x = x0; x < x1; ++x) {
         const std::size_t p = static_cast<std::size_t>(y) * width + x;
-        // Every entry is written: a recycled buffer must not carry old contents on.
-        for (int node = 0; node < g->nodes; ++node) {
-          out.object[g->at(node, p)] = GBuffer::kUntraced;
-          out.visible[g->at(node, p)] = 0;
-          if (node > 0) {
-            out.dir_oct[g->at_secondary(node, p)] = 0;
-            out.t_half[g->at_secondary(node, p)] = 0;
-          }
-        }
         const Ray ray = rays.primary(x, y);
         ++c.primary;
-        RecordPixel record{scene, *g, out, tile, p};
+        RecordPixel record{scene, nodes, tile, out.primary_t[p]};
         out.radiance[p] = tracer.shade_node(ray, intersect(r_set.handle(), ray), 0, 0, c, record);
       }
     // The stored segments are exact; the margin covers the rounding of their end points.
     for (int b = 0; b < g->beams_per_tile(); ++b) tile[b].widen(margin, 1e-6f);
   });
+
+  out.tile_start.resize(g->tiles() + 1);
+  std::size_t total = 0;
+  for (std::size_t t = 0; t < g->tiles(); ++t) {
+    out.tile_start[t] = static_cast<std::uint32_t>(total);
+    total += out.scratch[t].object.size();
+    if (total > std::numeric_limits<std::uint32_t>::max())
+      throw Error("the ray trees of a " + std::to_string(width) + "x" + std::to_string(height) + " view at depth " +
+                  std::to_string(depth) + " exceed 2^32 nodes");
+  }
+  out.tile_start[g->tiles()] = static_cast<std::uint32_t>(total);
+  out.object.resize(total);
+  out.visible.resize(total);
+  out.children.resize(total);
+  out.dir_oct.resize(total - n);
+  out.t_half.resize(total - n);
+  tbb::parallel_for(std::size_t{0}, g->tiles(), [&](std::size_t t) {
+    const TileNodes& from = out.scratch[t];
+    const std::size_t at = out.tile_start[t], secondary = at - tile_rect(width, height, t).first_pixel;
+    copy_into(from.object, out.object, at);
+    copy_into(from.visible, out.visible, at);
+    copy_into(from.children, out.children, at);
+    copy_into(from.dir_oct, out.dir_oct, secondary);
+    copy_into(from.t_half, out.t_half, secondary);
+  });
+  visit_layers(*g, out, [](int, auto& view, auto& storage) { view = storage; });
   scene.release_set(r_set);
   if (counts)
     for (const RayCounts& c : local) *counts += c;

@@ -11,7 +11,7 @@
 namespace splitray {
 
 // Traces every pixel against R = the scene without `selection` and stores the trees to
-// `depth` (at most kMaxSplitDepth). `selection` is sorted and made unique here.
+// `depth` (at most kMaxDepth). `selection` is sorted and made unique here.
 // `recycle`, a G-buffer nobody else holds any more, lends its memory to the new one:
 // fresh pages cost more than a tenth of the trace, and a session precomputes often.
 std::shared_ptr<GBuffer> precompute(Scene& scene, const Camera& camera, int width, int height, int depth,

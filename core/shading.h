@@ -16,6 +16,14 @@ namespace splitray {
 using LightMask = std::uint32_t;  // bit l set: light l reaches the point
 static_assert(kMaxLights <= 32);
 
+// Ray depth D: primary rays are depth 0; hits at depth < D spawn reflected and refracted
+// rays; every hit casts its shadow rays. D = 1 is the paper's first order. The full trace
+// and the split path serve the same depths.
+inline constexpr int kMaxDepth = 16;
+
+// The child rays a hit spawns, as a mask (the G-buffer stores it per node).
+inline constexpr std::uint8_t kReflectedChild = 1, kRefractedChild = 2;
+
 // A hit made ready for shading, in world space, normals facing the incoming ray.
 struct SurfaceHit {
   glm::vec3 position;

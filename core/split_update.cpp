@@ -35,46 +35,59 @@ void count_kind(RayCounts& c, int node) {
     ++c.refracted;
 }
 
-// May O change anything of pixel p's stored tree, besides its primary ray? Walks the
-// tree with the approximate segments, every test widened by the cull margins.
-bool tree_may_change(const Scene& scene, const GBuffer& g, std::size_t p, const Ray& primary, const Bounds& target) {
-  if (g.object[g.at(0, p)] == GBuffer::kMiss) return false;
-  glm::vec3 pos[node_count(kMaxSplitDepth)];
-  float path[node_count(kMaxSplitDepth)];
+// May O change anything of a pixel's stored tree, besides its primary ray? Walks the tree
+// with the approximate segments, every test widened by the cull margins.
+bool tree_may_change(const Scene& scene, const GBuffer& g, const TreeAt& at, const Ray& primary,
+                     const Bounds& target) {
+  if (g.object[at.first] == GBuffer::kMiss) return false;
   const float eps = kCullEpsilons * scene.epsilon();
   const auto& lights = scene.lights();
-  auto shadows_may_change = [&](int node) {
-    const LightMask visible = g.visible[g.at(node, p)] & scene.shadowed_lights();
+  auto shadows_may_change = [&](std::size_t node, const glm::vec3& pos, float path) {
+    const LightMask visible = g.visible[node] & scene.shadowed_lights();
     for (int l = 0; visible >> l; ++l) {
       if (!((visible >> l) & 1u)) continue;
       // To a point light the beam's direction is light - origin, as uncertain as the
       // origin; a directional light's is exact.
       Beam b;
-      add_shadow_ray(b, lights[l], pos[node]);
-      const float m = kCullMargin * path[node] + eps;
+      add_shadow_ray(b, lights[l], pos);
+      const float m = kCullMargin * path + eps;
       b.widen(m, lights[l].type == Light::Type::Point ? m : 1e-6f);
       if (b.may_hit(target)) return true;
     }
     return false;
   };
-  pos[0] = primary.org + g.primary_t[p] * primary.dir;
-  path[0] = g.primary_t[p];
-  if (shadows_may_change(0)) return true;
-  for (int node = 1; node < g.nodes; ++node) {
-    const std::uint16_t obj = g.object[g.at(node, p)];
-    if (obj == GBuffer::kUntraced) continue;
-    const int parent = (node - 1) / 2;
-    const glm::vec3 dir = decode_oct(g.dir_oct[g.at_secondary(node, p)]);
-    const float t = obj == GBuffer::kMiss ? kInf : decode_half(g.t_half[g.at_secondary(node, p)]);
+  // The nodes whose children are still to come, depth-first: at most one a level.
+  struct Open {
+    glm::vec3 pos;
+    float path;
+    int pending;
+  };
+  Open open[kMaxDepth + 1];
+  int top = 0;
+  const float t0 = g.primary_t[at.pixel];
+  open[top++] = {primary.org + t0 * primary.dir, t0, std::popcount(g.children[at.first])};
+  if (shadows_may_change(at.first, open[0].pos, t0)) return true;
+  for (std::size_t node = at.first + 1; top > 0;) {
+    if (open[top - 1].pending == 0) {
+      --top;
+      continue;
+    }
+    --open[top - 1].pending;
+    const Open parent = open[top - 1];
+    const std::uint16_t obj = g.object[node];
+    const glm::vec3 dir = decode_oct(g.dir_oct[node - at.shift]);
+    const float t = obj == GBuffer::kMiss ? kInf : decode_half(g.t_half[node - at.shift]);
     Beam b;
-    b.add(pos[parent], dir, t);
-    const float length = path[parent] + (std::isinf(t) ? 0.0f : t);
+    b.add(parent.pos, dir, t);
+    const float length = parent.path + (std::isinf(t) ? 0.0f : t);
     b.widen(kCullMargin * length + eps, kDirMargin);
     if (b.may_hit(target)) return true;
-    if (obj == GBuffer::kMiss) continue;
-    pos[node] = pos[parent] + t * dir;
-    path[node] = length;
-    if (shadows_may_change(node)) return true;
+    if (obj != GBuffer::kMiss) {
+      const glm::vec3 pos = parent.pos + t * dir;
+      if (shadows_may_change(node, pos, length)) return true;
+      if (g.children[node]) open[top++] = {pos, length, std::popcount(g.children[node])};
+    }
+    ++node;
   }
   return false;
 }
@@ -89,19 +102,20 @@ struct Evaluator {
   const Tracer& full;
   const Bounds& o_box;
   UpdateStats& stats;
-  std::size_t p = 0;
   bool changed = false;
 
   bool o_may_meet(const Ray& ray, float tfar) const { return ray_may_hit(ray.org, ray.dir, ray.tnear, tfar, o_box); }
 
-  glm::vec3 eval(int node, const Ray& ray, int level, const std::optional<Hit>* o_hit_known) {
-    const std::uint16_t obj = g.object[g.at(node, p)];
-    // A frame from elsewhere may disagree with the scene where decoding could not tell.
-    if (obj == GBuffer::kUntraced) throw Error("the G-buffer has no ray where the shading wants one: stale G-buffer");
+  // The radiance of stored node `node` (heap number `heap`, for the ray counts), along
+  // `ray`; `next` becomes the node after its subtree.
+  glm::vec3 eval(std::size_t node, int heap, const Ray& ray, int level, const std::optional<Hit>* o_hit_known,
+                 std::size_t& next) {
+    const std::uint16_t obj = g.object[node];
     std::optional<Hit> r_hit;
     if (obj != GBuffer::kMiss) {
       ++stats.rebuilt;
       r_hit = intersect(scene.solo(obj).handle(), ray);
+      // A frame from elsewhere may disagree with the scene where decoding could not tell.
       if (!r_hit) throw Error("a stored ray no longer hits object " + std::to_string(obj) + ": stale G-buffer");
     }
     const float t_r = r_hit ? r_hit->t : kInf;
@@ -109,19 +123,21 @@ struct Evaluator {
     if (o_hit_known) {
       o_hit = *o_hit_known;
     } else if (o_may_meet(ray, t_r)) {
-      count_kind(stats.o_tests, node);
+      count_kind(stats.o_tests, heap);
       o_hit = intersect(o.handle(), ray);
     }
     if (o_hit && o_hit->t < t_r) {
       changed = true;
+      next = g.subtree_end(node);
       NoVisit none;
-      return full.shade_node(ray, o_hit, level, node, stats.retraced, none);
+      return full.shade_node(ray, o_hit, level, heap, stats.retraced, none);
     }
+    next = node + 1;
     if (!r_hit) return background_radiance(scene.desc(), ray.dir);
 
     const SurfaceHit sh = surface_hit(scene, ray, *r_hit);
     const LocalShading s = shade_local(scene, sh, ray.dir);
-    LightMask visible = g.visible[g.at(node, p)] & s.lit;
+    LightMask visible = g.visible[node] & s.lit;
     const LightMask testable = visible & scene.shadowed_lights();  // O cannot block the others
     for (int l = 0; testable >> l; ++l) {
       if (!((testable >> l) & 1u)) continue;
@@ -133,11 +149,12 @@ struct Evaluator {
         changed = true;
       }
     }
+    const std::uint8_t spawned = full.children(s, level);
+    if (spawned != g.children[node])
+      throw Error("the G-buffer's tree does not branch where the shading does: stale G-buffer");
     glm::vec3 reflected{0.0f}, refracted{0.0f};
-    if (level < g.state.depth) {
-      if (has_weight(s.reflect_weight)) reflected = eval(2 * node + 1, s.reflected, level + 1, nullptr);
-      if (has_weight(s.refract_weight)) refracted = eval(2 * node + 2, s.refracted, level + 1, nullptr);
-    }
+    if (spawned & kReflectedChild) reflected = eval(next, 2 * heap + 1, s.reflected, level + 1, nullptr, next);
+    if (spawned & kRefractedChild) refracted = eval(next, 2 * heap + 2, s.refracted, level + 1, nullptr, next);
     return combine(s, visible, reflected, refracted);
   }
 };
@@ -221,35 +238,35 @@ UpdateStats SplitFrame::update() {
     ++stats.tiles_tested;
 
     Evaluator ev{scene_, g, *o_set_, full, o_box, stats};
-    for (int y = y0; y < y1; ++y)
-      for (int x = x0; x < x1; ++x) {
-        const std::size_t p = static_cast<std::size_t>(y) * st.width + x;
-        const Ray ray = rays.primary(x, y);
-        const float t_r = g.primary_t[p];
-        std::optional<Hit> o_hit;
-        if (x >= rx0 && x <= rx1 && y >= ry0 && y <= ry1 && ray_may_hit(ray.org, ray.dir, ray.tnear, t_r, o_box)) {
-          ++stats.o_tests.primary;
-          o_hit = intersect(o_set_->handle(), ray);
-          if (o_hit && o_hit->t < t_r) {
-            NoVisit none;
-            frame_.pixels()[p] = full.shade_node(ray, o_hit, 0, 0, stats.retraced, none);
-            classes_[p] = PixelClass::Object;
-            dirty_[tile].push_back(static_cast<std::uint32_t>(p));
-            ++stats.o_pixels;
-            continue;
-          }
+    g.for_each_tree(tile, [&](const TreeAt& at) {
+      const int x = at.x, y = at.y;
+      const std::size_t p = at.pixel;
+      const Ray ray = rays.primary(x, y);
+      const float t_r = g.primary_t[p];
+      std::optional<Hit> o_hit;
+      if (x >= rx0 && x <= rx1 && y >= ry0 && y <= ry1 && ray_may_hit(ray.org, ray.dir, ray.tnear, t_r, o_box)) {
+        ++stats.o_tests.primary;
+        o_hit = intersect(o_set_->handle(), ray);
+        if (o_hit && o_hit->t < t_r) {
+          NoVisit none;
+          frame_.pixels()[p] = full.shade_node(ray, o_hit, 0, 0, stats.retraced, none);
+          classes_[p] = PixelClass::Object;
+          dirty_[tile].push_back(static_cast<std::uint32_t>(p));
+          ++stats.o_pixels;
+          return;
         }
-        if (!rays_may_change || !tree_may_change(scene_, g, p, ray, o_box)) continue;
-        ++stats.tested_pixels;
-        ev.p = p;
-        ev.changed = false;
-        const glm::vec3 value = ev.eval(0, ray, 0, &o_hit);
-        if (!ev.changed) continue;
-        frame_.pixels()[p] = value;
-        classes_[p] = PixelClass::Updated;
-        dirty_[tile].push_back(static_cast<std::uint32_t>(p));
-        ++stats.updated_pixels;
       }
+      if (!rays_may_change || !tree_may_change(scene_, g, at, ray, o_box)) return;
+      ++stats.tested_pixels;
+      ev.changed = false;
+      std::size_t next = 0;
+      const glm::vec3 value = ev.eval(at.first, 0, ray, 0, &o_hit, next);
+      if (!ev.changed) return;
+      frame_.pixels()[p] = value;
+      classes_[p] = PixelClass::Updated;
+      dirty_[tile].push_back(static_cast<std::uint32_t>(p));
+      ++stats.updated_pixels;
+    });
   });
   UpdateStats total;
   for (const UpdateStats& s : local) total += s;

@@ -24,6 +24,23 @@ inline constexpr std::size_t tile_index(int width, int x, int y) {
          static_cast<std::size_t>(x / kTileSize);
 }
 
+// Tile t's pixels: x in [x0, x1), y in [y0, y1); and how many pixels the tiles before it
+// hold (tiles row-major, each tile's pixels row-major: the G-buffer's node order).
+struct TileRect {
+  int x0, y0, x1, y1;
+  std::size_t first_pixel;
+  std::size_t pixels() const { return static_cast<std::size_t>(x1 - x0) * static_cast<std::size_t>(y1 - y0); }
+};
+inline constexpr TileRect tile_rect(int width, int height, std::size_t t) {
+  const int tx = static_cast<int>(t % static_cast<std::size_t>(tiles_along(width)));
+  const int ty = static_cast<int>(t / static_cast<std::size_t>(tiles_along(width)));
+  const int x0 = tx * kTileSize, y0 = ty * kTileSize;
+  const int y1 = std::min(y0 + kTileSize, height);
+  return {x0, y0, std::min(x0 + kTileSize, width), y1,
+          static_cast<std::size_t>(y0) * static_cast<std::size_t>(width) +
+              static_cast<std::size_t>(x0) * static_cast<std::size_t>(y1 - y0)};
+}
+
 // Runs f(x0, y0, x1, y1) over the image's tiles in parallel. Each tile is computed by one
 // task, so results never depend on the thread count as long as f writes only its own pixels.
 template <class F>

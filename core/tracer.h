@@ -30,9 +30,6 @@ struct RayCounts {
   }
 };
 
-// Ray depth D: primary rays are depth 0; hits at depth < D spawn reflected and refracted
-// rays; every hit casts its shadow rays. D = 1 is the paper's first order.
-inline constexpr int kMaxDepth = 16;
 
 // Every ray a trace asked Embree about, for benchmarks that replay them bare. Logging
 // is for single-threaded renders only.
@@ -51,14 +48,23 @@ class Tracer {
   // The same, for a ray whose closest hit (or miss) is already known.
   glm::vec3 shade(const Ray& ray, const std::optional<Hit>& hit, int level, RayCounts& counts) const;
 
-  // The traversal itself, telling `visit` about every node of the ray tree: node 0 is
-  // the ray given, node k's reflected child is 2k+1 and its refracted child 2k+2.
-  //   visit.miss(node, ray)                              the ray left the scene
-  //   visit.hit(node, ray, hit, surface, local, visible) it hit; `visible`: unblocked lights
+  // The traversal itself, telling `visit` about every node of the ray tree in depth-first
+  // order (a node, then its reflected subtree, then its refracted subtree): node 0 is the
+  // ray given, node k's reflected child is 2k+1 and its refracted child 2k+2.
+  //   visit.miss(node, ray)                                        the ray left the scene
+  //   visit.hit(node, ray, hit, surface, local, visible, children) it hit; `visible`:
+  //     unblocked lights; `children`: the rays it spawns (Tracer::children)
   template <class Visit>
   glm::vec3 shade_node(const Ray& ray, const std::optional<Hit>& hit, int level, int node, RayCounts& counts,
                        Visit& visit) const;
   const InstanceSet& set() const { return set_; }
+  // Which child rays a hit at tree level `level` spawns (kReflectedChild, kRefractedChild):
+  // those with weight, above the depth limit.
+  std::uint8_t children(const LocalShading& s, int level) const {
+    if (level >= depth_) return 0;
+    return static_cast<std::uint8_t>((has_weight(s.reflect_weight) ? kReflectedChild : 0) |
+                                     (has_weight(s.refract_weight) ? kRefractedChild : 0));
+  }
   // Lights (of those set in `lit`) whose shadow rays from `hit` are not blocked.
   LightMask visible_lights(const SurfaceHit& hit, LightMask lit, RayCounts& counts) const;
 
@@ -85,7 +91,7 @@ class Tracer {
 // A visitor that looks at nothing.
 struct NoVisit {
   void miss(int, const Ray&) {}
-  void hit(int, const Ray&, const Hit&, const SurfaceHit&, const LocalShading&, LightMask) {}
+  void hit(int, const Ray&, const Hit&, const SurfaceHit&, const LocalShading&, LightMask, std::uint8_t) {}
 };
 
 template <class Visit>
@@ -98,19 +104,18 @@ glm::vec3 Tracer::shade_node(const Ray& ray, const std::optional<Hit>& hit, int 
   const SurfaceHit sh = surface_hit(scene_, ray, *hit);
   const LocalShading s = shade_local(scene_, sh, ray.dir);
   const LightMask visible = visible_lights(sh, s.lit, counts);
-  visit.hit(node, ray, *hit, sh, s, visible);
+  const std::uint8_t spawned = children(s, level);
+  visit.hit(node, ray, *hit, sh, s, visible, spawned);
   glm::vec3 reflected{0.0f}, refracted{0.0f};
-  if (level < depth_) {
-    if (has_weight(s.reflect_weight)) {
-      ++counts.reflected;
-      if (log_) log_->intersect.push_back(s.reflected);
-      reflected = shade_node(s.reflected, intersect(set_.handle(), s.reflected), level + 1, 2 * node + 1, counts, visit);
-    }
-    if (has_weight(s.refract_weight)) {
-      ++counts.refracted;
-      if (log_) log_->intersect.push_back(s.refracted);
-      refracted = shade_node(s.refracted, intersect(set_.handle(), s.refracted), level + 1, 2 * node + 2, counts, visit);
-    }
+  if (spawned & kReflectedChild) {
+    ++counts.reflected;
+    if (log_) log_->intersect.push_back(s.reflected);
+    reflected = shade_node(s.reflected, intersect(set_.handle(), s.reflected), level + 1, 2 * node + 1, counts, visit);
+  }
+  if (spawned & kRefractedChild) {
+    ++counts.refracted;
+    if (log_) log_->intersect.push_back(s.refracted);
+    refracted = shade_node(s.refracted, intersect(set_.handle(), s.refracted), level + 1, 2 * node + 2, counts, visit);
   }
   return combine(s, visible, reflected, refracted);
 }

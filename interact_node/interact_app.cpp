@@ -114,10 +114,9 @@ void write_last_outputs(const InteractOptions& o, const Scene& scene, const Sess
   if (!o.debug_out.empty()) write_image(o.debug_out, session.debug_image());
 }
 
-// A still: one frame, refined at rest to --spp samples a pixel. Split mode serves up to
-// kMaxSplitDepth; beyond, the still is traced fully (the same image, by the contract).
+// A still: one frame, refined at rest to --spp samples a pixel.
 int render_still(const InteractOptions& o, Scene& scene, RemoteSource* remote, std::ostream& out) {
-  const bool split = !o.full_mode && o.depth <= kMaxSplitDepth;
+  const bool split = !o.full_mode;
   const auto t0 = std::chrono::steady_clock::now();
   Session session(scene, o.width, o.height, o.depth, split ? RenderMode::Split : RenderMode::Full, remote);
   session.set_max_spp(o.spp);

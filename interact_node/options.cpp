@@ -63,7 +63,8 @@ options:
   --size WxH             image size in pixels (default: 1280x720)
   --depth D              ray depth: 0 = primary and shadow rays only, 1 = plus first-order
                          reflection and refraction (default: 3: glass in a mirror); up to
-                         4 in split mode (a still: up to 16, traced fully), 16 in full mode
+                         16 in every mode (trees are stored sparsely: a depth costs the
+                         rays it traces)
   --threads N            worker threads (default: all cores)
   --list-objects         print each object's name, id, triangle count and bounds, and the
                          groups (names that select several objects), then exit

@@ -37,9 +37,7 @@ const char* mode_name(RenderMode mode) {
 Session::Session(Scene& scene, int width, int height, int depth, RenderMode mode, RemoteSource* remote)
     : scene_(scene), width_(width), height_(height), depth_(depth), mode_(mode), camera_(scene.camera()),
       remote_(remote) {
-  if (mode == RenderMode::Split && depth > kMaxSplitDepth)
-    throw Error("--mode split supports --depth up to " + std::to_string(kMaxSplitDepth) + "; use --mode full");
-  Tracer check(scene, depth);  // validates the depth
+  Tracer check(scene, depth);  // validates the depth, the same for every mode
   (void)check;
 }
 

@@ -321,12 +321,13 @@ class Service {
 
   void compute_state(Peer& peer) {
     const protocol::ViewStateMsg& s = *peer.state;
-    // The state's views' G-buffers (two of each: one sent, one computed) must fit the budget.
-    const std::size_t nodes = static_cast<std::size_t>(node_count(s.depth));
+    // The state's views' G-buffers (two of each: one sent, one computed) must fit the
+    // budget. Trees are sparse, so what they take is known only once traced: the estimate
+    // is the least they can take, one node a pixel.
     std::size_t bytes = 0;
     for (const auto& view : s.views) {
       const std::size_t pixels = static_cast<std::size_t>(view.width) * view.height;
-      bytes += LayerShape{pixels, pixels * nodes, tile_count(view.width, view.height), scene_.lights().size()}
+      bytes += LayerShape{pixels, pixels, tile_count(view.width, view.height), scene_.lights().size()}
                    .total_bytes() * 2;
     }
     if (bytes > kMaxStateBytes)

@@ -16,7 +16,7 @@
 
 #include "camera.h"
 #include "splitray_generated.h"
-#include "tracer.h"
+#include "tiling.h"
 
 namespace splitray::protocol {
 
@@ -42,6 +42,8 @@ constexpr wire::Encoding encoding_of(Element e) {
       return wire::Encoding::F32;
     case Element::F32x3:
       return wire::Encoding::F32x3;
+    case Element::U8:
+      return wire::Encoding::U8;
     case Element::U16:
       return wire::Encoding::U16;
     case Element::U32:
@@ -51,11 +53,6 @@ constexpr wire::Encoding encoding_of(Element e) {
 }
 
 constexpr std::size_t kBeamFloats = element_bytes(Element::Beam) / sizeof(float);
-
-LayerShape shape_of(int width, int height, int nodes, std::size_t lights) {
-  const std::size_t pixels = static_cast<std::size_t>(width) * static_cast<std::size_t>(height);
-  return {pixels, pixels * static_cast<std::size_t>(nodes), tile_count(width, height), lights};
-}
 
 template <class T>
 std::span<const std::uint8_t> as_bytes_of(std::span<const T> s) {
@@ -294,9 +291,9 @@ std::vector<glm::mat4> decode_transforms(const fb::Vector<const wire::Mat4*>* in
 ViewStateMsg decode_view_state(const wire::ViewState& v, const Limits& limits) {
   ViewStateMsg out;
   out.version = v.version();
-  if (v.depth() > static_cast<std::uint32_t>(kMaxSplitDepth))
+  if (v.depth() > static_cast<std::uint32_t>(kMaxDepth))
     fail(Kind::Inconsistent,
-         "view state depth " + std::to_string(v.depth()) + " exceeds " + std::to_string(kMaxSplitDepth));
+         "view state depth " + std::to_string(v.depth()) + " exceeds " + std::to_string(kMaxDepth));
   out.depth = static_cast<int>(v.depth());
 
   if (v.views()) {
@@ -392,19 +389,21 @@ FrameMsg decode_frame(const wire::Frame& f, const Limits& limits, std::shared_pt
   if (const std::string p = camera_problem(camera); !p.empty())
     fail(Kind::Inconsistent, what + "'s camera " + p);
   check_size(f.width(), f.height(), limits, what);
-  if (f.depth() > static_cast<std::uint32_t>(kMaxSplitDepth))
+  if (f.depth() > static_cast<std::uint32_t>(kMaxDepth))
     fail(Kind::Inconsistent,
-         what + ": depth " + std::to_string(f.depth()) + " exceeds " + std::to_string(kMaxSplitDepth));
+         what + ": depth " + std::to_string(f.depth()) + " exceeds " + std::to_string(kMaxDepth));
   const int depth = static_cast<int>(f.depth());
-  if (f.nodes() != static_cast<std::uint32_t>(node_count(depth)))
-    fail(Kind::Inconsistent, what + ": " + std::to_string(f.nodes()) + " nodes a pixel at depth " +
-                                 std::to_string(depth) + ", expected " + std::to_string(node_count(depth)));
   if (f.light_count() > static_cast<std::uint32_t>(kMaxLights) || limits.light_count < 0 ||
       f.light_count() != static_cast<std::uint32_t>(limits.light_count))
     fail(Kind::Inconsistent, what + " for " + std::to_string(f.light_count()) + " lights, the scene has " +
                                  std::to_string(limits.light_count));
   const int width = static_cast<int>(f.width()), height = static_cast<int>(f.height());
-  const LayerShape shape = shape_of(width, height, node_count(depth), f.light_count());
+  const std::size_t pixels = static_cast<std::size_t>(width) * static_cast<std::size_t>(height);
+  // Every pixel has its primary node, and none has more than a full tree.
+  if (f.nodes() < pixels || f.nodes() > pixels * static_cast<std::size_t>(node_count(depth)))
+    fail(Kind::Inconsistent, what + ": " + std::to_string(f.nodes()) + " nodes for " + std::to_string(pixels) +
+                                 " pixels at depth " + std::to_string(depth));
+  const LayerShape shape{pixels, f.nodes(), tile_count(width, height), f.light_count()};
 
   // Every layer exactly once, of its encoding and size.
   std::array<LayerIn, kLayerCount> in;
@@ -452,7 +451,6 @@ FrameMsg decode_frame(const wire::Frame& f, const Limits& limits, std::shared_pt
   g->state.width = width;
   g->state.height = height;
   g->state.depth = depth;
-  g->nodes = node_count(depth);
   g->tiles_x = tiles_along(width);
   g->tiles_y = tiles_along(height);
   g->layers = std::make_shared<GBufferLayers>();
@@ -471,55 +469,61 @@ FrameMsg decode_frame(const wire::Frame& f, const Limits& limits, std::shared_pt
     if (in[i].dst) unpack(kGBufferLayers[i].name, in[i].layer->compression(), in[i].data, {in[i].dst, in[i].raw});
   });
 
-  // Every object id a later reader will look up, and the tree's shape that it walks.
-  const std::size_t tree_nodes = static_cast<std::size_t>(g->nodes);
-  const std::uint16_t lights_mask = static_cast<std::uint16_t>((1u << shape.lights) - 1u);
+  // Every offset, object id and light bit a later reader will use, and the trees' shape
+  // that it walks: each tile's nodes between its start and the next tile's, exactly its
+  // pixels' trees, no node below a miss or the depth limit.
+  if (g->tile_start[0] != 0 || g->tile_start[shape.tiles] != shape.nodes)
+    fail(Kind::Inconsistent, what + ": the tile starts run from " + std::to_string(g->tile_start[0]) + " to " +
+                                 std::to_string(g->tile_start[shape.tiles]) + ", not 0 to " +
+                                 std::to_string(shape.nodes));
+  const std::uint32_t lights_mask = (1u << shape.lights) - 1u;
   const std::size_t objects = std::min(limits.object_count, GBuffer::kMaxObjects);
   std::atomic<std::size_t> bad{std::numeric_limits<std::size_t>::max()};
-  tbb::parallel_for(
-      tbb::blocked_range<std::size_t>(0, shape.pixels, 4096), [&](const tbb::blocked_range<std::size_t>& r) {
-        for (std::size_t p = r.begin(); p != r.end(); ++p) {
-          bool ok = true;
-          for (std::size_t node = 0; node < tree_nodes; ++node) {
-            const std::uint16_t obj = g->object[node * shape.pixels + p];
-            const std::uint16_t visible = g->visible[node * shape.pixels + p];
-            const bool traced = obj != GBuffer::kUntraced;
-            ok = ok && (obj < objects || obj == GBuffer::kMiss || obj == GBuffer::kUntraced);
-            ok = ok && (visible & ~lights_mask) == 0;
-            if (node == 0) {
-              ok = ok && traced;
-            } else {
-              // A node is traced only below a hit of its parent.
-              const std::uint16_t parent = g->object[((node - 1) / 2) * shape.pixels + p];
-              ok = ok && (!traced || (parent != GBuffer::kMiss && parent != GBuffer::kUntraced));
-            }
-          }
-          if (!ok) {
-            std::size_t seen = bad.load();
-            while (p < seen && !bad.compare_exchange_weak(seen, p)) {
-            }
-            return;
-          }
+  auto tile_problem = [&](std::size_t t) -> std::string {
+    const std::size_t begin = g->tile_start[t], end = g->tile_start[t + 1];
+    if (end < begin || end > shape.nodes) return "its node range " + std::to_string(begin) + ".." + std::to_string(end) + " is out of order";
+    const TileRect r = tile_rect(width, height, t);
+    if (end - begin < r.pixels()) return std::to_string(end - begin) + " nodes for " + std::to_string(r.pixels()) + " pixels";
+    int open[kMaxDepth + 1];  // children still to come, per level of the tree being read
+    std::size_t node = begin;
+    for (std::size_t px = 0; px < r.pixels(); ++px) {
+      int top = 0;
+      open[top++] = 1;
+      while (top > 0) {
+        if (open[top - 1] == 0) {
+          --top;
+          continue;
         }
-      });
-  if (const std::size_t p = bad.load(); p != std::numeric_limits<std::size_t>::max()) {
-    std::string why = "an inconsistent ray tree";
-    for (std::size_t node = 0; node < tree_nodes; ++node) {
-      const std::uint16_t obj = g->object[node * shape.pixels + p];
-      if (obj >= objects && obj != GBuffer::kMiss && obj != GBuffer::kUntraced) {
-        why = "object " + std::to_string(obj) + " out of range (" + std::to_string(limits.object_count) +
-              " objects) at node " + std::to_string(node);
-        break;
-      }
-      if (g->visible[node * shape.pixels + p] & ~lights_mask) {
-        why = "light bits beyond the scene's " + std::to_string(shape.lights) + " lights at node " +
-              std::to_string(node);
-        break;
+        --open[top - 1];
+        if (node >= end) return "children past the tile's last node";
+        const std::uint16_t obj = g->object[node];
+        const std::uint8_t kids = g->children[node];
+        const int level = top - 1;
+        if (obj >= objects && obj != GBuffer::kMiss)
+          return "object " + std::to_string(obj) + " out of range (" + std::to_string(limits.object_count) + " objects)";
+        if (g->visible[node] & ~lights_mask)
+          return "light bits beyond the scene's " + std::to_string(shape.lights) + " lights";
+        if (kids > (kReflectedChild | kRefractedChild)) return "a children mask of " + std::to_string(kids);
+        if (kids && (obj == GBuffer::kMiss || level >= depth))
+          return "children below a miss or the depth limit";
+        ++node;
+        if (kids) open[top++] = std::popcount(kids);
       }
     }
-    fail(Kind::Inconsistent,
-         what + ": pixel (" + std::to_string(p % width) + ", " + std::to_string(p / width) + ") has " + why);
-  }
+    if (node != end) return std::to_string(end - node) + " nodes that no pixel's tree holds";
+    return {};
+  };
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, shape.tiles, 16), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t t = r.begin(); t != r.end(); ++t)
+      if (!tile_problem(t).empty()) {
+        std::size_t seen = bad.load();
+        while (t < seen && !bad.compare_exchange_weak(seen, t)) {
+        }
+        return;
+      }
+  });
+  if (const std::size_t t = bad.load(); t != std::numeric_limits<std::size_t>::max())
+    fail(Kind::Inconsistent, what + ": tile " + std::to_string(t) + " has " + tile_problem(t));
 
   const std::span<const float> tile_floats{reinterpret_cast<const float*>(g->tile_beams.data()),
                                            g->tile_beams.size() * kBeamFloats};
@@ -672,9 +676,9 @@ std::vector<std::uint8_t> encode_frame(const GBuffer& g, std::uint64_t state_ver
                                        Compression compression, float compute_ms, std::uint64_t sent_ns,
                                        std::vector<std::uint8_t> reuse) {
   const int width = g.width(), height = g.height(), depth = g.state.depth;
-  if (width <= 0 || height <= 0 || depth < 0 || depth > kMaxSplitDepth || g.nodes != node_count(depth))
+  if (width <= 0 || height <= 0 || depth < 0 || depth > kMaxDepth || g.nodes() > std::numeric_limits<std::uint32_t>::max())
     throw Error("cannot encode a G-buffer of size " + std::to_string(width) + "x" + std::to_string(height) +
-                " depth " + std::to_string(depth) + " with " + std::to_string(g.nodes) + " nodes");
+                " depth " + std::to_string(depth) + " with " + std::to_string(g.nodes()) + " nodes");
   const std::size_t lights = static_cast<std::size_t>(std::max(0, g.light_count));
   if (lights > static_cast<std::size_t>(kMaxLights) || !g.consistent())
     throw Error("cannot encode an inconsistent G-buffer (layer or tile sizes do not match its size)");
@@ -705,7 +709,7 @@ std::vector<std::uint8_t> encode_frame(const GBuffer& g, std::uint64_t state_ver
   const auto body = wire::CreateFrameDirect(
       b, state_version, view_id, &camera, static_cast<std::uint32_t>(width),
       static_cast<std::uint32_t>(height), static_cast<std::uint32_t>(depth),
-      static_cast<std::uint32_t>(g.nodes), static_cast<std::uint32_t>(lights), compute_ms, sent_ns, &layers);
+      static_cast<std::uint32_t>(g.nodes()), static_cast<std::uint32_t>(lights), compute_ms, sent_ns, &layers);
   return finish(b, wire::Body::Frame, body, &allocator);
 }
 

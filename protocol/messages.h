@@ -25,7 +25,7 @@
 namespace splitray::protocol {
 
 // Peers must speak the same version; Hello carries it.
-inline constexpr std::uint32_t kVersion = 3;
+inline constexpr std::uint32_t kVersion = 4;
 // The most views one ViewState may hold.
 inline constexpr std::size_t kMaxViews = 64;
 
@@ -55,7 +55,7 @@ struct ViewStateMsg {
   std::vector<View> views;            // ids unique
   std::vector<ObjectId> selection;    // O: sorted, no duplicates
   std::vector<glm::mat4> transforms;  // of every object, by id
-  int depth = 1;                      // 0..kMaxSplitDepth
+  int depth = 1;                      // 0..kMaxDepth
 
   bool operator==(const ViewStateMsg&) const = default;
 };

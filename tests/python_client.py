@@ -16,7 +16,7 @@ import flatbuffers
 import zmq
 
 # protocol/messages.h kVersion: peers of another version refuse each other.
-PROTOCOL_VERSION = 3
+PROTOCOL_VERSION = 4
 
 
 def fail(why):
@@ -118,19 +118,45 @@ def main():
                     frame.Init(msg.Body().Bytes, msg.Body().Pos)
             if frame is None:
                 fail("no frame within 60 s")
-            if (frame.StateVersion(), frame.Width(), frame.Height(), frame.Depth(), frame.Nodes()) != (1, 64, 36, 1, 3):
+            w, h = 64, 36
+            pixels, nodes = w * h, frame.Nodes()
+            if (frame.StateVersion(), frame.Width(), frame.Height(), frame.Depth()) != (1, w, h, 1):
                 fail("the frame is not for the state sent")
+            # Depth 1: between one node a pixel (its primary) and three (a full tree).
+            if not pixels <= nodes <= 3 * pixels:
+                fail(f"{nodes} nodes for {pixels} pixels at depth 1")
             layers = {}
             for i in range(frame.LayersLength()):
                 layer = frame.Layers(i)
                 layers[layer.Name().decode()] = layer
-            for name, size in [("radiance", 64 * 36 * 12), ("primary_t", 64 * 36 * 4), ("object", 64 * 36 * 3 * 2)]:
+            tiles_x, tiles_y = (w + 15) // 16, (h + 15) // 16
+            tiles = tiles_x * tiles_y
+            sizes = {"radiance": 12 * pixels, "primary_t": 4 * pixels, "tile_start": 4 * (tiles + 1),
+                     "object": 2 * nodes, "visible": 2 * nodes, "children": nodes,
+                     "dir_oct": 4 * (nodes - pixels), "t_half": 2 * (nodes - pixels)}
+            data = {}
+            for name, size in sizes.items():
                 layer = layers.get(name)
                 if layer is None or layer.RawBytes() != size or layer.DataLength() != size:
                     fail(f"layer {name} missing or of the wrong size")
-            radiance = struct.unpack(f"<{64 * 36 * 3}f", layers["radiance"].DataAsNumpy().tobytes()
-                                     if hasattr(layers["radiance"], "DataAsNumpy") and False else
-                                     bytes(layers["radiance"].Data(j) for j in range(64 * 36 * 12)))
+                data[name] = bytes(layer.Data(j) for j in range(size))
+            # Each tile's trees, depth-first, from its start to the next tile's.
+            start = struct.unpack(f"<{tiles + 1}I", data["tile_start"])
+            children = data["children"]
+            if start[0] != 0 or start[-1] != nodes:
+                fail("the tile starts do not run from 0 to the node count")
+            for t in range(tiles):
+                tx, ty = t % tiles_x, t // tiles_x
+                count = (min(w, tx * 16 + 16) - tx * 16) * (min(h, ty * 16 + 16) - ty * 16)
+                node = start[t]
+                for _ in range(count):
+                    pending = 1
+                    while pending:
+                        pending += bin(children[node]).count("1") - 1
+                        node += 1
+                if node != start[t + 1]:
+                    fail(f"tile {t}'s trees end at node {node}, not {start[t + 1]}")
+            radiance = struct.unpack(f"<{pixels * 3}f", data["radiance"])
             if not all(0.0 <= v < 100.0 for v in radiance) or max(radiance) <= 0.0:
                 fail("radiance out of range")
             print(f"python_client: frame {frame.Width()}x{frame.Height()} with {len(layers)} layers decoded")

@@ -4,9 +4,11 @@
 #include <chrono>
 #include <cstring>
 #include <cmath>
+#include <fstream>
 #include <functional>
 #include <limits>
 #include <random>
+#include <sstream>
 #include <type_traits>
 
 #include <flatbuffers/flatbuffers.h>
@@ -144,7 +146,7 @@ TEST(ProtocolMessages, RefusesWrongHelloAndBadViewStates) {
   refused([](ViewStateMsg& v) { v.transforms.pop_back(); }, Kind::Inconsistent);
   refused([](ViewStateMsg& v) { v.transforms[2][3][1] = std::numeric_limits<float>::quiet_NaN(); },
           Kind::Inconsistent);
-  refused([](ViewStateMsg& v) { v.depth = kMaxSplitDepth + 1; }, Kind::Inconsistent);
+  refused([](ViewStateMsg& v) { v.depth = kMaxDepth + 1; }, Kind::Inconsistent);
   refused([](ViewStateMsg& v) { v.views[0].width = 16385; }, Kind::Oversized);
   refused([](ViewStateMsg& v) { v.views[0].height = 0; }, Kind::Inconsistent);
   refused([](ViewStateMsg& v) { v.views[1].id = v.views[0].id; }, Kind::Inconsistent);
@@ -157,17 +159,79 @@ TEST(ProtocolMessages, RefusesWrongHelloAndBadViewStates) {
 
 // ---- Frames ----
 
+// protocol/README.md describes the layers for other languages; it must say what the code
+// sends: the same layers, in the table's order, of the same encoding and multiplicity.
+TEST(ProtocolDoc, TheReadmesLayerTableIsTheCodes) {
+  std::ifstream in(std::string(SPLITRAY_SOURCE_DIR) + "/protocol/README.md");
+  ASSERT_TRUE(in);
+  std::string line;
+  while (std::getline(in, line) && line.find("<!-- layers:") == std::string::npos) {
+  }
+  ASSERT_TRUE(in) << "the README lacks its layer table";
+  std::getline(in, line);  // header
+  std::getline(in, line);  // rule
+  auto cells = [](const std::string& row) {
+    std::vector<std::string> out;
+    std::stringstream ss(row);
+    std::string cell;
+    std::getline(ss, cell, '|');
+    while (std::getline(ss, cell, '|')) {
+      const auto b = cell.find_first_not_of(" `"), e = cell.find_last_not_of(" `");
+      out.push_back(b == std::string::npos ? "" : cell.substr(b, e - b + 1));
+    }
+    return out;
+  };
+  auto encoding = [](Element e) -> std::string {
+    switch (e) {
+      case Element::F32:
+      case Element::Beam:
+        return "F32";
+      case Element::F32x3:
+        return "F32x3";
+      case Element::U8:
+        return "U8";
+      case Element::U16:
+        return "U16";
+      case Element::U32:
+        return "U32";
+    }
+    return "?";
+  };
+  auto elements = [](Per per) -> std::string {
+    switch (per) {
+      case Per::Pixel:
+        return "P";
+      case Per::TileEdge:
+        return "T + 1";
+      case Per::Node:
+        return "N";
+      case Per::SecondaryNode:
+        return "N - P";
+      case Per::TileBeam:
+        return "19 T (1 + L)";
+    }
+    return "?";
+  };
+  int row = 0;
+  while (std::getline(in, line) && line.rfind("|", 0) == 0) {
+    const std::vector<std::string> c = cells(line);
+    ASSERT_LT(row, kLayerCount) << line;
+    ASSERT_GE(c.size(), 3u) << line;
+    const LayerInfo& want = kGBufferLayers[row];
+    EXPECT_EQ(c[0], want.name);
+    EXPECT_EQ(c[1], encoding(want.element)) << want.name;
+    EXPECT_EQ(c[2], elements(want.per)) << want.name;
+    ++row;
+  }
+  EXPECT_EQ(row, kLayerCount);
+}
+
+
 void expect_same_layers(const GBuffer& a, const GBuffer& b) {
   auto same = [](auto x, auto y) {
     return x.size() == y.size() && (x.empty() || std::memcmp(x.data(), y.data(), x.size_bytes()) == 0);
   };
-  EXPECT_TRUE(same(a.radiance, b.radiance));
-  EXPECT_TRUE(same(a.primary_t, b.primary_t));
-  EXPECT_TRUE(same(a.object, b.object));
-  EXPECT_TRUE(same(a.visible, b.visible));
-  EXPECT_TRUE(same(a.dir_oct, b.dir_oct));
-  EXPECT_TRUE(same(a.t_half, b.t_half));
-  EXPECT_TRUE(same(a.tile_beams, b.tile_beams));
+  for (int i = 0; i < kLayerCount; ++i) EXPECT_TRUE(same(a.layer_bytes(i), b.layer_bytes(i))) << kGBufferLayers[i].name;
   EXPECT_EQ(a.light_count, b.light_count);
   EXPECT_EQ(a.tiles_x, b.tiles_x);
   EXPECT_EQ(a.tiles_y, b.tiles_y);
@@ -371,12 +435,14 @@ RawFrame raw_frame(const GBuffer& g, std::uint32_t light_count) {
   f.width = static_cast<std::uint32_t>(g.width());
   f.height = static_cast<std::uint32_t>(g.height());
   f.depth = static_cast<std::uint32_t>(g.state.depth);
-  f.nodes = static_cast<std::uint32_t>(g.nodes);
+  f.nodes = static_cast<std::uint32_t>(g.nodes());
   f.light_count = light_count;
   f.layers.push_back(raw_layer("radiance", 3, g.radiance));
   f.layers.push_back(raw_layer("primary_t", 0, g.primary_t));
+  f.layers.push_back(raw_layer("tile_start", 2, g.tile_start));
   f.layers.push_back(raw_layer("object", 1, g.object));
   f.layers.push_back(raw_layer("visible", 1, g.visible));
+  f.layers.push_back(raw_layer("children", 4, g.children));
   f.layers.push_back(raw_layer("dir_oct", 2, g.dir_oct));
   f.layers.push_back(raw_layer("t_half", 1, g.t_half));
   // Per tile: the secondary beam, then one per light; each 19 floats.
@@ -433,14 +499,17 @@ TEST_F(ProtocolRaw, RefusesInconsistentFrames) {
         l.raw_bytes = l.data.size();
       },
       Kind::Inconsistent);
-  why = refused([](RawFrame& f) { f.layers.erase(f.layers.begin() + 3); }, Kind::Inconsistent);
+  why = refused([](RawFrame& f) { f.layers.erase(f.layers.begin() + 4); }, Kind::Inconsistent);
   EXPECT_NE(why.find("visible"), std::string::npos) << why;
   refused([](RawFrame& f) { f.layers.push_back(f.layers[1]); }, Kind::Inconsistent);
   refused([](RawFrame& f) { f.layers.push_back({"extra", 0, 0, 0, {}}); }, Kind::Inconsistent);
   refused([](RawFrame& f) { f.layer("object").encoding = 2; }, Kind::Inconsistent);
   refused([](RawFrame& f) { f.layer("object").compression = 9; }, Kind::Malformed);
   refused([](RawFrame& f) { f.nodes += 2; }, Kind::Inconsistent);
-  refused([](RawFrame& f) { f.depth = 7; }, Kind::Inconsistent);
+  refused([](RawFrame& f) { f.nodes = 5; }, Kind::Inconsistent);  // fewer nodes than pixels
+  refused([](RawFrame& f) { f.depth = kMaxDepth + 1; }, Kind::Inconsistent);
+  why = refused([](RawFrame& f) { f.depth = 1; }, Kind::Inconsistent);  // children below the depth limit
+  EXPECT_NE(why.find("depth limit"), std::string::npos) << why;
   refused([](RawFrame& f) { f.light_count += 1; }, Kind::Inconsistent);
   refused([](RawFrame& f) { f.width = 20000; }, Kind::Oversized);
   refused([](RawFrame& f) { f.height = 0; }, Kind::Inconsistent);
@@ -453,11 +522,32 @@ TEST_F(ProtocolRaw, RefusesInconsistentFrames) {
   why = refused(poke_object(static_cast<std::uint16_t>(limits_.object_count), 100), Kind::Inconsistent);
   EXPECT_NE(why.find("out of range"), std::string::npos) << why;
   refused(poke_object(0xFFFD, 5), Kind::Inconsistent);
-  // A primary that was never traced, and a child below a miss.
-  refused(poke_object(GBuffer::kUntraced, 7), Kind::Inconsistent);
+  // A marker the layout does not use, and children below a miss.
+  refused(poke_object(0xFFFE, 7), Kind::Inconsistent);
   std::size_t miss = 0;
   while (g_->object[miss] != GBuffer::kMiss) ++miss;
-  refused(poke_object(0, g_->pixels() + miss), Kind::Inconsistent);
+  auto poke_children = [](std::uint8_t value, std::size_t index) {
+    return [=](RawFrame& f) { f.layer("children").data[index] = value; };
+  };
+  why = refused(poke_children(kReflectedChild, miss), Kind::Inconsistent);
+  EXPECT_NE(why.find("below a miss"), std::string::npos) << why;
+  // A mask that is no mask; a node count that disagrees with the masks (a node that no
+  // tree holds); a mask that points past the tile's nodes.
+  refused(poke_children(4, 0), Kind::Inconsistent);
+  std::size_t parent = 0;
+  while (g_->children[parent] == 0) ++parent;
+  why = refused(poke_children(0, parent), Kind::Inconsistent);
+  EXPECT_NE(why.find("no pixel's tree holds"), std::string::npos) << why;
+  auto poke_start = [](std::uint32_t value, std::size_t index) {
+    return [=](RawFrame& f) { std::memcpy(f.layer("tile_start").data.data() + 4 * index, &value, 4); };
+  };
+  why = refused(poke_start(g_->tile_start[1] - 1, 1), Kind::Inconsistent);
+  EXPECT_NE(why.find("past the tile"), std::string::npos) << why;
+  // A malformed offset table: out of order, not from 0, not to the node count.
+  refused(poke_start(g_->tile_start[3] + 1, 2), Kind::Inconsistent);
+  refused(poke_start(1, 0), Kind::Inconsistent);
+  refused(poke_start(0xFFFFFFFFu, g_->tiles()), Kind::Inconsistent);
+  refused(poke_start(static_cast<std::uint32_t>(g_->nodes()) + 1, 1), Kind::Inconsistent);
   // Light bits beyond the scene's lights.
   refused([](RawFrame& f) { f.layer("visible").data[1] = 0x80; }, Kind::Inconsistent);
   refused(
@@ -544,8 +634,7 @@ bool survive(const Bytes& bytes, const Limits& limits) {
       const GBuffer& g = *f->gbuffer;
       const std::size_t n = static_cast<std::size_t>(g.width()) * g.height();
       EXPECT_EQ(g.pixels(), n);
-      EXPECT_EQ(g.object.size(), n * g.nodes);
-      EXPECT_EQ(g.dir_oct.size(), n * (g.nodes - 1));
+      EXPECT_TRUE(g.consistent());
       EXPECT_EQ(g.tiles(), static_cast<std::size_t>(g.tiles_x) * g.tiles_y);
     }
     return true;

@@ -1,6 +1,7 @@
 // The paper's interaction path against the full trace: the most important tests of the
 // project. For a camera at rest, every frame of the split path must equal the full Whitted
 // trace of the same scene state, max |difference| <= 1e-4 on every pixel, at any depth.
+#include <bit>
 #include <functional>
 #include <random>
 
@@ -46,7 +47,7 @@ struct Totals {
 // Precomputes once for `names`, then after each move compares the split frame with the
 // full trace, for each depth.
 Totals expect_exact(const SceneDesc& desc, const std::vector<std::string>& names, const std::vector<Move>& moves,
-                    std::vector<int> depths = {1, 2, 3}) {
+                    std::vector<int> depths = {1, 2, 3, 5, 8}) {
   Totals totals;
   for (int depth : depths) {
     Scene scene(desc);
@@ -127,7 +128,49 @@ TEST(Exactness, OffAxisWallView) {
 
 TEST(Exactness, DemoGlassBallAndWholeCar) {
   expect_exact(demo_scene(), {"glass_ball"}, random_moves(2, 4, 1.5f));
-  expect_exact(demo_scene(), {"car"}, random_moves(3, 3, 0.8f), {1, 2});
+  expect_exact(demo_scene(), {"car"}, random_moves(3, 3, 0.8f));
+}
+
+// A pixel's tree: its node count and its deepest level.
+std::pair<std::size_t, int> tree_size(const GBuffer& g, std::size_t first) {
+  int open[kMaxDepth + 1], top = 0, deepest = 0;
+  open[top++] = 1;
+  std::size_t node = first;
+  while (top > 0) {
+    if (open[top - 1] == 0) {
+      --top;
+      continue;
+    }
+    --open[top - 1];
+    deepest = std::max(deepest, top - 1);
+    if (g.children[node]) open[top++] = std::popcount(g.children[node]);
+    ++node;
+  }
+  return {node - first, deepest};
+}
+
+// Deep trees: the demo's glass ball in front of its mirror at depth 8 holds pixels whose
+// trees reach the depth limit with tens of nodes (total internal reflection prunes them),
+// beside pixels of a single node;
+// both are exact while the ball, the door or the mirror moves.
+TEST(Exactness, DeepAndSingleNodeTreesAtDepth8) {
+  Scene scene(demo_scene());
+  auto g = precompute(scene, scene.camera(), kW, kH, 8, scene.desc().resolve("door"));
+  std::size_t largest = 0, single = 0;
+  int deepest = 0;
+  for (std::size_t t = 0; t < g->tiles(); ++t)
+    g->for_each_tree(t, [&](const TreeAt& at) {
+      const auto [nodes, level] = tree_size(*g, at.first);
+      largest = std::max(largest, nodes);
+      deepest = std::max(deepest, level);
+      single += nodes == 1;
+    });
+  EXPECT_EQ(deepest, 8);
+  EXPECT_GE(largest, 40u);
+  EXPECT_GT(single, 0u);
+  // Far fewer nodes than dense trees: the cost follows the rays traced.
+  EXPECT_LT(g->nodes(), g->pixels() * 8);
+  for (const char* o : {"glass_ball", "mirror"}) expect_exact(demo_scene(), {o}, random_moves(8, 3, 0.6f), {8});
 }
 
 TEST(Exactness, ObjectReflectedInAMirrorOfR) {
@@ -239,20 +282,35 @@ TEST(SplitMerge, MovingOAwayRestoresTheStoredImage) {
   for (PixelClass c : frame.classes()) ASSERT_EQ(c, PixelClass::Reused);
 }
 
-TEST(GBufferLayout, BytesPerPixelAndNodes) {
+TEST(GBufferLayout, SparseTreesHoldOnlyTheTracedNodes) {
   EXPECT_EQ(node_count(0), 1);
   EXPECT_EQ(node_count(1), 3);
   EXPECT_EQ(node_count(3), 15);
   Scene scene(demo_scene());
-  auto g = precompute(scene, scene.camera(), 64, 48, 1, scene.desc().resolve("door"));
-  // 12 radiance + 4 primary t + 3 nodes x (2 object + 2 lights) + 2 secondary x (4 dir + 2 t) = 40, plus tiles.
-  EXPECT_GE(g->bytes_per_pixel(), 40.0);
-  EXPECT_LT(g->bytes_per_pixel(), 42.0);
-  EXPECT_EQ(g->object.size(), 3u * 64 * 48);
-  EXPECT_EQ(g->dir_oct.size(), 2u * 64 * 48);
+  RayCounts counts;
+  auto g = precompute(scene, scene.camera(), 64, 48, 1, scene.desc().resolve("door"), &counts);
+  // One node a ray traced: primaries, reflections and refractions.
+  EXPECT_EQ(g->nodes(), counts.primary + counts.reflected + counts.refracted);
+  EXPECT_EQ(g->dir_oct.size(), g->nodes() - g->pixels());
+  EXPECT_EQ(g->tile_start.size(), g->tiles() + 1);
+  EXPECT_EQ(g->tile_start.back(), g->nodes());
+  EXPECT_TRUE(g->consistent());
+  // 12 radiance + 4 primary t, then 5 a node and 6 a secondary node, plus the tiles.
+  const double nodes = static_cast<double>(g->nodes()) / static_cast<double>(g->pixels());
+  EXPECT_NEAR(g->bytes_per_pixel(), 16.0 + 5.0 * nodes + 6.0 * (nodes - 1.0), 1.5);
   EXPECT_EQ(g->tiles(), 4u * 3u);
   EXPECT_EQ(g->tile_beams.size(), 4u * 3u * 3u);  // secondary + 2 lights per tile
-  EXPECT_THROW(precompute(scene, scene.camera(), 8, 8, kMaxSplitDepth + 1, {}), Error);
+  // Each tile's trees run from its start to the next tile's.
+  for (std::size_t t = 0; t < g->tiles(); ++t) {
+    std::size_t end = g->tile_start[t];
+    g->for_each_tree(t, [&](const TreeAt& at) {
+      EXPECT_EQ(at.first, end);
+      end = g->subtree_end(at.first);
+    });
+    EXPECT_EQ(end, g->tile_start[t + 1]);
+  }
+  EXPECT_NO_THROW(precompute(scene, scene.camera(), 8, 8, kMaxDepth, {}));
+  EXPECT_THROW(precompute(scene, scene.camera(), 8, 8, kMaxDepth + 1, {}), Error);
 }
 
 TEST(GBufferLayout, EncodingsStayWithinTheCullMargins) {

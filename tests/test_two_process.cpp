@@ -356,7 +356,7 @@ TEST(TwoProcess, AViewStateTooBigIsRefusedAndThePrecomputeNodeCarriesOn) {
   protocol::ViewStateMsg huge;
   huge.version = 1;
   huge.views.push_back({0, demo.camera, 16384, 16384});
-  huge.depth = kMaxSplitDepth;
+  huge.depth = kMaxDepth;
   for (const auto& o : demo.objects) huge.transforms.push_back(o.transform);
   bool refused = false;
   for (int attempt = 0; attempt < 200 && !refused; ++attempt) {

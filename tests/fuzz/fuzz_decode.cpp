@@ -54,16 +54,25 @@ void check_message(const Message& m) {
   } else if (const auto* f = std::get_if<FrameMsg>(&m)) {
     check(f->gbuffer != nullptr);
     const GBuffer& g = *f->gbuffer;
-    const std::size_t n = static_cast<std::size_t>(g.width()) * g.height(), nodes = g.nodes;
-    check(g.pixels() == n && g.primary_t.size() == n && g.object.size() == n * nodes &&
-          g.visible.size() == n * nodes && g.dir_oct.size() == n * (nodes - 1) &&
-          g.t_half.size() == n * (nodes - 1) && g.tile_beams.size() == g.tiles() * g.beams_per_tile());
-    volatile std::uint8_t sink = touch(g.radiance) ^ touch(g.primary_t) ^ touch(g.object) ^ touch(g.visible) ^
-                                 touch(g.dir_oct) ^ touch(g.t_half) ^ touch(g.tile_beams);
-    (void)sink;
-    for (std::size_t i = 0; i < g.object.size(); ++i)
-      check(g.object[i] < limits().object_count || g.object[i] == GBuffer::kMiss ||
-            g.object[i] == GBuffer::kUntraced);
+    const std::size_t n = static_cast<std::size_t>(g.width()) * g.height();
+    check(g.pixels() == n && g.consistent());
+    std::uint8_t sink = 0;
+    for (int i = 0; i < kLayerCount; ++i) sink ^= touch(g.layer_bytes(i));
+    // Walk every tree as the update does: it must stay inside its tile's nodes.
+    for (std::size_t t = 0; t < g.tiles(); ++t) {
+      std::size_t end = g.tile_start[t];
+      g.for_each_tree(t, [&](const TreeAt& at) {
+        check(at.first == end && at.first < g.tile_start[t + 1]);
+        end = g.subtree_end(at.first);
+        for (std::size_t i = at.first; i < end; ++i) {
+          check(g.object[i] < limits().object_count || g.object[i] == GBuffer::kMiss);
+          if (i > at.first) sink ^= touch(g.dir_oct.subspan(i - at.shift, 1));
+        }
+      });
+      check(end == g.tile_start[t + 1]);
+    }
+    volatile std::uint8_t keep = sink;
+    (void)keep;
   }
 }
 

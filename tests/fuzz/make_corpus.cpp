@@ -149,6 +149,10 @@ void decode_seeds() {
   put("decode", "frame_none", encode_frame(*g1, 3, 1, Compression::None, 1.0f, 5));
   put("decode", "frame_lz4", encode_frame(*g1, 3, 1, Compression::Lz4, 1.0f, 5));
   put("decode", "frame_zstd_depth2", encode_frame(*g2, 4, 2, Compression::Zstd, 1.0f, 5));
+  // Sparse trees deep enough to branch far: depth 8 over six tiles, edge tiles partial, so
+  // that mutations reach the tile starts, the children masks and the tile boundaries.
+  const auto g8 = precompute(scene, scene.camera(), 40, 20, 8, scene.desc().resolve("door"));
+  put("decode", "frame_none_depth8", encode_frame(*g8, 5, 1, Compression::None, 1.0f, 5));
 }
 
 // The segment of a real ring with one published frame, as a reader finds it.
