@@ -1,6 +1,7 @@
 // handoff_bench: what it costs to hand a G-buffer from the precompute node to the interact
 // node. Encodes one frame of the demo with each compression (bytes per frame and per
-// pixel, encode and decode times), and hands the uncompressed frame over a shared-memory
+// pixel, encode and decode times: into recycled layers, as a stream is decoded, and into
+// fresh ones), and hands the uncompressed frame over a shared-memory
 // ring (writer: copy into the slot and publish; reader: claim and decode in place), with
 // and without the ring's checksum. Prints one JSON object.
 #include <cstdio>
@@ -46,22 +47,28 @@ int main(int argc, char** argv) {
     std::vector<std::uint8_t> raw;
     for (auto [c, name] : {std::pair{protocol::Compression::None, "none"}, std::pair{protocol::Compression::Lz4, "lz4"},
                            std::pair{protocol::Compression::Zstd, "zstd"}}) {
-      std::vector<double> enc, dec;
+      std::vector<double> enc, dec, dec_fresh;
       std::vector<std::uint8_t> bytes;
+      // As the interact node decodes a stream: into the layers of a frame it let go.
+      const auto recycled = std::make_shared<GBufferLayers>();
       for (int f = 0; f < std::max(3, opt.frames / 3); ++f) {
         auto t0 = Clock::now();
         bytes = protocol::encode_frame(*g, 1, 0, c, 0.0f, 0, std::move(bytes));
         enc.push_back(ms_since(t0));
         t0 = Clock::now();
-        const auto msg = protocol::decode(bytes, limits);
-        dec.push_back(ms_since(t0));
+        protocol::decode(bytes, limits);
+        dec_fresh.push_back(ms_since(t0));
+        t0 = Clock::now();
+        protocol::decode(bytes, limits, {}, recycled);
+        if (f > 0) dec.push_back(ms_since(t0));  // the first fills the recycled layers' pages
       }
       if (c == protocol::Compression::None) raw = bytes;
       char buf[256];
       std::snprintf(buf, sizeof buf,
-                    "%s    \"%s\": {\"bytes\": %zu, \"bytes_per_pixel\": %.2f, \"encode_ms\": %.2f, \"decode_ms\": %.2f}",
+                    "%s    \"%s\": {\"bytes\": %zu, \"bytes_per_pixel\": %.2f, \"encode_ms\": %.2f, \"decode_ms\": %.2f, "
+                    "\"decode_fresh_ms\": %.2f}",
                     compressions.empty() ? "" : ",\n", name, bytes.size(), static_cast<double>(bytes.size()) / pixels,
-                    median(enc), median(dec));
+                    median(enc), median(dec), median(dec_fresh));
       compressions += buf;
     }
 

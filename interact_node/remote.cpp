@@ -133,7 +133,15 @@ void RemoteSource::handle(std::span<const std::uint8_t> bytes, std::shared_ptr<c
   ++counters_.received;
   protocol::Message msg;
   try {
-    msg = protocol::decode(bytes, limits_, std::move(owner));
+    std::shared_ptr<GBufferLayers> spare;
+    for (auto& l : layer_pool_) {
+      if (!l) l = std::make_shared<GBufferLayers>();
+      if (l.use_count() == 1) {
+        spare = l;
+        break;
+      }
+    }
+    msg = protocol::decode(bytes, limits_, std::move(owner), std::move(spare));
   } catch (const protocol::DecodeError& e) {
     ++counters_.dropped_invalid;
     if (e.kind() == protocol::DecodeError::Kind::WrongVersion || e.kind() == protocol::DecodeError::Kind::WrongScene)

@@ -4,6 +4,7 @@
 // takes the frames that come back. Never blocks: poll() waits at most what it is given.
 #pragma once
 
+#include <array>
 #include <chrono>
 #include <cstdint>
 #include <deque>
@@ -90,6 +91,8 @@ class RemoteSource {
   const Scene& scene_;
   std::ostream& log_;
   protocol::Limits limits_;
+  // Layer memory for decoded frames, reused once the frames that held it are let go.
+  std::array<std::shared_ptr<GBufferLayers>, 3> layer_pool_;
   std::unique_ptr<protocol::DealerLink> link_;
   std::string link_kind_;
   std::string shm_name_;

@@ -382,7 +382,8 @@ void place(LayerIn& in, std::span<const T>& span, Storage& storage, bool in_plac
   span = storage;
 }
 
-FrameMsg decode_frame(const wire::Frame& f, const Limits& limits, std::shared_ptr<const void> keep_alive) {
+FrameMsg decode_frame(const wire::Frame& f, const Limits& limits, std::shared_ptr<const void> keep_alive,
+                      std::shared_ptr<GBufferLayers> recycle) {
   const std::string what = "frame of view " + std::to_string(f.view_id());
   if (!f.camera()) fail(Kind::Malformed, what + " has no camera");
   const Camera camera = from_wire(*f.camera());
@@ -453,7 +454,7 @@ FrameMsg decode_frame(const wire::Frame& f, const Limits& limits, std::shared_pt
   g->state.depth = depth;
   g->tiles_x = tiles_along(width);
   g->tiles_y = tiles_along(height);
-  g->layers = std::make_shared<GBufferLayers>();
+  g->layers = recycle ? std::move(recycle) : std::make_shared<GBufferLayers>();
   const bool in_place = keep_alive != nullptr;
   visit_layers(*g, *g->layers, [&](int layer, auto& view, auto& storage) { place(in[layer], view, storage, in_place); });
   g->light_count = static_cast<int>(shape.lights);
@@ -718,8 +719,8 @@ std::vector<std::uint8_t> encode(const FrameMsg& m, Compression compression) {
   return encode_frame(*m.gbuffer, m.state_version, m.view_id, compression, m.compute_ms, m.sent_ns);
 }
 
-Message decode(std::span<const std::uint8_t> bytes, const Limits& limits,
-               std::shared_ptr<const void> keep_alive) {
+Message decode(std::span<const std::uint8_t> bytes, const Limits& limits, std::shared_ptr<const void> keep_alive,
+               std::shared_ptr<GBufferLayers> recycle) {
   if (bytes.size() > limits.max_message_bytes || bytes.size() >= FLATBUFFERS_MAX_BUFFER_SIZE)
     fail(Kind::Oversized, "message of " + std::to_string(bytes.size()) + " bytes exceeds the limit of " +
                               std::to_string(std::min<std::size_t>(limits.max_message_bytes,
@@ -748,7 +749,8 @@ Message decode(std::span<const std::uint8_t> bytes, const Limits& limits,
       if (const auto* v = m->body_as_ViewState()) return decode_view_state(*v, limits);
       break;
     case wire::Body::Frame:
-      if (const auto* f = m->body_as_Frame()) return decode_frame(*f, limits, std::move(keep_alive));
+      if (const auto* f = m->body_as_Frame())
+        return decode_frame(*f, limits, std::move(keep_alive), std::move(recycle));
       break;
     case wire::Body::Heartbeat:
       if (const auto* h = m->body_as_Heartbeat()) return Heartbeat{h->seq(), h->sent_ns()};

@@ -203,9 +203,11 @@ ErrorCode error_code(DecodeError::Kind kind);
 // what is wrong. A frame's uncompressed layers are read in place, without a copy, when
 // `keep_alive` owns `bytes` and the layer is aligned for its type (the G-buffer then
 // keeps `keep_alive` in GBuffer::external, and the bytes must not change while it lives);
-// otherwise they are copied.
+// otherwise they are copied. Copied and decompressed layers go into `recycle` where given:
+// memory of an earlier frame's layers that nothing holds any more (use_count() 1 before
+// the call), so that a stream of frames does not pay for fresh pages each time.
 Message decode(std::span<const std::uint8_t> bytes, const Limits& limits,
-               std::shared_ptr<const void> keep_alive = {});
+               std::shared_ptr<const void> keep_alive = {}, std::shared_ptr<GBufferLayers> recycle = {});
 
 // A 64-bit FNV-1a hash of what both nodes must agree on about the scene: objects (names
 // and meshes), materials, lights, groups, ambient and background; not transforms (the

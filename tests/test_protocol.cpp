@@ -310,6 +310,25 @@ INSTANTIATE_TEST_SUITE_P(Protocol, ProtocolFrame,
                                                               Compression::Zstd)),
                          param_name);
 
+// A stream of compressed frames decodes into the memory of the frame let go before.
+TEST(ProtocolFrame, DecodeRecyclesTheLayersItIsGiven) {
+  Scene scene(demo_scene());
+  const Limits limits = limits_for(scene);
+  const auto g = precompute(scene, scene.camera(), 48, 32, 3, scene.desc().resolve("glass_ball"));
+  const Bytes bytes = encode_frame(*g, 1, 0, Compression::Zstd, 0.0f, 0);
+  const auto pool = std::make_shared<GBufferLayers>();
+  const std::uint16_t* first = nullptr;
+  for (int i = 0; i < 2; ++i) {
+    const Message m = decode(bytes, limits, {}, pool);
+    const GBuffer& got = *std::get<FrameMsg>(m).gbuffer;
+    EXPECT_EQ(got.layers, pool);
+    expect_same_layers(*g, got);
+    if (i == 0) first = got.object.data();
+    EXPECT_EQ(got.object.data(), first);  // the same memory, not fresh pages
+  }
+  EXPECT_EQ(pool.use_count(), 1);
+}
+
 // Not a speed test: reports what a 720p frame costs on the wire.
 TEST(ProtocolFrameSize, BytesPerPixel720p) {
   Scene scene(demo_scene());
