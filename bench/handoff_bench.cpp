@@ -1,9 +1,9 @@
 // handoff_bench: what it costs to hand a G-buffer from the precompute node to the interact
 // node. Encodes one frame of the demo with each compression (bytes per frame and per
 // pixel, encode and decode times: into recycled layers, as a stream is decoded, and into
-// fresh ones), and hands the uncompressed frame over a shared-memory
-// ring (writer: copy into the slot and publish; reader: claim and decode in place), with
-// and without the ring's checksum. Prints one JSON object.
+// fresh ones), and hands the uncompressed frame over a shared-memory ring (writer: encode
+// straight into the slot and publish, as the precompute node does; reader: claim and
+// decode in place), with and without the ring's checksum. Prints one JSON object.
 #include <cstdio>
 #include <cstring>
 #include <iostream>
@@ -82,9 +82,9 @@ int main(int argc, char** argv) {
       std::uint64_t seen = 0;
       for (int f = 0; f < opt.frames + 1; ++f) {
         auto t0 = Clock::now();
-        auto out = writer.begin_write(raw.size());
-        std::memcpy(out.data(), raw.data(), raw.size());
-        writer.publish(raw.size());
+        const std::size_t size = protocol::encode_frame_into(
+            *g, 1, 0, protocol::Compression::None, 0.0f, 0, [&](std::size_t n) { return writer.begin_write(n); });
+        writer.publish(size);
         const double w = ms_since(t0);
         t0 = Clock::now();
         auto claim = reader->claim_latest(seen);
@@ -96,7 +96,7 @@ int main(int argc, char** argv) {
       }
       char buf[256];
       std::snprintf(buf, sizeof buf,
-                    "%s    \"%s\": {\"write_and_publish_ms\": %.3f, \"claim_and_decode_ms\": %.3f, \"handoff_ms\": %.3f}",
+                    "%s    \"%s\": {\"encode_into_slot_and_publish_ms\": %.3f, \"claim_and_decode_ms\": %.3f, \"handoff_ms\": %.3f}",
                     rings.empty() ? "" : ",\n", checksum ? "checksum" : "no_checksum", median(write_ms),
                     median(read_ms), median(write_ms) + median(read_ms));
       rings += buf;

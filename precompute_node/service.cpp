@@ -347,10 +347,20 @@ class Service {
       if (!ready.bytes.empty() && peer.sent[view.id] < ready.serial) ++frames_skipped_;
       ready.serial = ++ready_serial_;
       ready.state_version = s.version;
-      ready.bytes = protocol::encode_frame(*recycle, s.version, view.id,
-                                           ring_name() ? protocol::Compression::None : options_.compression, ms, now_ns(),
-                                           std::move(ready.bytes));
       ++frames_computed_;
+      if (ring_name()) {
+        // The ring serves the interact node on this host, which reads at its own pace:
+        // the frame is encoded straight into a slot and published now.
+        const std::size_t size = protocol::encode_frame_into(*recycle, s.version, view.id, protocol::Compression::None,
+                                                             ms, now_ns(), [&](std::size_t n) { return ring_slot(n); });
+        ring_->publish(size);
+        peer.sent[view.id] = ready.serial;
+        ++frames_sent_;
+        bytes_sent_ += size;
+      } else {
+        ready.bytes = protocol::encode_frame(*recycle, s.version, view.id, options_.compression, ms, now_ns(),
+                                             std::move(ready.bytes));
+      }
     }
   }
 
@@ -396,14 +406,10 @@ class Service {
       for (auto& [view, ready] : peer.ready) {
         auto& sent = peer.sent[view];
         if (ready.serial <= sent) continue;
-        if (ring_name()) {
-          // The ring serves the interact node on this host; it reads at its own pace.
-          publish_to_ring(ready);
-        } else {
-          if (peer.credit == 0) break;
-          if (!link_.send(peer_id, ready.bytes)) continue;
-          --peer.credit;
-        }
+        // (Frames for the ring were published when computed.)
+        if (peer.credit == 0) break;
+        if (!link_.send(peer_id, ready.bytes)) continue;
+        --peer.credit;
         sent = ready.serial;
         ++frames_sent_;
         bytes_sent_ += ready.bytes.size();
@@ -418,15 +424,14 @@ class Service {
     }
   }
 
-  void publish_to_ring(const Ready& ready) {
-    if (!ring_ || ring_->slot_bytes() < ready.bytes.size()) {
+  // A slot of the ring for a frame of `bytes`, the ring made (again, larger) if it has none
+  // that big.
+  std::span<std::uint8_t> ring_slot(std::size_t bytes) {
+    if (!ring_ || ring_->slot_bytes() < bytes) {
       ring_.reset();
-      ring_.emplace(protocol::ShmRing::create(options_.shm, ready.bytes.size() + ready.bytes.size() / 4, 3,
-                                              options_.shm_checksum));
+      ring_.emplace(protocol::ShmRing::create(options_.shm, bytes + bytes / 4, 3, options_.shm_checksum));
     }
-    auto out = ring_->begin_write(ready.bytes.size());
-    std::memcpy(out.data(), ready.bytes.data(), ready.bytes.size());
-    ring_->publish(ready.bytes.size());
+    return ring_->begin_write(bytes);
   }
 
   PrecomputeOptions options_;

@@ -6,6 +6,7 @@
 #include <bit>
 #include <cmath>
 #include <cstring>
+#include <functional>
 #include <limits>
 #include <sstream>
 
@@ -673,9 +674,15 @@ std::vector<std::uint8_t> encode(const PassMsg& m, Compression compression) {
   return finish(b, wire::Body::Pass, body);
 }
 
-std::vector<std::uint8_t> encode_frame(const GBuffer& g, std::uint64_t state_version, std::uint32_t view_id,
-                                       Compression compression, float compute_ms, std::uint64_t sent_ns,
-                                       std::vector<std::uint8_t> reuse) {
+namespace {
+
+// A frame's layers, checked and compressed, ready to be laid out.
+struct PackedFrame {
+  std::array<Packed, kLayerCount> layers;
+  std::size_t bound = 1024;  // bytes the message takes at most
+};
+
+PackedFrame pack_frame(const GBuffer& g, Compression compression) {
   const int width = g.width(), height = g.height(), depth = g.state.depth;
   if (width <= 0 || height <= 0 || depth < 0 || depth > kMaxDepth || g.nodes() > std::numeric_limits<std::uint32_t>::max())
     throw Error("cannot encode a G-buffer of size " + std::to_string(width) + "x" + std::to_string(height) +
@@ -683,35 +690,96 @@ std::vector<std::uint8_t> encode_frame(const GBuffer& g, std::uint64_t state_ver
   const std::size_t lights = static_cast<std::size_t>(std::max(0, g.light_count));
   if (lights > static_cast<std::size_t>(kMaxLights) || !g.consistent())
     throw Error("cannot encode an inconsistent G-buffer (layer or tile sizes do not match its size)");
+  PackedFrame out;
+  for (int i = 0; i < kLayerCount; ++i) out.layers[i].raw = g.layer_bytes(i);
+  tbb::parallel_for(0, static_cast<int>(kLayerCount), [&](int i) { pack(out.layers[i], compression); });
+  for (const Packed& p : out.layers) out.bound += p.bytes().size() + 64;
+  if (out.bound >= FLATBUFFERS_MAX_BUFFER_SIZE)
+    throw Error("frame too large for one message: " + std::to_string(out.bound) + " bytes");
+  return out;
+}
 
-  std::array<Packed, kLayerCount> packed;
-  for (int i = 0; i < kLayerCount; ++i) packed[i].raw = g.layer_bytes(i);
-  tbb::parallel_for(0, static_cast<int>(kLayerCount), [&](int i) { pack(packed[i], compression); });
-
-  std::size_t size = 1024;
-  for (const Packed& p : packed) size += p.bytes().size() + 64;
-  if (size >= FLATBUFFERS_MAX_BUFFER_SIZE)
-    throw Error("frame too large for one message: " + std::to_string(size) + " bytes");
-  VectorAllocator allocator(std::move(reuse));  // outlives the builder, which returns its memory to it
-  fb::FlatBufferBuilder b(size, &allocator);
+// Lays the frame out in `b`. With `holes`, the layers' data is left unwritten and where
+// each layer's data lies is recorded instead.
+void build_frame(fb::FlatBufferBuilder& b, const GBuffer& g, const PackedFrame& packed,
+                 std::array<std::uint8_t*, kLayerCount>* holes, std::uint64_t state_version, std::uint32_t view_id,
+                 float compute_ms, std::uint64_t sent_ns) {
   std::vector<fb::Offset<wire::Layer>> layers;
   for (int i = 0; i < kLayerCount; ++i) {
     const auto name = b.CreateString(kGBufferLayers[i].name);
-    const std::span<const std::uint8_t> bytes = packed[i].bytes();
+    const std::span<const std::uint8_t> bytes = packed.layers[i].bytes();
     // Aligned so that the receiver can read an uncompressed layer in place.
     b.ForceVectorAlignment(bytes.size(), 1, 16);
     std::uint8_t* dst = nullptr;
     const auto data = b.CreateUninitializedVector(bytes.size(), 1, &dst);
-    if (!bytes.empty()) std::memcpy(dst, bytes.data(), bytes.size());
-    layers.push_back(
-        wire::CreateLayer(b, name, encoding_of(kGBufferLayers[i].element), packed[i].compression, packed[i].raw.size(), data));
+    if (holes)
+      (*holes)[i] = dst;
+    else if (!bytes.empty())
+      std::memcpy(dst, bytes.data(), bytes.size());
+    layers.push_back(wire::CreateLayer(b, name, encoding_of(kGBufferLayers[i].element),
+                                       packed.layers[i].compression, packed.layers[i].raw.size(), data));
   }
   const wire::Camera camera = to_wire(g.state.camera);
   const auto body = wire::CreateFrameDirect(
-      b, state_version, view_id, &camera, static_cast<std::uint32_t>(width),
-      static_cast<std::uint32_t>(height), static_cast<std::uint32_t>(depth),
-      static_cast<std::uint32_t>(g.nodes()), static_cast<std::uint32_t>(lights), compute_ms, sent_ns, &layers);
-  return finish(b, wire::Body::Frame, body, &allocator);
+      b, state_version, view_id, &camera, static_cast<std::uint32_t>(g.width()),
+      static_cast<std::uint32_t>(g.height()), static_cast<std::uint32_t>(g.state.depth),
+      static_cast<std::uint32_t>(g.nodes()), static_cast<std::uint32_t>(g.shape().lights), compute_ms, sent_ns,
+      &layers);
+  wire::FinishMessageBuffer(b, wire::CreateMessage(b, wire::Body::Frame, body.Union()));
+}
+
+// Memory that is never touched unless written: laying a frame out with its layers' data
+// left unwritten costs no page faults for the data.
+class UntouchedAllocator : public fb::Allocator {
+ public:
+  std::uint8_t* allocate(std::size_t size) override { return new std::uint8_t[size]; }
+  void deallocate(std::uint8_t* p, std::size_t) override { delete[] p; }
+};
+
+}  // namespace
+
+std::vector<std::uint8_t> encode_frame(const GBuffer& g, std::uint64_t state_version, std::uint32_t view_id,
+                                       Compression compression, float compute_ms, std::uint64_t sent_ns,
+                                       std::vector<std::uint8_t> reuse) {
+  const PackedFrame packed = pack_frame(g, compression);
+  VectorAllocator allocator(std::move(reuse));  // outlives the builder, which returns its memory to it
+  fb::FlatBufferBuilder b(packed.bound, &allocator);
+  build_frame(b, g, packed, nullptr, state_version, view_id, compute_ms, sent_ns);
+  return allocator.take(b.GetBufferPointer(), b.GetSize());
+}
+
+std::size_t encode_frame_into(const GBuffer& g, std::uint64_t state_version, std::uint32_t view_id,
+                              Compression compression, float compute_ms, std::uint64_t sent_ns,
+                              const std::function<std::span<std::uint8_t>(std::size_t)>& place) {
+  const PackedFrame packed = pack_frame(g, compression);
+  // The message laid out without the layers' data (a few hundred bytes written), then
+  // copied into the slot piece by piece: the layout between the layers, and each layer
+  // straight from the G-buffer. One copy of the data, no builder's buffer in between.
+  UntouchedAllocator untouched;
+  fb::FlatBufferBuilder b(packed.bound, &untouched);
+  std::array<std::uint8_t*, kLayerCount> holes{};
+  build_frame(b, g, packed, &holes, state_version, view_id, compute_ms, sent_ns);
+  const std::uint8_t* const layout = b.GetBufferPointer();
+  const std::size_t size = b.GetSize();
+  const std::span<std::uint8_t> slot = place(size);
+  if (slot.size() < size)
+    throw Error("a slot of " + std::to_string(slot.size()) + " bytes for a frame of " + std::to_string(size));
+  std::array<int, kLayerCount> order;
+  for (int i = 0; i < kLayerCount; ++i) order[i] = i;
+  std::sort(order.begin(), order.end(), [&](int x, int y) { return holes[x] < holes[y]; });
+  std::size_t at = 0;  // offset in the message of the next byte of layout to copy
+  for (int i : order) {
+    const std::size_t hole = static_cast<std::size_t>(holes[i] - layout);
+    if (hole < at || hole + packed.layers[i].bytes().size() > size) throw Error("a frame's layers overlap in its layout");
+    std::memcpy(slot.data() + at, layout + at, hole - at);
+    at = hole + packed.layers[i].bytes().size();
+  }
+  std::memcpy(slot.data() + at, layout + at, size - at);
+  tbb::parallel_for(0, static_cast<int>(kLayerCount), [&](int i) {
+    const std::span<const std::uint8_t> bytes = packed.layers[i].bytes();
+    if (!bytes.empty()) std::memcpy(slot.data() + (holes[i] - layout), bytes.data(), bytes.size());
+  });
+  return size;
 }
 
 std::vector<std::uint8_t> encode(const FrameMsg& m, Compression compression) {

@@ -10,6 +10,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <glm/glm.hpp>
 #include <memory>
 #include <span>
@@ -162,6 +163,12 @@ std::vector<std::uint8_t> encode(const PassMsg& m, Compression compression);
 std::vector<std::uint8_t> encode_frame(const GBuffer& gbuffer, std::uint64_t state_version,
                                        std::uint32_t view_id, Compression compression, float compute_ms,
                                        std::uint64_t sent_ns, std::vector<std::uint8_t> reuse = {});
+// The same bytes written straight into memory that `place(size)` returns for the
+// message's exact size (a shared-memory ring's slot, at least `size` bytes): the layers
+// are copied once, from the G-buffer into the slot. Returns the size.
+std::size_t encode_frame_into(const GBuffer& gbuffer, std::uint64_t state_version, std::uint32_t view_id,
+                              Compression compression, float compute_ms, std::uint64_t sent_ns,
+                              const std::function<std::span<std::uint8_t>(std::size_t)>& place);
 std::vector<std::uint8_t> encode(const FrameMsg& m, Compression compression);
 
 // What decode() accepts. object_count, light_count and scene_hash are the receiver's scene's.

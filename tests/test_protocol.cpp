@@ -310,6 +310,30 @@ INSTANTIATE_TEST_SUITE_P(Protocol, ProtocolFrame,
                                                               Compression::Zstd)),
                          param_name);
 
+// Encoding into a slot gives the bytes encode_frame gives, at the slot's start.
+TEST(ProtocolFrame, EncodeIntoASlotGivesTheSameBytes) {
+  Scene scene(demo_scene());
+  for (int depth : {0, 1, 5}) {
+    const auto g = precompute(scene, scene.camera(), 37, 21, depth, scene.desc().resolve("glass_ball"));
+    for (Compression c : {Compression::None, Compression::Lz4}) {
+      const Bytes want = encode_frame(*g, 9, 2, c, 1.5f, 77);
+      Bytes slot(want.size() + 100, 0xAB);
+      std::size_t asked = 0;
+      const std::size_t size = encode_frame_into(*g, 9, 2, c, 1.5f, 77, [&](std::size_t n) {
+        asked = n;
+        return std::span<std::uint8_t>(slot);
+      });
+      EXPECT_EQ(size, want.size());
+      EXPECT_EQ(asked, want.size());
+      EXPECT_TRUE(std::equal(want.begin(), want.end(), slot.begin())) << "depth " << depth;
+      EXPECT_EQ(slot[want.size()], 0xAB);  // nothing past the message
+      Bytes small(want.size() - 1);
+      EXPECT_THROW(encode_frame_into(*g, 9, 2, c, 1.5f, 77, [&](std::size_t) { return std::span<std::uint8_t>(small); }),
+                   Error);
+    }
+  }
+}
+
 // A stream of compressed frames decodes into the memory of the frame let go before.
 TEST(ProtocolFrame, DecodeRecyclesTheLayersItIsGiven) {
   Scene scene(demo_scene());
