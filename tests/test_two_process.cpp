@@ -60,10 +60,13 @@ int count_source(const nlohmann::json& stats, const std::string& source) {
 // Runs the script fully (the reference) and compares every exact frame of `dir` with it:
 // the split frames and the full traces (warped frames, while the camera waits for its
 // precompute, approximate; their error is the warp benchmark's business).
-void expect_frames_exact(const test::TempDir& tmp, const std::string& script, const std::string& dir, int frames) {
+void expect_frames_exact(const test::TempDir& tmp, const std::string& script, const std::string& dir, int frames,
+                         const std::string& depth = {}) {
   const std::string full = tmp.file("full");
-  const auto r = test::run_process({kInteract, "--headless", "--size", kSize, "--script", script, "--out", full,
-                                    "--mode", "full", "--max-spp", "1"});
+  std::vector<std::string> args = {kInteract, "--headless", "--size", kSize, "--script", script, "--out", full,
+                                   "--mode", "full", "--max-spp", "1"};
+  if (!depth.empty()) args.insert(args.end(), {"--depth", depth});  // else both sides' default
+  const auto r = test::run_process(args);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto stats = nlohmann::json::parse(test::read_text(dir + "/stats.json"))["frames"];
   int exact = 0;
@@ -171,6 +174,31 @@ TEST(TwoProcess, ShmSessionFramesEqualTheFullTrace) {
   EXPECT_GT(count_source(stats, "shm"), 10) << stats.dump();
   expect_frames_exact(tmp, script, out, static_cast<int>(stats["frames"].size()));
   EXPECT_FALSE(std::filesystem::exists("/dev/shm" + shm)) << "the ring outlived its writer";
+}
+
+// Deep sparse trees over both transports: frames received over tcp (lz4) at depth 8 and
+// over shared memory (read in place) at depth 5 equal the full trace.
+TEST(TwoProcess, DeepTreesOverTcpAndShmEqualTheFullTrace) {
+  for (const auto& [transport, depth] : {std::pair{std::string("tcp"), "8"}, std::pair{std::string("shm"), "5"}}) {
+    SCOPED_TRACE(transport);
+    test::TempDir tmp;
+    const std::string script = tmp.file("s.json"), out = tmp.file("o");
+    test::write_text(script, door_script(12));
+    const std::string endpoint =
+        transport == "tcp" ? "tcp://127.0.0.1:" + std::to_string(test::free_port()) : "ipc://" + tmp.file("link");
+    const std::string shm = transport == "shm" ? "/splitray-test-deep-" + std::to_string(::getpid()) : "";
+    {
+      test::Background pre(precompute_args(endpoint, shm));
+      std::vector<std::string> args = interact_args(endpoint, script, out, 40, shm);
+      args.insert(args.end(), {"--depth", depth});
+      const auto r = test::run_process(args);
+      ASSERT_EQ(r.exit_code, 0) << r.err;
+      stop(pre);
+    }
+    const auto stats = stats_of(out);
+    EXPECT_GT(count_source(stats, transport), 10) << stats.dump();
+    expect_frames_exact(tmp, script, out, static_cast<int>(stats["frames"].size()), depth);
+  }
 }
 
 TEST(TwoProcess, PrecomputeNodeKilledAndRestartedMidScript) {
