@@ -778,7 +778,7 @@ TEST(ProtocolMalformed, RandomBytesAndBitFlipsNeverCrash) {
       encode(Stats{1, 2, 3, 4, 5, 6, 7, 8, 9, 1.0f}),
       encode(ErrorMsg{2, "version"}),
   };
-  // The precompute writes every entry (untraced nodes as zeros): the same inputs every run.
+  // The precompute writes every entry it stores: the same inputs every run.
   const auto g = precompute(scene, scene.camera(), 24, 20, 2, scene.desc().resolve("door"));
   for (const Compression c : {Compression::None, Compression::Lz4, Compression::Zstd})
     seeds.push_back(encode_frame(*g, 1, 0, c, 0.0f, 0));
