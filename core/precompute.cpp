@@ -1,7 +1,6 @@
 #include "precompute.h"
 
 #include <algorithm>
-
 #include <limits>
 
 #include <tbb/enumerable_thread_specific.h>
