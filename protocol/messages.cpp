@@ -6,6 +6,7 @@
 #include <bit>
 #include <cmath>
 #include <cstring>
+#include <functional>
 #include <limits>
 #include <sstream>
 
@@ -16,7 +17,7 @@
 
 #include "camera.h"
 #include "splitray_generated.h"
-#include "tracer.h"
+#include "tiling.h"
 
 namespace splitray::protocol {
 
@@ -33,56 +34,26 @@ using Kind = DecodeError::Kind;
   throw DecodeError(kind, what);
 }
 
-// ---- The layers of a frame ----
+// ---- The layers of a frame (gbuffer_layout.h's table) ----
 
-enum LayerIndex { kRadiance, kPrimaryT, kObject, kVisible, kDirOct, kTHalf, kTiles, kLayerCount };
-
-struct LayerSpec {
-  const char* name;
-  wire::Encoding encoding;
-};
-constexpr std::array<LayerSpec, kLayerCount> kLayers{{
-    {"radiance", wire::Encoding::F32x3},
-    {"primary_t", wire::Encoding::F32},
-    {"object", wire::Encoding::U16},
-    {"visible", wire::Encoding::U16},
-    {"dir_oct", wire::Encoding::U32},
-    {"t_half", wire::Encoding::U16},
-    {"tiles", wire::Encoding::F32},
-}};
-
-// Floats a beam takes on the wire: origin lo, hi; dir lo, hi; box lo, hi; tmax.
-constexpr std::size_t kBeamFloats = 19;
-
-struct FrameShape {
-  std::size_t pixels = 0, nodes = 0, tiles = 0, lights = 0;
-
-  // Bytes of each layer, as gbuffer.h lays them out.
-  std::size_t raw_bytes(int layer) const {
-    switch (layer) {
-      case kRadiance:
-        return pixels * 12;
-      case kPrimaryT:
-        return pixels * 4;
-      case kObject:
-      case kVisible:
-        return pixels * nodes * 2;
-      case kDirOct:
-        return pixels * (nodes - 1) * 4;
-      case kTHalf:
-        return pixels * (nodes - 1) * 2;
-      default:
-        return tiles * (1 + lights) * kBeamFloats * 4;
-    }
+constexpr wire::Encoding encoding_of(Element e) {
+  switch (e) {
+    case Element::F32:
+    case Element::Beam:  // a beam is its 19 floats
+      return wire::Encoding::F32;
+    case Element::F32x3:
+      return wire::Encoding::F32x3;
+    case Element::U8:
+      return wire::Encoding::U8;
+    case Element::U16:
+      return wire::Encoding::U16;
+    case Element::U32:
+      return wire::Encoding::U32;
   }
-};
-
-FrameShape shape_of(int width, int height, int nodes, std::size_t lights) {
-  const int tx = (width + kTileSize - 1) / kTileSize, ty = (height + kTileSize - 1) / kTileSize;
-  return {static_cast<std::size_t>(width) * static_cast<std::size_t>(height), static_cast<std::size_t>(nodes),
-          static_cast<std::size_t>(tx) * static_cast<std::size_t>(ty), lights};
+  return wire::Encoding::F32;
 }
 
+constexpr std::size_t kBeamFloats = element_bytes(Element::Beam) / sizeof(float);
 
 template <class T>
 std::span<const std::uint8_t> as_bytes_of(std::span<const T> s) {
@@ -321,9 +292,9 @@ std::vector<glm::mat4> decode_transforms(const fb::Vector<const wire::Mat4*>* in
 ViewStateMsg decode_view_state(const wire::ViewState& v, const Limits& limits) {
   ViewStateMsg out;
   out.version = v.version();
-  if (v.depth() > static_cast<std::uint32_t>(kMaxSplitDepth))
+  if (v.depth() > static_cast<std::uint32_t>(kMaxDepth))
     fail(Kind::Inconsistent,
-         "view state depth " + std::to_string(v.depth()) + " exceeds " + std::to_string(kMaxSplitDepth));
+         "view state depth " + std::to_string(v.depth()) + " exceeds " + std::to_string(kMaxDepth));
   out.depth = static_cast<int>(v.depth());
 
   if (v.views()) {
@@ -412,26 +383,29 @@ void place(LayerIn& in, std::span<const T>& span, Storage& storage, bool in_plac
   span = storage;
 }
 
-FrameMsg decode_frame(const wire::Frame& f, const Limits& limits, std::shared_ptr<const void> keep_alive) {
+FrameMsg decode_frame(const wire::Frame& f, const Limits& limits, std::shared_ptr<const void> keep_alive,
+                      std::shared_ptr<GBufferLayers> recycle) {
   const std::string what = "frame of view " + std::to_string(f.view_id());
   if (!f.camera()) fail(Kind::Malformed, what + " has no camera");
   const Camera camera = from_wire(*f.camera());
   if (const std::string p = camera_problem(camera); !p.empty())
     fail(Kind::Inconsistent, what + "'s camera " + p);
   check_size(f.width(), f.height(), limits, what);
-  if (f.depth() > static_cast<std::uint32_t>(kMaxSplitDepth))
+  if (f.depth() > static_cast<std::uint32_t>(kMaxDepth))
     fail(Kind::Inconsistent,
-         what + ": depth " + std::to_string(f.depth()) + " exceeds " + std::to_string(kMaxSplitDepth));
+         what + ": depth " + std::to_string(f.depth()) + " exceeds " + std::to_string(kMaxDepth));
   const int depth = static_cast<int>(f.depth());
-  if (f.nodes() != static_cast<std::uint32_t>(node_count(depth)))
-    fail(Kind::Inconsistent, what + ": " + std::to_string(f.nodes()) + " nodes a pixel at depth " +
-                                 std::to_string(depth) + ", expected " + std::to_string(node_count(depth)));
   if (f.light_count() > static_cast<std::uint32_t>(kMaxLights) || limits.light_count < 0 ||
       f.light_count() != static_cast<std::uint32_t>(limits.light_count))
     fail(Kind::Inconsistent, what + " for " + std::to_string(f.light_count()) + " lights, the scene has " +
                                  std::to_string(limits.light_count));
   const int width = static_cast<int>(f.width()), height = static_cast<int>(f.height());
-  const FrameShape shape = shape_of(width, height, node_count(depth), f.light_count());
+  const std::size_t pixels = static_cast<std::size_t>(width) * static_cast<std::size_t>(height);
+  // Every pixel has its primary node, and none has more than a full tree.
+  if (f.nodes() < pixels || f.nodes() > pixels * static_cast<std::size_t>(node_count(depth)))
+    fail(Kind::Inconsistent, what + ": " + std::to_string(f.nodes()) + " nodes for " + std::to_string(pixels) +
+                                 " pixels at depth " + std::to_string(depth));
+  const LayerShape shape{pixels, f.nodes(), tile_count(width, height), f.light_count()};
 
   // Every layer exactly once, of its encoding and size.
   std::array<LayerIn, kLayerCount> in;
@@ -440,17 +414,18 @@ FrameMsg decode_frame(const wire::Frame& f, const Limits& limits, std::shared_pt
     if (!layer->name()) fail(Kind::Malformed, what + " has a layer without a name");
     const std::string name = layer->name()->str();
     int index = 0;
-    while (index < kLayerCount && name != kLayers[index].name) ++index;
+    while (index < kLayerCount && name != kGBufferLayers[index].name) ++index;
     if (index == kLayerCount) fail(Kind::Inconsistent, what + " has an unknown layer '" + name + "'");
     if (in[index].layer) fail(Kind::Inconsistent, what + " has layer '" + name + "' twice");
-    if (layer->encoding() != kLayers[index].encoding)
+    const wire::Encoding encoding = encoding_of(kGBufferLayers[index].element);
+    if (layer->encoding() != encoding)
       fail(Kind::Inconsistent, what + ": layer '" + name + "' has encoding " +
                                    std::to_string(static_cast<int>(layer->encoding())) + ", expected " +
-                                   wire::EnumNameEncoding(kLayers[index].encoding));
+                                   wire::EnumNameEncoding(encoding));
     if (layer->compression() > wire::Compression::MAX)
       fail(Kind::Malformed, what + ": layer '" + name + "' has unknown compression " +
                                 std::to_string(static_cast<int>(layer->compression())));
-    const std::size_t expected = shape.raw_bytes(index);
+    const std::size_t expected = shape.bytes(index);
     if (layer->raw_bytes() != expected)
       fail(Kind::Inconsistent, what + ": layer '" + name + "' has raw_bytes " +
                                    std::to_string(layer->raw_bytes()) + ", expected " +
@@ -466,7 +441,7 @@ FrameMsg decode_frame(const wire::Frame& f, const Limits& limits, std::shared_pt
   }
   std::size_t total = 0;
   for (int i = 0; i < kLayerCount; ++i) {
-    if (!in[i].layer) fail(Kind::Inconsistent, what + " lacks layer '" + kLayers[i].name + "'");
+    if (!in[i].layer) fail(Kind::Inconsistent, what + " lacks layer '" + kGBufferLayers[i].name + "'");
     total += in[i].raw;
   }
   if (total > limits.max_raw_bytes)
@@ -478,19 +453,11 @@ FrameMsg decode_frame(const wire::Frame& f, const Limits& limits, std::shared_pt
   g->state.width = width;
   g->state.height = height;
   g->state.depth = depth;
-  g->nodes = node_count(depth);
-  g->tiles_x = (width + kTileSize - 1) / kTileSize;
-  g->tiles_y = (height + kTileSize - 1) / kTileSize;
-  g->layers = std::make_shared<GBufferLayers>();
-  GBufferLayers& own = *g->layers;
+  g->tiles_x = tiles_along(width);
+  g->tiles_y = tiles_along(height);
+  g->layers = recycle ? std::move(recycle) : std::make_shared<GBufferLayers>();
   const bool in_place = keep_alive != nullptr;
-  place(in[kRadiance], g->radiance, own.radiance, in_place);
-  place(in[kPrimaryT], g->primary_t, own.primary_t, in_place);
-  place(in[kObject], g->object, own.object, in_place);
-  place(in[kVisible], g->visible, own.visible, in_place);
-  place(in[kDirOct], g->dir_oct, own.dir_oct, in_place);
-  place(in[kTHalf], g->t_half, own.t_half, in_place);
-  place(in[kTiles], g->tile_beams, own.tile_beams, in_place);
+  visit_layers(*g, *g->layers, [&](int layer, auto& view, auto& storage) { place(in[layer], view, storage, in_place); });
   g->light_count = static_cast<int>(shape.lights);
   bool any_in_place = false;
   for (const LayerIn& l : in) any_in_place = any_in_place || !l.dst;
@@ -501,57 +468,64 @@ FrameMsg decode_frame(const wire::Frame& f, const Limits& limits, std::shared_pt
 
   // The big layers are independent: decompress them side by side.
   tbb::parallel_for(0, static_cast<int>(kLayerCount), [&](int i) {
-    if (in[i].dst) unpack(kLayers[i].name, in[i].layer->compression(), in[i].data, {in[i].dst, in[i].raw});
+    if (in[i].dst) unpack(kGBufferLayers[i].name, in[i].layer->compression(), in[i].data, {in[i].dst, in[i].raw});
   });
 
-  // Every object id a later reader will look up, and the tree's shape that it walks.
-  const std::uint16_t lights_mask = static_cast<std::uint16_t>((1u << shape.lights) - 1u);
+  // Every offset, object id and light bit a later reader will use, and the trees' shape
+  // that it walks: each tile's nodes between its start and the next tile's, exactly its
+  // pixels' trees, no node below a miss or the depth limit.
+  if (g->tile_start[0] != 0 || g->tile_start[shape.tiles] != shape.nodes)
+    fail(Kind::Inconsistent, what + ": the tile starts run from " + std::to_string(g->tile_start[0]) + " to " +
+                                 std::to_string(g->tile_start[shape.tiles]) + ", not 0 to " +
+                                 std::to_string(shape.nodes));
+  const std::uint32_t lights_mask = (1u << shape.lights) - 1u;
   const std::size_t objects = std::min(limits.object_count, GBuffer::kMaxObjects);
   std::atomic<std::size_t> bad{std::numeric_limits<std::size_t>::max()};
-  tbb::parallel_for(
-      tbb::blocked_range<std::size_t>(0, shape.pixels, 4096), [&](const tbb::blocked_range<std::size_t>& r) {
-        for (std::size_t p = r.begin(); p != r.end(); ++p) {
-          bool ok = true;
-          for (std::size_t node = 0; node < shape.nodes; ++node) {
-            const std::uint16_t obj = g->object[node * shape.pixels + p];
-            const std::uint16_t visible = g->visible[node * shape.pixels + p];
-            const bool traced = obj != GBuffer::kUntraced;
-            ok = ok && (obj < objects || obj == GBuffer::kMiss || obj == GBuffer::kUntraced);
-            ok = ok && (visible & ~lights_mask) == 0;
-            if (node == 0) {
-              ok = ok && traced;
-            } else {
-              // A node is traced only below a hit of its parent.
-              const std::uint16_t parent = g->object[((node - 1) / 2) * shape.pixels + p];
-              ok = ok && (!traced || (parent != GBuffer::kMiss && parent != GBuffer::kUntraced));
-            }
-          }
-          if (!ok) {
-            std::size_t seen = bad.load();
-            while (p < seen && !bad.compare_exchange_weak(seen, p)) {
-            }
-            return;
-          }
+  auto tile_problem = [&](std::size_t t) -> std::string {
+    const std::size_t begin = g->tile_start[t], end = g->tile_start[t + 1];
+    if (end < begin || end > shape.nodes) return "its node range " + std::to_string(begin) + ".." + std::to_string(end) + " is out of order";
+    const TileRect r = tile_rect(width, height, t);
+    if (end - begin < r.pixels()) return std::to_string(end - begin) + " nodes for " + std::to_string(r.pixels()) + " pixels";
+    int open[kMaxDepth + 1];  // children still to come, per level of the tree being read
+    std::size_t node = begin;
+    for (std::size_t px = 0; px < r.pixels(); ++px) {
+      int top = 0;
+      open[top++] = 1;
+      while (top > 0) {
+        if (open[top - 1] == 0) {
+          --top;
+          continue;
         }
-      });
-  if (const std::size_t p = bad.load(); p != std::numeric_limits<std::size_t>::max()) {
-    std::string why = "an inconsistent ray tree";
-    for (std::size_t node = 0; node < shape.nodes; ++node) {
-      const std::uint16_t obj = g->object[node * shape.pixels + p];
-      if (obj >= objects && obj != GBuffer::kMiss && obj != GBuffer::kUntraced) {
-        why = "object " + std::to_string(obj) + " out of range (" + std::to_string(limits.object_count) +
-              " objects) at node " + std::to_string(node);
-        break;
-      }
-      if (g->visible[node * shape.pixels + p] & ~lights_mask) {
-        why = "light bits beyond the scene's " + std::to_string(shape.lights) + " lights at node " +
-              std::to_string(node);
-        break;
+        --open[top - 1];
+        if (node >= end) return "children past the tile's last node";
+        const std::uint16_t obj = g->object[node];
+        const std::uint8_t kids = g->children[node];
+        const int level = top - 1;
+        if (obj >= objects && obj != GBuffer::kMiss)
+          return "object " + std::to_string(obj) + " out of range (" + std::to_string(limits.object_count) + " objects)";
+        if (g->visible[node] & ~lights_mask)
+          return "light bits beyond the scene's " + std::to_string(shape.lights) + " lights";
+        if (kids > (kReflectedChild | kRefractedChild)) return "a children mask of " + std::to_string(kids);
+        if (kids && (obj == GBuffer::kMiss || level >= depth))
+          return "children below a miss or the depth limit";
+        ++node;
+        if (kids) open[top++] = std::popcount(kids);
       }
     }
-    fail(Kind::Inconsistent,
-         what + ": pixel (" + std::to_string(p % width) + ", " + std::to_string(p / width) + ") has " + why);
-  }
+    if (node != end) return std::to_string(end - node) + " nodes that no pixel's tree holds";
+    return {};
+  };
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, shape.tiles, 16), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t t = r.begin(); t != r.end(); ++t)
+      if (!tile_problem(t).empty()) {
+        std::size_t seen = bad.load();
+        while (t < seen && !bad.compare_exchange_weak(seen, t)) {
+        }
+        return;
+      }
+  });
+  if (const std::size_t t = bad.load(); t != std::numeric_limits<std::size_t>::max())
+    fail(Kind::Inconsistent, what + ": tile " + std::to_string(t) + " has " + tile_problem(t));
 
   const std::span<const float> tile_floats{reinterpret_cast<const float*>(g->tile_beams.data()),
                                            g->tile_beams.size() * kBeamFloats};
@@ -704,64 +678,112 @@ std::vector<std::uint8_t> encode(const PassMsg& m, Compression compression) {
   return finish(b, wire::Body::Pass, body);
 }
 
-std::vector<std::uint8_t> encode_frame(const GBuffer& g, std::uint64_t state_version, std::uint32_t view_id,
-                                       Compression compression, float compute_ms, std::uint64_t sent_ns,
-                                       std::vector<std::uint8_t> reuse) {
+namespace {
+
+// A frame's layers, checked and compressed, ready to be laid out.
+struct PackedFrame {
+  std::array<Packed, kLayerCount> layers;
+  std::size_t bound = 1024;  // bytes the message takes at most
+};
+
+PackedFrame pack_frame(const GBuffer& g, Compression compression) {
   const int width = g.width(), height = g.height(), depth = g.state.depth;
-  if (width <= 0 || height <= 0 || depth < 0 || depth > kMaxSplitDepth || g.nodes != node_count(depth))
+  if (width <= 0 || height <= 0 || depth < 0 || depth > kMaxDepth || g.nodes() > std::numeric_limits<std::uint32_t>::max())
     throw Error("cannot encode a G-buffer of size " + std::to_string(width) + "x" + std::to_string(height) +
-                " depth " + std::to_string(depth) + " with " + std::to_string(g.nodes) + " nodes");
+                " depth " + std::to_string(depth) + " with " + std::to_string(g.nodes()) + " nodes");
   const std::size_t lights = static_cast<std::size_t>(std::max(0, g.light_count));
-  const FrameShape shape = shape_of(width, height, g.nodes, lights);
-  const std::array<std::size_t, kLayerCount> have{
-      g.radiance.size_bytes(),
-      g.primary_t.size_bytes(),
-      g.object.size_bytes(),
-      g.visible.size_bytes(),
-      g.dir_oct.size_bytes(),
-      g.t_half.size_bytes(),
-      g.tile_beams.size_bytes()};
-  bool ok = g.tiles() == shape.tiles && lights <= static_cast<std::size_t>(kMaxLights) &&
-            g.tiles_x == (width + kTileSize - 1) / kTileSize &&
-            g.tiles_y == (height + kTileSize - 1) / kTileSize;
-  for (int i = 0; i < kLayerCount; ++i) ok = ok && have[i] == shape.raw_bytes(i);
-  if (!ok) throw Error("cannot encode an inconsistent G-buffer (layer or tile sizes do not match its size)");
+  if (lights > static_cast<std::size_t>(kMaxLights) || !g.consistent())
+    throw Error("cannot encode an inconsistent G-buffer (layer or tile sizes do not match its size)");
+  PackedFrame out;
+  for (int i = 0; i < kLayerCount; ++i) out.layers[i].raw = g.layer_bytes(i);
+  tbb::parallel_for(0, static_cast<int>(kLayerCount), [&](int i) { pack(out.layers[i], compression); });
+  for (const Packed& p : out.layers) out.bound += p.bytes().size() + 64;
+  if (out.bound >= FLATBUFFERS_MAX_BUFFER_SIZE)
+    throw Error("frame too large for one message: " + std::to_string(out.bound) + " bytes");
+  return out;
+}
 
-  std::array<Packed, kLayerCount> packed;
-  packed[kRadiance].raw = as_bytes_of(g.radiance);
-  packed[kPrimaryT].raw = as_bytes_of(g.primary_t);
-  packed[kObject].raw = as_bytes_of(g.object);
-  packed[kVisible].raw = as_bytes_of(g.visible);
-  packed[kDirOct].raw = as_bytes_of(g.dir_oct);
-  packed[kTHalf].raw = as_bytes_of(g.t_half);
-  // A Beam is its 19 wire floats in order: origin, dir, box (lo then hi each), tmax.
-  packed[kTiles].raw = as_bytes_of(g.tile_beams);
-  tbb::parallel_for(0, static_cast<int>(kLayerCount), [&](int i) { pack(packed[i], compression); });
-
-  std::size_t size = 1024;
-  for (const Packed& p : packed) size += p.bytes().size() + 64;
-  if (size >= FLATBUFFERS_MAX_BUFFER_SIZE)
-    throw Error("frame too large for one message: " + std::to_string(size) + " bytes");
-  VectorAllocator allocator(std::move(reuse));  // outlives the builder, which returns its memory to it
-  fb::FlatBufferBuilder b(size, &allocator);
+// Lays the frame out in `b`. With `holes`, the layers' data is left unwritten and where
+// each layer's data lies is recorded instead.
+void build_frame(fb::FlatBufferBuilder& b, const GBuffer& g, const PackedFrame& packed,
+                 std::array<std::uint8_t*, kLayerCount>* holes, std::uint64_t state_version, std::uint32_t view_id,
+                 float compute_ms, std::uint64_t sent_ns) {
   std::vector<fb::Offset<wire::Layer>> layers;
   for (int i = 0; i < kLayerCount; ++i) {
-    const auto name = b.CreateString(kLayers[i].name);
-    const std::span<const std::uint8_t> bytes = packed[i].bytes();
+    const auto name = b.CreateString(kGBufferLayers[i].name);
+    const std::span<const std::uint8_t> bytes = packed.layers[i].bytes();
     // Aligned so that the receiver can read an uncompressed layer in place.
     b.ForceVectorAlignment(bytes.size(), 1, 16);
     std::uint8_t* dst = nullptr;
     const auto data = b.CreateUninitializedVector(bytes.size(), 1, &dst);
-    if (!bytes.empty()) std::memcpy(dst, bytes.data(), bytes.size());
-    layers.push_back(
-        wire::CreateLayer(b, name, kLayers[i].encoding, packed[i].compression, packed[i].raw.size(), data));
+    if (holes)
+      (*holes)[i] = dst;
+    else if (!bytes.empty())
+      std::memcpy(dst, bytes.data(), bytes.size());
+    layers.push_back(wire::CreateLayer(b, name, encoding_of(kGBufferLayers[i].element),
+                                       packed.layers[i].compression, packed.layers[i].raw.size(), data));
   }
   const wire::Camera camera = to_wire(g.state.camera);
   const auto body = wire::CreateFrameDirect(
-      b, state_version, view_id, &camera, static_cast<std::uint32_t>(width),
-      static_cast<std::uint32_t>(height), static_cast<std::uint32_t>(depth),
-      static_cast<std::uint32_t>(g.nodes), static_cast<std::uint32_t>(lights), compute_ms, sent_ns, &layers);
-  return finish(b, wire::Body::Frame, body, &allocator);
+      b, state_version, view_id, &camera, static_cast<std::uint32_t>(g.width()),
+      static_cast<std::uint32_t>(g.height()), static_cast<std::uint32_t>(g.state.depth),
+      static_cast<std::uint32_t>(g.nodes()), static_cast<std::uint32_t>(g.shape().lights), compute_ms, sent_ns,
+      &layers);
+  wire::FinishMessageBuffer(b, wire::CreateMessage(b, wire::Body::Frame, body.Union()));
+}
+
+// Memory that is never touched unless written: laying a frame out with its layers' data
+// left unwritten costs no page faults for the data.
+class UntouchedAllocator : public fb::Allocator {
+ public:
+  std::uint8_t* allocate(std::size_t size) override { return new std::uint8_t[size]; }
+  void deallocate(std::uint8_t* p, std::size_t) override { delete[] p; }
+};
+
+}  // namespace
+
+std::vector<std::uint8_t> encode_frame(const GBuffer& g, std::uint64_t state_version, std::uint32_t view_id,
+                                       Compression compression, float compute_ms, std::uint64_t sent_ns,
+                                       std::vector<std::uint8_t> reuse) {
+  const PackedFrame packed = pack_frame(g, compression);
+  VectorAllocator allocator(std::move(reuse));  // outlives the builder, which returns its memory to it
+  fb::FlatBufferBuilder b(packed.bound, &allocator);
+  build_frame(b, g, packed, nullptr, state_version, view_id, compute_ms, sent_ns);
+  return allocator.take(b.GetBufferPointer(), b.GetSize());
+}
+
+std::size_t encode_frame_into(const GBuffer& g, std::uint64_t state_version, std::uint32_t view_id,
+                              Compression compression, float compute_ms, std::uint64_t sent_ns,
+                              const std::function<std::span<std::uint8_t>(std::size_t)>& place) {
+  const PackedFrame packed = pack_frame(g, compression);
+  // The message laid out without the layers' data (a few hundred bytes written), then
+  // copied into the slot piece by piece: the layout between the layers, and each layer
+  // straight from the G-buffer. One copy of the data, no builder's buffer in between.
+  UntouchedAllocator untouched;
+  fb::FlatBufferBuilder b(packed.bound, &untouched);
+  std::array<std::uint8_t*, kLayerCount> holes{};
+  build_frame(b, g, packed, &holes, state_version, view_id, compute_ms, sent_ns);
+  const std::uint8_t* const layout = b.GetBufferPointer();
+  const std::size_t size = b.GetSize();
+  const std::span<std::uint8_t> slot = place(size);
+  if (slot.size() < size)
+    throw Error("a slot of " + std::to_string(slot.size()) + " bytes for a frame of " + std::to_string(size));
+  std::array<int, kLayerCount> order;
+  for (int i = 0; i < kLayerCount; ++i) order[i] = i;
+  std::sort(order.begin(), order.end(), [&](int x, int y) { return holes[x] < holes[y]; });
+  std::size_t at = 0;  // offset in the message of the next byte of layout to copy
+  for (int i : order) {
+    const std::size_t hole = static_cast<std::size_t>(holes[i] - layout);
+    if (hole < at || hole + packed.layers[i].bytes().size() > size) throw Error("a frame's layers overlap in its layout");
+    std::memcpy(slot.data() + at, layout + at, hole - at);
+    at = hole + packed.layers[i].bytes().size();
+  }
+  std::memcpy(slot.data() + at, layout + at, size - at);
+  tbb::parallel_for(0, static_cast<int>(kLayerCount), [&](int i) {
+    const std::span<const std::uint8_t> bytes = packed.layers[i].bytes();
+    if (!bytes.empty()) std::memcpy(slot.data() + (holes[i] - layout), bytes.data(), bytes.size());
+  });
+  return size;
 }
 
 std::vector<std::uint8_t> encode(const FrameMsg& m, Compression compression) {
@@ -769,8 +791,8 @@ std::vector<std::uint8_t> encode(const FrameMsg& m, Compression compression) {
   return encode_frame(*m.gbuffer, m.state_version, m.view_id, compression, m.compute_ms, m.sent_ns);
 }
 
-Message decode(std::span<const std::uint8_t> bytes, const Limits& limits,
-               std::shared_ptr<const void> keep_alive) {
+Message decode(std::span<const std::uint8_t> bytes, const Limits& limits, std::shared_ptr<const void> keep_alive,
+               std::shared_ptr<GBufferLayers> recycle) {
   if (bytes.size() > limits.max_message_bytes || bytes.size() >= FLATBUFFERS_MAX_BUFFER_SIZE)
     fail(Kind::Oversized, "message of " + std::to_string(bytes.size()) + " bytes exceeds the limit of " +
                               std::to_string(std::min<std::size_t>(limits.max_message_bytes,
@@ -799,7 +821,8 @@ Message decode(std::span<const std::uint8_t> bytes, const Limits& limits,
       if (const auto* v = m->body_as_ViewState()) return decode_view_state(*v, limits);
       break;
     case wire::Body::Frame:
-      if (const auto* f = m->body_as_Frame()) return decode_frame(*f, limits, std::move(keep_alive));
+      if (const auto* f = m->body_as_Frame())
+        return decode_frame(*f, limits, std::move(keep_alive), std::move(recycle));
       break;
     case wire::Body::Heartbeat:
       if (const auto* h = m->body_as_Heartbeat()) return Heartbeat{h->seq(), h->sent_ns()};
@@ -908,11 +931,14 @@ std::uint64_t message_hash(std::span<const std::uint8_t> bytes) {
 }
 
 std::size_t frame_bytes(int width, int height, int depth, int lights) {
-  if (width <= 0 || height <= 0 || depth < 0 || depth > kMaxSplitDepth || lights < 0) return 0;
-  const FrameShape shape = shape_of(width, height, node_count(depth), static_cast<std::size_t>(lights));
+  if (width <= 0 || height <= 0 || depth < 0 || depth > kMaxDepth || lights < 0) return 0;
+  // Sparse trees cost the rays traced, known once traced: before, the least a frame of
+  // this size takes, one node a pixel (its primary).
+  const std::size_t pixels = static_cast<std::size_t>(width) * static_cast<std::size_t>(height);
+  const LayerShape shape{pixels, pixels, tile_count(width, height), static_cast<std::size_t>(lights)};
   // The frame's table and each layer's (name, sizes, alignment padding): well under these.
   std::size_t bytes = 4096;
-  for (int layer = 0; layer < kLayerCount; ++layer) bytes += shape.raw_bytes(layer) + 256;
+  for (int layer = 0; layer < kLayerCount; ++layer) bytes += shape.bytes(layer) + 256;
   return bytes;
 }
 

@@ -10,6 +10,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <glm/glm.hpp>
 #include <memory>
 #include <span>
@@ -25,7 +26,7 @@
 namespace splitray::protocol {
 
 // Peers must speak the same version; Hello carries it.
-inline constexpr std::uint32_t kVersion = 3;
+inline constexpr std::uint32_t kVersion = 4;
 // The most views one ViewState may hold.
 inline constexpr std::size_t kMaxViews = 64;
 // The largest message a node accepts: the decoder's limit (Limits below), and every
@@ -60,7 +61,7 @@ struct ViewStateMsg {
   std::vector<View> views;            // ids unique
   std::vector<ObjectId> selection;    // O: sorted, no duplicates
   std::vector<glm::mat4> transforms;  // of every object, by id
-  int depth = 1;                      // 0..kMaxSplitDepth
+  int depth = 1;                      // 0..kMaxDepth
 
   bool operator==(const ViewStateMsg&) const = default;
 };
@@ -167,6 +168,12 @@ std::vector<std::uint8_t> encode(const PassMsg& m, Compression compression);
 std::vector<std::uint8_t> encode_frame(const GBuffer& gbuffer, std::uint64_t state_version,
                                        std::uint32_t view_id, Compression compression, float compute_ms,
                                        std::uint64_t sent_ns, std::vector<std::uint8_t> reuse = {});
+// The same bytes written straight into memory that `place(size)` returns for the
+// message's exact size (a shared-memory ring's slot, at least `size` bytes): the layers
+// are copied once, from the G-buffer into the slot. Returns the size.
+std::size_t encode_frame_into(const GBuffer& gbuffer, std::uint64_t state_version, std::uint32_t view_id,
+                              Compression compression, float compute_ms, std::uint64_t sent_ns,
+                              const std::function<std::span<std::uint8_t>(std::size_t)>& place);
 std::vector<std::uint8_t> encode(const FrameMsg& m, Compression compression);
 
 // What decode() accepts. object_count, light_count and scene_hash are the receiver's scene's.
@@ -180,9 +187,11 @@ struct Limits {
   std::size_t max_raw_bytes = std::size_t{4} << 30;
 };
 
-// The most bytes a frame of this size, depth and light count takes as a message: its
-// layers uncompressed (a compressed layer is never sent bigger) and the encoding's
-// overhead. A view state is served only if each view's frame fits max_message_bytes so.
+// The least bytes a frame of this size, depth and light count takes as a message: its
+// layers uncompressed (a compressed layer is never sent bigger) with one node a pixel
+// (sparse trees cost the rays traced, known only once traced), and the encoding's
+// overhead. A view state is served only if each view's frame fits max_message_bytes so;
+// a frame whose trees make it bigger is refused once computed.
 std::size_t frame_bytes(int width, int height, int depth, int lights);
 
 // The limits for a receiver of `scene`: its objects, lights and hash; the rest default.
@@ -213,9 +222,11 @@ ErrorCode error_code(DecodeError::Kind kind);
 // what is wrong. A frame's uncompressed layers are read in place, without a copy, when
 // `keep_alive` owns `bytes` and the layer is aligned for its type (the G-buffer then
 // keeps `keep_alive` in GBuffer::external, and the bytes must not change while it lives);
-// otherwise they are copied.
+// otherwise they are copied. Copied and decompressed layers go into `recycle` where given:
+// memory of an earlier frame's layers that nothing holds any more (use_count() 1 before
+// the call), so that a stream of frames does not pay for fresh pages each time.
 Message decode(std::span<const std::uint8_t> bytes, const Limits& limits,
-               std::shared_ptr<const void> keep_alive = {});
+               std::shared_ptr<const void> keep_alive = {}, std::shared_ptr<GBufferLayers> recycle = {});
 
 // A 64-bit FNV-1a hash of what both nodes must agree on about the scene: objects (names
 // and meshes), materials, lights, groups, ambient and background; not transforms (the
