@@ -742,6 +742,16 @@ class Converter {
       m.occlusion_texture = texture_ref(gm.occlusionTexture, false, what);
       m.normal_texture = texture_ref(gm.normalTexture, false, what);
       if (m.pbr) m.metal_rough_texture = texture_ref(gm.pbrMetallicRoughness.metallicRoughnessTexture, false, what);
+      if (gm.alphaMode == "MASK") {
+        m.alpha_mask = true;
+        const auto& f = gm.pbrMetallicRoughness.baseColorFactor;
+        m.alpha = f.size() >= 4 ? static_cast<float>(f[3]) : 1.0f;
+        m.alpha_cutoff = static_cast<float>(gm.alphaCutoff);
+        if (!std::isfinite(m.alpha) || !std::isfinite(m.alpha_cutoff))
+          throw Error(what + ": alpha or alphaCutoff is NaN or infinite");
+      } else if (gm.alphaMode == "BLEND") {
+        warn(what + ": alphaMode BLEND is drawn opaque (not supported yet)");
+      }
       m.normal_scale = static_cast<float>(gm.normalTexture.scale);
       if (!std::isfinite(m.normal_scale)) throw Error(what + ": normalTexture scale is NaN or infinite");
       scene_.materials.push_back(std::move(m));

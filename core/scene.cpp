@@ -32,6 +32,32 @@ InstanceSet::~InstanceSet() {
   if (scene_) rtcReleaseScene(scene_);
 }
 
+bool Scene::masked_out(ObjectId id, std::uint32_t prim, float u, float v) const {
+  const Mesh& mesh = desc_.objects[id].mesh;
+  const Material& m = desc_.materials[mesh.materials[prim]];
+  if (!m.alpha_mask) return false;
+  float alpha = m.alpha;
+  const TextureRef& ref = m.base_color_texture;
+  const std::vector<glm::vec2>& uvs = ref.texcoord == 0 ? mesh.uv0 : mesh.uv1;
+  if (ref.present() && !uvs.empty()) {
+    const std::uint32_t i0 = mesh.indices[3 * prim], i1 = mesh.indices[3 * prim + 1], i2 = mesh.indices[3 * prim + 2];
+    const glm::vec2 uv = (1.0f - u - v) * uvs[i0] + u * uvs[i1] + v * uvs[i2];
+    // The finest level: a filter knows no ray cone, and every query must answer alike.
+    alpha *= sample_texture(*desc_.textures[static_cast<std::size_t>(ref.image)], ref, transform_uv(ref, uv), 0.0f).a;
+  }
+  return alpha < m.alpha_cutoff;
+}
+
+void Scene::alpha_filter(const RTCFilterFunctionNArguments* args) {
+  const auto* test = static_cast<const AlphaTest*>(args->geometryUserPtr);
+  for (unsigned i = 0; i < args->N; ++i) {
+    if (args->valid[i] != -1) continue;
+    const float u = RTCHitN_u(args->hit, args->N, i), v = RTCHitN_v(args->hit, args->N, i);
+    const unsigned prim = RTCHitN_primID(args->hit, args->N, i);
+    if (test->scene->masked_out(test->object, prim, u, v)) args->valid[i] = 0;
+  }
+}
+
 Scene::Scene(SceneDesc desc) : desc_(std::move(desc)) {
   desc_.validate();
   device_ = rtcNewDevice(nullptr);
@@ -40,6 +66,7 @@ Scene::Scene(SceneDesc desc) : desc_(std::move(desc)) {
 
   const std::size_t n = desc_.objects.size();
   blas_.resize(n, nullptr);
+  alpha_tests_.reserve(n);  // the filters keep pointers into it
   xforms_.resize(n);
   for (std::size_t i = 0; i < n; ++i) {
     const Mesh& mesh = desc_.objects[i].mesh;
@@ -58,6 +85,14 @@ Scene::Scene(SceneDesc desc) : desc_(std::move(desc)) {
       }
       std::memcpy(v, mesh.positions.data(), mesh.positions.size() * sizeof(glm::vec3));
       std::memcpy(idx, mesh.indices.data(), mesh.indices.size() * sizeof(unsigned));
+      if (std::any_of(mesh.materials.begin(), mesh.materials.end(),
+                      [&](MaterialId m) { return desc_.materials[m].alpha_mask; })) {
+        // Cut-outs: the same filter answers every query, so every path sees the same hits.
+        alpha_tests_.push_back({this, static_cast<ObjectId>(i)});
+        rtcSetGeometryUserData(geom, &alpha_tests_.back());
+        rtcSetGeometryIntersectFilterFunction(geom, alpha_filter);
+        rtcSetGeometryOccludedFilterFunction(geom, alpha_filter);
+      }
       rtcCommitGeometry(geom);
       rtcAttachGeometryByID(blas, geom, 0);
       rtcReleaseGeometry(geom);

@@ -15,6 +15,7 @@
 // Opaque Embree handles, so that users of this header need no Embree include.
 typedef struct RTCDeviceTy* RTCDevice;
 typedef struct RTCSceneTy* RTCScene;
+struct RTCFilterFunctionNArguments;
 
 namespace splitray {
 
@@ -79,11 +80,16 @@ class Scene {
   const InstanceSet& make_set(std::span<const ObjectId> ids);
   void release_set(const InstanceSet& set);
 
+  // Whether triangle `prim` of object `id` is cut out at barycentrics (u, v): its material
+  // is alpha-masked and its alpha there is below the cutoff.
+  bool masked_out(ObjectId id, std::uint32_t prim, float u, float v) const;
+
   // A length that scales ray offsets to the scene's size.
   float epsilon() const { return epsilon_; }
 
  private:
   void update_instance(RTCScene top, ObjectId id);
+  static void alpha_filter(const RTCFilterFunctionNArguments* args);
 
   SceneDesc desc_;
   RTCDevice device_ = nullptr;
@@ -92,6 +98,12 @@ class Scene {
   std::vector<std::unique_ptr<InstanceSet>> sets_;
   std::vector<const InstanceSet*> solo_;
   float epsilon_ = 1e-4f;
+  // What each object's Embree filter reads to cut out its alpha-masked triangles.
+  struct AlphaTest {
+    const Scene* scene;
+    ObjectId object;
+  };
+  std::vector<AlphaTest> alpha_tests_;
   std::uint32_t shadowed_ = 0;
 };
 

@@ -71,6 +71,10 @@ struct Material {
   // (blue: metallic, green: roughness, times the factors) maps them anew at each hit.
   std::optional<PbrFactors> pbr;
   TextureRef metal_rough_texture;
+  // glTF alphaMode MASK: where alpha (times the base colour texture's) is below the
+  // cutoff, the surface is not there, for every ray (an Embree filter of the object).
+  bool alpha_mask = false;
+  float alpha = 1.0f, alpha_cutoff = 0.5f;
 
   bool operator==(const Material&) const = default;
 };

@@ -878,6 +878,8 @@ std::uint64_t scene_hash(const SceneDesc& s) {
     h.vec3(m.emission);
     h.f32(m.metallic);
     h.f32(m.normal_scale);
+    h.u32(m.alpha_mask ? 1u : 0u);
+    h.f32(m.alpha), h.f32(m.alpha_cutoff);
     h.u32(m.pbr ? 1u : 0u);
     if (m.pbr) {
       h.vec3(m.pbr->base);

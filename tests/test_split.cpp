@@ -124,6 +124,15 @@ TEST(Exactness, TexturedObjectOverATexturedFloorInAMirror) {
   EXPECT_GT(t.updated, 0u);
 }
 
+// Alpha-masked cut-outs, in O and in R: every query answers through the same filter.
+TEST(Exactness, AlphaMaskedCutOutsInOAndInR) {
+  SceneDesc desc = stress_scene();
+  add_checker_textures(desc, {"floor", "probe", "shade"}, 16);
+  add_checker_cutouts(desc, {"probe", "shade"}, 6);
+  const Totals t = expect_exact(desc, {"probe"}, random_moves(5, 4, 0.8f), {1, 3});
+  EXPECT_GT(t.updated, 0u);
+}
+
 TEST(Exactness, OffAxisWallView) {
   SceneDesc desc = demo_scene();
   desc.camera = Camera{.eye = {0.9f, 1.6f, 6.5f},

@@ -210,6 +210,38 @@ TEST(Texture, MetallicRoughnessTexturesMapTheFactorsAnewAtEachHit) {
   }
 }
 
+TEST(Texture, AlphaMaskedCellsLetRaysThrough) {
+  // A card cut out on a 2x2 checker, in front of a second card: rays through a cut cell
+  // hit the one behind, shadow rays pass too.
+  SceneDesc desc = texture_card(checker(8), {});
+  const std::uint8_t ga[] = {255, 255, 255, 0, 255, 0, 255, 255};  // grey + alpha, 2x2
+  desc.textures.push_back(make_texture(2, 2, 2, ga, "mask", false));
+  desc.materials[0].alpha_mask = true;
+  desc.materials[0].base_color_texture = {.image = 1, .wrap_s = Wrap::Clamp, .wrap_t = Wrap::Clamp};
+  Mesh back = box_mesh({-2, -2, -3}, {2, 2, -2.9f}, 0);
+  add_object(desc, "back", std::move(back));
+  desc.materials.push_back(Material{.name = "opaque"});
+  for (MaterialId& m : desc.objects[1].mesh.materials) m = 1;
+  Scene scene(desc);
+  auto first_hit = [&](float x, float y) {
+    Ray ray;
+    ray.org = {x, y, 3.0f};
+    ray.dir = {0, 0, -1};
+    const auto hit = intersect(scene.all().handle(), ray);
+    return hit ? static_cast<int>(hit->object) : -1;
+  };
+  EXPECT_EQ(first_hit(-0.5f, 0.5f), 0);   // upper left cell: alpha 1
+  EXPECT_EQ(first_hit(0.5f, 0.5f), 1);    // upper right: cut out, the card behind
+  EXPECT_EQ(first_hit(-0.5f, -0.5f), 1);  // lower left: cut out
+  EXPECT_EQ(first_hit(0.5f, -0.5f), 0);
+  Ray shadow;
+  shadow.org = {0.5f, 0.5f, -1.0f};
+  shadow.dir = {0, 0, 1};
+  EXPECT_FALSE(occluded(scene.all().handle(), shadow));
+  shadow.org = {-0.5f, 0.5f, -1.0f};
+  EXPECT_TRUE(occluded(scene.all().handle(), shadow));
+}
+
 TEST(Texture, FarAwayTheMipLevelsTakeTheMean) {
   // Seen from far, a 256-texel checker covers a few pixels: the mean of red and blue.
   constexpr int kSize = 16;
