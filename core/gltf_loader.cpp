@@ -318,6 +318,8 @@ class JsonChecker {
     if (const json* ext = member(o, "extensions")) {
       const std::pair<const char*, const char*> known[] = {
           {"KHR_materials_transmission", "transmissionFactor"},
+          {"KHR_materials_clearcoat", "clearcoatFactor"},
+          {"KHR_materials_clearcoat", "clearcoatRoughnessFactor"},
           {"KHR_materials_ior", "ior"},
           {"KHR_materials_emissive_strength", "emissiveStrength"}};
       for (const auto& [name, key] : known) {
@@ -364,7 +366,8 @@ class JsonChecker {
 };
 
 const char* const kSupportedRequired[] = {"KHR_draco_mesh_compression", "KHR_lights_punctual",
-                                          "KHR_materials_transmission", "KHR_materials_ior",
+                                          "KHR_materials_clearcoat", "KHR_materials_transmission",
+                                          "KHR_materials_ior",
                                           "KHR_materials_emissive_strength", "KHR_materials_specular",
                                           "KHR_texture_transform"};
 
@@ -524,10 +527,16 @@ Material convert_material(const tinygltf::Material& gm, std::size_t index) {
   if (!std::isfinite(m.ior)) throw Error(what + " ior is NaN or infinite");
   m.emission = to_float(emissive * strength, what + " emission");
   m.metallic = static_cast<float>(metal);
+  // A clear coat mirrors where it is smooth, as the metals' rule has it.
+  const double coat = std::clamp(ext_number(gm.extensions, "KHR_materials_clearcoat", "clearcoatFactor", 0.0), 0.0, 1.0);
+  const double coat_rough =
+      std::clamp(ext_number(gm.extensions, "KHR_materials_clearcoat", "clearcoatRoughnessFactor", 0.0), 0.0, 1.0);
+  m.clearcoat = static_cast<float>(coat_rough < 0.1 ? coat * (1.0 - coat_rough / 0.1) : 0.0);
 
   if (const tinygltf::Value* s = splitray_extras(gm.extras, what)) {
-    // Exact parameters: the textures' metal tint only where they say so too.
+    // Exact parameters: the textures' metal tint and a coat only where they say so too.
     m.metallic = 0.0f;
+    m.clearcoat = 0.0f;
     m.pbr.reset();
     for (const std::string& key : s->Keys()) {
       const tinygltf::Value& v = s->Get(key);
@@ -548,6 +557,8 @@ Material convert_material(const tinygltf::Material& gm, std::size_t index) {
         m.emission = extras_vec3(v, vwhat);
       else if (key == "metallic")
         m.metallic = std::clamp(extras_number(v, vwhat), 0.0f, 1.0f);
+      else if (key == "clearcoat")
+        m.clearcoat = std::clamp(extras_number(v, vwhat), 0.0f, 1.0f);
       else
         throw Error(what + ": unknown key '" + key + "' in extras.splitray");
     }

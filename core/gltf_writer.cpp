@@ -122,6 +122,7 @@ tinygltf::Material write_material(const Material& m, std::vector<std::string>& e
                   {"transmission", vec3_value(m.transmission)}, {"ior", number(m.ior)},
                   {"emission", vec3_value(m.emission)}};
   if (m.metallic != 0.0f) s["metallic"] = number(m.metallic);
+  if (m.clearcoat != 0.0f) s["clearcoat"] = number(m.clearcoat);
   gm.extras = Value(Value::Object{{"splitray", Value(std::move(s))}});
   return gm;
 }

@@ -58,6 +58,7 @@ struct Material {
   glm::vec3 transmission{0.0f}; // refraction weight (before Fresnel)
   float ior = 1.5f;             // index of refraction of the inside
   glm::vec3 emission{0.0f};     // emitted radiance, added unshadowed
+  float clearcoat = 0.0f;       // a clear coat's mirror weight: adds Fresnel (ior 1.5) reflection
   // Textures (docs/scene_formats.md): the base colour (times the vertex colour) tints the
   // diffuse and transmission colours, and the specular and mirror ones by `metallic`; the
   // emissive one multiplies emission; occlusion (its red channel) the ambient term.

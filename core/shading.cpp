@@ -188,6 +188,8 @@ LocalShading shade_local(const Scene& scene, const SurfaceHit& hit, const glm::v
 
   const float cos_i = std::min(1.0f, std::max(0.0f, glm::dot(n, v)));
   glm::vec3 reflect_weight = m.reflectance;
+  // A clear coat: a dielectric film (ior 1.5) over the surface, mirroring by Fresnel.
+  if (mat.clearcoat > 0.0f && hit.entering) reflect_weight += glm::vec3(mat.clearcoat * schlick(cos_i, 1.0f, 1.5f));
   if (has_weight(m.transmission)) {
     // Fresnel (Schlick) splits the transmitted share between reflection and refraction.
     const float eta = hit.entering ? 1.0f / mat.ior : mat.ior;  // n1 / n2

@@ -878,6 +878,7 @@ std::uint64_t scene_hash(const SceneDesc& s) {
     h.vec3(m.emission);
     h.f32(m.metallic);
     h.f32(m.normal_scale);
+    h.f32(m.clearcoat);
     h.u32(m.alpha_mask ? 1u : 0u);
     h.f32(m.alpha), h.f32(m.alpha_cutoff);
     h.u32(m.pbr ? 1u : 0u);

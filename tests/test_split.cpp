@@ -120,6 +120,8 @@ TEST(Exactness, RigAndHeadlightOverTheSky) {
 TEST(Exactness, TexturedObjectOverATexturedFloorInAMirror) {
   SceneDesc desc = stress_scene();
   add_checker_textures(desc, {"floor", "probe"}, 16);
+  // And the probe clear-coated: a Fresnel mirror term over its texture.
+  for (MaterialId m : desc.objects[desc.resolve("probe")[0]].mesh.materials) desc.materials[m].clearcoat = 0.8f;
   const Totals t = expect_exact(desc, {"probe"}, random_moves(11, 4, 0.8f), {1, 3});
   EXPECT_GT(t.updated, 0u);
 }

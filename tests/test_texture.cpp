@@ -335,6 +335,26 @@ TEST(TextureFiles, GltfTexturesSamplersAndTransformsAreRead) {
   EXPECT_EQ(s.objects[0].mesh.uv0[2], glm::vec2(1.0f, 1.0f));
 }
 
+TEST(TextureFiles, AClearCoatMirrorsByFresnelWhereItIsSmooth) {
+  test::TempDir dir;
+  write_checker_png(dir.file("checker.png"));
+  for (const auto& [rough, weight] : {std::pair{0.0, 1.0f}, std::pair{0.05, 0.5f}, std::pair{0.5, 0.0f}}) {
+    json doc = textured_gltf("checker.png", json::object(), nullptr);
+    doc["materials"][0]["extensions"] = {
+        {"KHR_materials_clearcoat", {{"clearcoatFactor", 1.0}, {"clearcoatRoughnessFactor", rough}}}};
+    doc["extensionsUsed"] = {"KHR_materials_clearcoat"};
+    test::write_text(dir.file("coat.gltf"), doc.dump());
+    SceneDesc desc = load_scene_file(dir.file("coat.gltf"));
+    EXPECT_NEAR(desc.materials.at(0).clearcoat, weight, 1e-6f) << rough;
+    desc.camera = {.eye = {0, 0, 3}, .target = {0, 0, 0}, .up = {0, 1, 0}, .fov_deg = 45};
+    Scene scene(desc);
+    const SurfaceHit hit = card_hit(scene);
+    const LocalShading s = shade_local(scene, hit, {0, 0, -1});
+    // Head on, Fresnel of ior 1.5: 0.04 of the coat (a dielectric base mirrors nothing itself).
+    EXPECT_NEAR(s.reflect_weight.x, 0.04f * weight, 1e-4f) << rough;
+  }
+}
+
 TEST(TextureFiles, AMissingOrBrokenImageIsAWarningNotAFailure) {
   test::TempDir dir;
   test::write_text(dir.file("broken.png"), "\x89PNG\r\n\x1a\n truncated");
