@@ -321,7 +321,8 @@ class JsonChecker {
           {"KHR_materials_clearcoat", "clearcoatFactor"},
           {"KHR_materials_clearcoat", "clearcoatRoughnessFactor"},
           {"KHR_materials_ior", "ior"},
-          {"KHR_materials_emissive_strength", "emissiveStrength"}};
+          {"KHR_materials_emissive_strength", "emissiveStrength"},
+          {"KHR_materials_specular", "specularFactor"}};
       for (const auto& [name, key] : known) {
         if (const json* e = member(*ext, name)) {
           const std::string ectx = ctx + ": extension " + name;
@@ -329,6 +330,8 @@ class JsonChecker {
           opt_number(*e, key, ectx);
         }
       }
+      if (const json* e = member(*ext, "KHR_materials_specular"))
+        opt_number_array(*e, "specularColorFactor", ctx + ": extension KHR_materials_specular", 3);
     }
   }
 
@@ -527,6 +530,22 @@ Material convert_material(const tinygltf::Material& gm, std::size_t index) {
   if (!std::isfinite(m.ior)) throw Error(what + " ior is NaN or infinite");
   m.emission = to_float(emissive * strength, what + " emission");
   m.metallic = static_cast<float>(metal);
+  // KHR_materials_specular: the dielectric's F0 from the ior, coloured and weighted.
+  glm::dvec3 spec_color(1.0);
+  if (auto it = gm.extensions.find("KHR_materials_specular"); it != gm.extensions.end() && it->second.IsObject() &&
+                                                              it->second.Has("specularColorFactor")) {
+    const tinygltf::Value& c = it->second.Get("specularColorFactor");
+    for (int k = 0; k < 3; ++k) spec_color[k] = c.Get(k).GetNumberAsDouble();
+  }
+  m.pbr->specular_color = to_float(glm::max(spec_color, 0.0) * f0_of_ior(ior), what + " specularColorFactor");
+  m.pbr->specular = static_cast<float>(
+      std::clamp(ext_number(gm.extensions, "KHR_materials_specular", "specularFactor", 1.0), 0.0, 1.0));
+  if (m.pbr->specular_color != glm::vec3(0.04f) || m.pbr->specular != 1.0f) {
+    const WhittedColours<double> ws = whitted_from_pbr(
+        base, metal, rough, t, dielectric_f0(glm::dvec3(m.pbr->specular_color), double(m.pbr->specular)));
+    m.specular = to_float(ws.specular, what + " specular colour");
+    m.reflectance = to_float(ws.reflectance, what + " reflectance");
+  }
   // A clear coat mirrors where it is smooth, as the metals' rule has it.
   const double coat = std::clamp(ext_number(gm.extensions, "KHR_materials_clearcoat", "clearcoatFactor", 0.0), 0.0, 1.0);
   const double coat_rough =
@@ -753,15 +772,22 @@ class Converter {
       m.occlusion_texture = texture_ref(gm.occlusionTexture, false, what);
       m.normal_texture = texture_ref(gm.normalTexture, false, what);
       if (m.pbr) m.metal_rough_texture = texture_ref(gm.pbrMetallicRoughness.metallicRoughnessTexture, false, what);
+      if (auto it = gm.extensions.find("KHR_materials_specular"); m.pbr && it != gm.extensions.end()) {
+        m.specular_texture = texture_ref(extension_texture(it->second, "specularColorTexture", what), true, what);
+        m.specular_weight_texture = texture_ref(extension_texture(it->second, "specularTexture", what), false, what);
+      }
       if (gm.alphaMode == "MASK") {
-        m.alpha_mask = true;
+        m.alpha_mode = AlphaMode::Mask;
         const auto& f = gm.pbrMetallicRoughness.baseColorFactor;
         m.alpha = f.size() >= 4 ? static_cast<float>(f[3]) : 1.0f;
         m.alpha_cutoff = static_cast<float>(gm.alphaCutoff);
         if (!std::isfinite(m.alpha) || !std::isfinite(m.alpha_cutoff))
           throw Error(what + ": alpha or alphaCutoff is NaN or infinite");
       } else if (gm.alphaMode == "BLEND") {
-        warn(what + ": alphaMode BLEND is drawn opaque (not supported yet)");
+        m.alpha_mode = AlphaMode::Blend;
+        const auto& f = gm.pbrMetallicRoughness.baseColorFactor;
+        m.alpha = f.size() >= 4 ? std::clamp(static_cast<float>(f[3]), 0.0f, 1.0f) : 1.0f;
+        if (!std::isfinite(m.alpha)) throw Error(what + ": alpha is NaN or infinite");
       }
       m.normal_scale = static_cast<float>(gm.normalTexture.scale);
       if (!std::isfinite(m.normal_scale)) throw Error(what + ": normalTexture scale is NaN or infinite");
@@ -1227,6 +1253,20 @@ class Converter {
       else
         throw Error(what + ": unknown key '" + key + "' in extras.splitray");
     }
+  }
+
+  // A textureInfo inside an extension's object (tinygltf leaves those as plain values).
+  static tinygltf::TextureInfo extension_texture(const tinygltf::Value& ext, const char* key, const std::string& what) {
+    tinygltf::TextureInfo info;
+    if (!ext.IsObject() || !ext.Has(key)) return info;
+    const tinygltf::Value& v = ext.Get(key);
+    if (!v.IsObject() || !v.Has("index") || !v.Get("index").IsInt())
+      throw Error(what + ": " + key + " must be an object with an integer index");
+    info.index = v.Get("index").GetNumberAsInt();
+    if (v.Has("texCoord") && v.Get("texCoord").IsInt()) info.texCoord = v.Get("texCoord").GetNumberAsInt();
+    if (v.Has("extensions") && v.Get("extensions").IsObject())
+      for (const std::string& name : v.Get("extensions").Keys()) info.extensions[name] = v.Get("extensions").Get(name);
+    return info;
   }
 
   // A material's texture: the image decoded (once per image and colour space) into the

@@ -152,10 +152,10 @@ Material convert_material(const tinyobj::material_t& mt) {
     case 8:  // mirror
       m.reflectance = ks;
       [[fallthrough]];
-    default:  // 0, 1, 2 and the rest: dissolve makes the surface see-through
+    default:  // 0, 1, 2 and the rest: dissolve makes the surface see-through, unbent
       if (d < 1.0f) {
-        m.transmission = (1.0f - d) * kd;
-        m.diffuse = d * kd;
+        m.alpha_mode = AlphaMode::Blend;
+        m.alpha = d;
       }
       break;
   }
@@ -244,12 +244,35 @@ SceneDesc load(const std::string& path) {
     if (o.clamp) ref.wrap_s = ref.wrap_t = Wrap::Clamp;
     return ref;
   };
+  std::map<std::pair<std::size_t, float>, int> bump_maps;  // height map and -bm: its normal map
   for (const tinyobj::material_t& mt : reader.GetMaterials()) {
     Material mat = convert_material(mt);
     mat.base_color_texture = texture_map(mt.diffuse_texname, mt.diffuse_texopt, true, mt.name, "Kd");
     mat.emissive_texture = texture_map(mt.emissive_texname, mt.emissive_texopt, true, mt.name, "Ke");
-    // norm: a tangent-space normal map (bump, a height map, is not read).
+    mat.specular_texture = texture_map(mt.specular_texname, mt.specular_texopt, true, mt.name, "Ks");
+    mat.shininess_texture = texture_map(mt.specular_highlight_texname, mt.specular_highlight_texopt, false, mt.name, "Ns");
+    mat.alpha_texture = texture_map(mt.alpha_texname, mt.alpha_texopt, false, mt.name, "d");
+    // map_d cuts the surface as a dissolve does.
+    if (mat.alpha_texture.present() && mat.alpha_mode == AlphaMode::Opaque) {
+      mat.alpha_mode = AlphaMode::Blend;
+      mat.alpha = std::clamp(static_cast<float>(mt.dissolve), 0.0f, 1.0f);
+    }
+    // norm: a tangent-space normal map; else bump (a height map), made into one.
     mat.normal_texture = texture_map(mt.normal_texname, mt.normal_texopt, false, mt.name, "the mesh's normal");
+    if (!mat.normal_texture.present()) {
+      mat.normal_texture = texture_map(mt.bump_texname, mt.bump_texopt, false, mt.name, "the mesh's normal");
+      if (mat.normal_texture.present()) {
+        const auto slot = static_cast<std::size_t>(mat.normal_texture.image);
+        const float bm = static_cast<float>(mt.bump_texopt.bump_multiplier);
+        const auto key = std::make_pair(slot, std::isfinite(bm) ? bm : 1.0f);  // one normal map for each
+        auto found = bump_maps.find(key);
+        if (found == bump_maps.end()) {
+          scene.textures.push_back(normal_map_from_heights(*scene.textures[slot], key.second));
+          found = bump_maps.emplace(key, static_cast<int>(scene.textures.size()) - 1).first;
+        }
+        mat.normal_texture.image = found->second;
+      }
+    }
     scene.materials.push_back(std::move(mat));
   }
   const std::size_t obj_materials = scene.materials.size();

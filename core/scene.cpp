@@ -35,17 +35,16 @@ InstanceSet::~InstanceSet() {
 bool Scene::masked_out(ObjectId id, std::uint32_t prim, float u, float v) const {
   const Mesh& mesh = desc_.objects[id].mesh;
   const Material& m = desc_.materials[mesh.materials[prim]];
-  if (!m.alpha_mask) return false;
-  float alpha = m.alpha;
-  const TextureRef& ref = m.base_color_texture;
-  const std::vector<glm::vec2>& uvs = ref.texcoord == 0 ? mesh.uv0 : mesh.uv1;
-  if (ref.present() && !uvs.empty()) {
-    const std::uint32_t i0 = mesh.indices[3 * prim], i1 = mesh.indices[3 * prim + 1], i2 = mesh.indices[3 * prim + 2];
+  if (m.alpha_mode != AlphaMode::Mask) return false;
+  const std::uint32_t i0 = mesh.indices[3 * prim], i1 = mesh.indices[3 * prim + 1], i2 = mesh.indices[3 * prim + 2];
+  // The finest level: a filter knows no ray cone, and every query must answer alike.
+  auto read = [&](const TextureRef& ref) {
+    const std::vector<glm::vec2>& uvs = ref.texcoord == 0 ? mesh.uv0 : mesh.uv1;
+    if (!ref.present() || uvs.empty()) return glm::vec4(1.0f);
     const glm::vec2 uv = (1.0f - u - v) * uvs[i0] + u * uvs[i1] + v * uvs[i2];
-    // The finest level: a filter knows no ray cone, and every query must answer alike.
-    alpha *= sample_texture(*desc_.textures[static_cast<std::size_t>(ref.image)], ref, transform_uv(ref, uv), 0.0f).a;
-  }
-  return alpha < m.alpha_cutoff;
+    return sample_texture(*desc_.textures[static_cast<std::size_t>(ref.image)], ref, transform_uv(ref, uv), 0.0f);
+  };
+  return m.alpha * read(m.base_color_texture).a * read(m.alpha_texture).r < m.alpha_cutoff;
 }
 
 void Scene::alpha_filter(const RTCFilterFunctionNArguments* args) {
@@ -86,7 +85,7 @@ Scene::Scene(SceneDesc desc) : desc_(std::move(desc)) {
       std::memcpy(v, mesh.positions.data(), mesh.positions.size() * sizeof(glm::vec3));
       std::memcpy(idx, mesh.indices.data(), mesh.indices.size() * sizeof(unsigned));
       if (std::any_of(mesh.materials.begin(), mesh.materials.end(),
-                      [&](MaterialId m) { return desc_.materials[m].alpha_mask; })) {
+                      [&](MaterialId m) { return desc_.materials[m].alpha_mode == AlphaMode::Mask; })) {
         // Cut-outs: the same filter answers every query, so every path sees the same hits.
         alpha_tests_.push_back({this, static_cast<ObjectId>(i)});
         rtcSetGeometryUserData(geom, &alpha_tests_.back());

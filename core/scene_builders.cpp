@@ -223,16 +223,17 @@ void add_checker_textures(SceneDesc& s, const std::vector<std::string>& names, i
     }
 }
 
-void add_checker_cutouts(SceneDesc& s, const std::vector<std::string>& names, int cells) {
+void add_checker_cutouts(SceneDesc& s, const std::vector<std::string>& names, int cells, AlphaMode mode) {
+  const std::uint8_t odd = mode == AlphaMode::Blend ? 64 : 0;
   std::vector<std::uint8_t> grey_alpha;
   for (int y = 0; y < cells; ++y)
-    for (int x = 0; x < cells; ++x) grey_alpha.insert(grey_alpha.end(), {255, static_cast<std::uint8_t>((x + y) % 2 ? 0 : 255)});
+    for (int x = 0; x < cells; ++x) grey_alpha.insert(grey_alpha.end(), {255, (x + y) % 2 ? odd : std::uint8_t{255}});
   const int image = static_cast<int>(s.textures.size());
   s.textures.push_back(make_texture(cells, cells, 2, grey_alpha, "cutouts", true));
   for (const std::string& name : names)
     for (ObjectId id : s.resolve(name))
       for (MaterialId mat : s.objects[id].mesh.materials) {
-        s.materials[mat].alpha_mask = true;
+        s.materials[mat].alpha_mode = mode;
         s.materials[mat].base_color_texture.image = image;
       }
 }

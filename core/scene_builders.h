@@ -40,9 +40,11 @@ SceneDesc stress_scene();
 // their positions and vertex colours: the textured variant of a scene, for the tests and
 // benchmarks.
 void add_checker_textures(SceneDesc& scene, const std::vector<std::string>& names, int texels = 64);
-// Cuts the named objects' materials out (alpha MASK) where a checker of `cells` a side
-// has its odd cells, on their texture coordinates (add_checker_textures gives them some).
-void add_checker_cutouts(SceneDesc& scene, const std::vector<std::string>& names, int cells = 8);
+// Gives the named objects' materials a checker of `cells` a side in their base colour's
+// alpha, on their texture coordinates (add_checker_textures gives them some): Mask cuts
+// the odd cells out, Blend makes them cover a quarter of the light.
+void add_checker_cutouts(SceneDesc& scene, const std::vector<std::string>& names, int cells = 8,
+                         AlphaMode mode = AlphaMode::Mask);
 
 // The built-in scene of a name ("demo"), or nullptr-equivalent: throws if unknown.
 // Built-in names: "demo", "stress".

@@ -82,8 +82,7 @@ void SceneDesc::validate() const {
       if (id >= objects.size()) throw Error("group '" + g.name + "': object " + std::to_string(id) + " out of range");
   }
   for (const Material& m : materials)
-    for (const TextureRef* t :
-         {&m.base_color_texture, &m.emissive_texture, &m.occlusion_texture, &m.normal_texture, &m.metal_rough_texture})
+    for (const TextureRef* t : m.textures())
       if (t->present() && (static_cast<std::size_t>(t->image) >= textures.size() || !textures[t->image] ||
                            t->texcoord < 0 || t->texcoord > 1))
         throw Error("material '" + m.name + "': texture " + std::to_string(t->image) + " or its texcoord " +

@@ -2,6 +2,7 @@
 // consumes. No Embree here; core/scene.h builds the acceleration structures from it.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <limits>
 #include <memory>
@@ -44,9 +45,15 @@ struct Bounds {
 struct PbrFactors {
   glm::vec3 base{1.0f};
   float metallic = 0.0f, roughness = 1.0f, transmission = 0.0f;
+  // KHR_materials_specular: a dielectric's F0 is min(specular_color, 1) * specular
+  // (specular_color: F0 of the ior times specularColorFactor; 0.04 without the extension).
+  glm::vec3 specular_color{0.04f};
+  float specular = 1.0f;
 
   bool operator==(const PbrFactors&) const = default;
 };
+
+enum class AlphaMode : std::uint8_t { Opaque, Mask, Blend };
 
 // Whitted material. Colours are linear RGB. See docs/shading.md for the model.
 struct Material {
@@ -72,10 +79,24 @@ struct Material {
   // (blue: metallic, green: roughness, times the factors) maps them anew at each hit.
   std::optional<PbrFactors> pbr;
   TextureRef metal_rough_texture;
-  // glTF alphaMode MASK: where alpha (times the base colour texture's) is below the
-  // cutoff, the surface is not there, for every ray (an Embree filter of the object).
-  bool alpha_mask = false;
+  // KHR_materials_specular's specularColorTexture (RGB) and specularTexture (A), where pbr
+  // is set; otherwise (OBJ map_Ks) specular_texture multiplies the specular and mirror
+  // colours. shininess_texture (OBJ map_Ns): its red channel multiplies the exponent.
+  TextureRef specular_texture, specular_weight_texture, shininess_texture;
+  // Coverage: alpha times the base colour texture's alpha times alpha_texture's red (OBJ
+  // map_d). Mask: where coverage is below the cutoff the surface is not there, for every
+  // ray (an Embree filter of the object). Blend: the surface covers that share of the
+  // pixel, and the rest of the light goes straight through (transmission without
+  // refraction: a blended material does not bend light).
+  AlphaMode alpha_mode = AlphaMode::Opaque;
   float alpha = 1.0f, alpha_cutoff = 0.5f;
+  TextureRef alpha_texture;
+
+  // Every texture the material reads, in one order (the scene hash, validation).
+  std::array<const TextureRef*, 9> textures() const {
+    return {&base_color_texture, &emissive_texture, &occlusion_texture, &normal_texture, &metal_rough_texture,
+            &specular_texture, &specular_weight_texture, &shininess_texture, &alpha_texture};
+  }
 
   bool operator==(const Material&) const = default;
 };

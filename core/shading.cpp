@@ -121,29 +121,53 @@ float schlick(float cos_theta, float n1, float n2) {
 Surface surface_of(const Scene& scene, const SurfaceHit& hit) {
   const Material& m = scene.material(hit.material);
   const SceneDesc& desc = scene.desc();
-  Surface f{m.diffuse, m.specular, m.reflectance, m.transmission, m.emission, m.shininess, 1.0f};
-  glm::vec3 tint = hit.color;
-  if (m.base_color_texture.present()) tint *= glm::vec3(read(desc, m.base_color_texture, hit));
-  if (m.metal_rough_texture.present() && m.pbr) {
-    // The glTF mapping anew, with this hit's metallic and roughness (and base colour).
-    const glm::vec4 mr = read(desc, m.metal_rough_texture, hit);
+  Surface f{m.diffuse, m.specular, m.reflectance, m.transmission, m.emission, m.shininess, 1.0f, m.clearcoat};
+  auto texel = [&](const TextureRef& ref) { return ref.present() ? read(desc, ref, hit) : glm::vec4(1.0f); };
+  const glm::vec4 base = texel(m.base_color_texture);
+  const glm::vec3 tint = hit.color * glm::vec3(base);
+  const bool specular_maps = m.specular_texture.present() || m.specular_weight_texture.present();
+  if (m.pbr && (m.metal_rough_texture.present() || specular_maps)) {
+    // The glTF mapping anew, with this hit's metallic, roughness, base and specular colour.
+    const glm::vec4 mr = texel(m.metal_rough_texture);
+    const glm::vec3 f0 = dielectric_f0(m.pbr->specular_color * glm::vec3(texel(m.specular_texture)),
+                                       m.pbr->specular * texel(m.specular_weight_texture).a);
     const WhittedColours<float> w =
         whitted_from_pbr(m.pbr->base * tint, std::clamp(m.pbr->metallic * mr.b, 0.0f, 1.0f),
-                         std::clamp(m.pbr->roughness * mr.g, 0.0f, 1.0f), m.pbr->transmission);
+                         std::clamp(m.pbr->roughness * mr.g, 0.0f, 1.0f), m.pbr->transmission, f0);
     f.diffuse = w.diffuse;
     f.specular = w.specular;
     f.reflectance = w.reflectance;
     f.transmission = w.transmission;
     f.shininess = w.shininess;
-  } else if (tint != glm::vec3(1.0f)) {
-    f.diffuse *= tint;
-    f.transmission *= tint;
-    const glm::vec3 metal_tint = glm::mix(glm::vec3(1.0f), tint, m.metallic);
-    f.specular *= metal_tint;
-    f.reflectance *= metal_tint;
+  } else {
+    if (tint != glm::vec3(1.0f)) {
+      f.diffuse *= tint;
+      f.transmission *= tint;
+      const glm::vec3 metal_tint = glm::mix(glm::vec3(1.0f), tint, m.metallic);
+      f.specular *= metal_tint;
+      f.reflectance *= metal_tint;
+    }
+    if (m.specular_texture.present()) {
+      const glm::vec3 ks(texel(m.specular_texture));
+      f.specular *= ks;
+      f.reflectance *= ks;
+    }
   }
-  if (m.emissive_texture.present()) f.emission *= glm::vec3(read(desc, m.emissive_texture, hit));
-  if (m.occlusion_texture.present()) f.occlusion = read(desc, m.occlusion_texture, hit).r;
+  if (m.shininess_texture.present())
+    f.shininess = std::clamp(f.shininess * texel(m.shininess_texture).r, 1.0f, 10000.0f);
+  if (m.emissive_texture.present()) f.emission *= glm::vec3(texel(m.emissive_texture));
+  if (m.occlusion_texture.present()) f.occlusion = texel(m.occlusion_texture).r;
+  if (m.alpha_mode == AlphaMode::Blend) {
+    const float a = std::clamp(m.alpha * base.a * texel(m.alpha_texture).r, 0.0f, 1.0f);
+    f.coverage = a;
+    f.straight = true;
+    f.diffuse *= a;
+    f.specular *= a;
+    f.reflectance *= a;
+    f.emission *= a;
+    f.clearcoat *= a;
+    f.transmission = a * f.transmission + glm::vec3(1.0f - a);
+  }
   return f;
 }
 
@@ -189,8 +213,13 @@ LocalShading shade_local(const Scene& scene, const SurfaceHit& hit, const glm::v
   const float cos_i = std::min(1.0f, std::max(0.0f, glm::dot(n, v)));
   glm::vec3 reflect_weight = m.reflectance;
   // A clear coat: a dielectric film (ior 1.5) over the surface, mirroring by Fresnel.
-  if (mat.clearcoat > 0.0f && hit.entering) reflect_weight += glm::vec3(mat.clearcoat * schlick(cos_i, 1.0f, 1.5f));
-  if (has_weight(m.transmission)) {
+  if (m.clearcoat > 0.0f && hit.entering) reflect_weight += glm::vec3(m.clearcoat * schlick(cos_i, 1.0f, 1.5f));
+  if (m.straight && has_weight(m.transmission)) {
+    // Blended: the light the surface does not cover goes on as if it were not there.
+    s.refract_weight = m.transmission;
+    s.refracted.org = hit.position - eps * hit.geom_normal;
+    s.refracted.dir = d;
+  } else if (has_weight(m.transmission)) {
     // Fresnel (Schlick) splits the transmitted share between reflection and refraction.
     const float eta = hit.entering ? 1.0f / mat.ior : mat.ior;  // n1 / n2
     const float sin2_t = eta * eta * (1.0f - cos_i * cos_i);

@@ -57,10 +57,15 @@ struct LocalShading {
 };
 
 // The material's colours at a hit, after its textures and vertex colour.
+// A blended material (alphaMode BLEND, OBJ dissolve) covers `coverage` of the light: its
+// colours are scaled by it, and the rest joins its transmission, which goes straight on.
 struct Surface {
   glm::vec3 diffuse, specular, reflectance, transmission, emission;
   float shininess;
-  float occlusion;  // of the ambient term
+  float occlusion;       // of the ambient term
+  float clearcoat;       // the coat's mirror weight
+  float coverage = 1.0f;
+  bool straight = false; // transmission without refraction (a blended material)
 };
 Surface surface_of(const Scene& scene, const SurfaceHit& hit);
 

@@ -153,6 +153,26 @@ std::shared_ptr<const TextureImage> decode_texture(std::span<const std::uint8_t>
   return make_texture(w, h, 4, {pixels.get(), static_cast<std::size_t>(w) * h * 4}, name, srgb);
 }
 
+std::shared_ptr<const TextureImage> normal_map_from_heights(const TextureImage& heights, float strength) {
+  const TextureImage::Level& l = heights.levels.at(0);
+  const int w = l.width, h = l.height;
+  auto height = [&](int x, int y) {
+    const std::uint8_t v = l.rgba[4 * (static_cast<std::size_t>((y + h) % h) * w + static_cast<std::size_t>((x + w) % w))];
+    return (heights.srgb ? srgb_to_linear(v) : static_cast<float>(v) / 255.0f);
+  };
+  std::vector<std::uint8_t> rgb(static_cast<std::size_t>(w) * h * 3);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      // Rows run down the image; the map's green points up it.
+      const float dx = 0.5f * (height(x + 1, y) - height(x - 1, y));
+      const float dup = 0.5f * (height(x, y - 1) - height(x, y + 1));
+      const glm::vec3 n = glm::normalize(glm::vec3(-strength * dx, -strength * dup, 1.0f));
+      std::uint8_t* d = &rgb[3 * (static_cast<std::size_t>(y) * w + x)];
+      for (int k = 0; k < 3; ++k) d[k] = static_cast<std::uint8_t>(std::lround(127.5f * (n[k] + 1.0f)));
+    }
+  return make_texture(w, h, 3, rgb, heights.name + " (as a normal map)", false);
+}
+
 glm::vec2 transform_uv(const TextureRef& ref, const glm::vec2& uv) {
   const glm::vec2 s = ref.scale * uv;
   if (ref.rotation == 0.0f) return ref.offset + s;

@@ -54,6 +54,12 @@ std::shared_ptr<const TextureImage> make_texture(int width, int height, int chan
                                                  std::span<const std::uint8_t> pixels, const std::string& name,
                                                  bool srgb);
 
+// A tangent-space normal map (as glTF's: red +u, green the image's up, 128 = 0) from a
+// height map (its red channel, 0 to 1): the slope between neighbouring texels times
+// `strength` (OBJ's -bm) tilts the normal, so a full-range step over one texel is 45 degrees.
+// Wraps at the edges, as a repeating texture does.
+std::shared_ptr<const TextureImage> normal_map_from_heights(const TextureImage& heights, float strength);
+
 // The texture coordinates after the reference's transform.
 glm::vec2 transform_uv(const TextureRef& ref, const glm::vec2& uv);
 // The linear RGBA at `uv` (already transformed), filtered over `footprint` texels of

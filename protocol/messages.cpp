@@ -879,15 +879,15 @@ std::uint64_t scene_hash(const SceneDesc& s) {
     h.f32(m.metallic);
     h.f32(m.normal_scale);
     h.f32(m.clearcoat);
-    h.u32(m.alpha_mask ? 1u : 0u);
+    h.u32(static_cast<std::uint32_t>(m.alpha_mode));
     h.f32(m.alpha), h.f32(m.alpha_cutoff);
     h.u32(m.pbr ? 1u : 0u);
     if (m.pbr) {
       h.vec3(m.pbr->base);
       h.f32(m.pbr->metallic), h.f32(m.pbr->roughness), h.f32(m.pbr->transmission);
+      h.vec3(m.pbr->specular_color), h.f32(m.pbr->specular);
     }
-    for (const TextureRef* t : {&m.base_color_texture, &m.emissive_texture, &m.occlusion_texture, &m.normal_texture,
-                                &m.metal_rough_texture}) {
+    for (const TextureRef* t : m.textures()) {
       h.u32(static_cast<std::uint32_t>(t->image));
       h.u32(static_cast<std::uint32_t>(t->texcoord));
       h.u32(static_cast<std::uint32_t>(t->wrap_s) | static_cast<std::uint32_t>(t->wrap_t) << 8);

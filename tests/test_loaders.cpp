@@ -331,7 +331,8 @@ TEST(GltfLoader, HierarchyLightsCameraAndMaterials) {
   EXPECT_FLOAT_EQ(red.ior, 1.5f);
   const Material& glass = s.materials[1];
   expect_vec3_near(glass.diffuse, glm::vec3(0), 1e-6f, "glass diffuse");
-  expect_vec3_near(glass.specular, glm::vec3(0.04f), 1e-6f, "glass specular");
+  // KHR_materials_ior: a dielectric's F0 is that of its ior, ((1.45 - 1) / (1.45 + 1))^2.
+  expect_vec3_near(glass.specular, glm::vec3(0.45f * 0.45f / (2.45f * 2.45f)), 1e-6f, "glass specular");
   EXPECT_FLOAT_EQ(glass.shininess, 10000.0f);
   expect_vec3_near(glass.reflectance, glm::vec3(0), 0, "glass reflectance (not metal)");
   expect_vec3_near(glass.transmission, {0.9f, 0.9f, 1.0f}, 1e-6f, "glass transmission");
@@ -459,8 +460,10 @@ TEST(ObjLoader, GroupsAndMtlMapping) {
   expect_vec3_near(bottle.transmission, glm::vec3(0.5f), 1e-6f, "illum 4, d 0.5");
   EXPECT_FLOAT_EQ(bottle.ior, 1.33f);
   const Material& fog = s.materials[3];
-  expect_vec3_near(fog.transmission, glm::vec3(0.75f), 1e-6f, "dissolve: (1-d) Kd");
-  expect_vec3_near(fog.diffuse, glm::vec3(0.25f), 1e-6f, "dissolve: d Kd");
+  EXPECT_EQ(fog.alpha_mode, AlphaMode::Blend) << "dissolve blends, unbent";
+  EXPECT_FLOAT_EQ(fog.alpha, 0.25f);
+  expect_vec3_near(fog.transmission, glm::vec3(0), 0, "dissolve: no refraction");
+  expect_vec3_near(fog.diffuse, glm::vec3(1.0f), 1e-6f, "dissolve: Kd, covering d of the light");
   expect_vec3_near(fog.emission, {0.5f, 0.5f, 0}, 1e-6f, "Ke");
   EXPECT_EQ(s.materials[4].name, "default");
 

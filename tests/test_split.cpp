@@ -135,6 +135,16 @@ TEST(Exactness, AlphaMaskedCutOutsInOAndInR) {
   EXPECT_GT(t.updated, 0u);
 }
 
+// Blended surfaces (alphaMode BLEND), in O and in R: the light they do not cover goes on
+// straight, a child ray like any other.
+TEST(Exactness, BlendedSurfacesInOAndInR) {
+  SceneDesc desc = stress_scene();
+  add_checker_textures(desc, {"floor", "probe", "shade"}, 16);
+  add_checker_cutouts(desc, {"probe", "shade"}, 6, AlphaMode::Blend);
+  const Totals t = expect_exact(desc, {"probe"}, random_moves(13, 4, 0.8f), {1, 3});
+  EXPECT_GT(t.updated, 0u);
+}
+
 TEST(Exactness, OffAxisWallView) {
   SceneDesc desc = demo_scene();
   desc.camera = Camera{.eye = {0.9f, 1.6f, 6.5f},

@@ -216,7 +216,7 @@ TEST(Texture, AlphaMaskedCellsLetRaysThrough) {
   SceneDesc desc = texture_card(checker(8), {});
   const std::uint8_t ga[] = {255, 255, 255, 0, 255, 0, 255, 255};  // grey + alpha, 2x2
   desc.textures.push_back(make_texture(2, 2, 2, ga, "mask", false));
-  desc.materials[0].alpha_mask = true;
+  desc.materials[0].alpha_mode = AlphaMode::Mask;
   desc.materials[0].base_color_texture = {.image = 1, .wrap_s = Wrap::Clamp, .wrap_t = Wrap::Clamp};
   Mesh back = box_mesh({-2, -2, -3}, {2, 2, -2.9f}, 0);
   add_object(desc, "back", std::move(back));
@@ -240,6 +240,54 @@ TEST(Texture, AlphaMaskedCellsLetRaysThrough) {
   EXPECT_FALSE(occluded(scene.all().handle(), shadow));
   shadow.org = {-0.5f, 0.5f, -1.0f};
   EXPECT_TRUE(occluded(scene.all().handle(), shadow));
+}
+
+TEST(Texture, ABlendedCardCoversItsAlphaAndPassesTheRestStraightOn) {
+  // An emissive checker card covering a quarter of the light, before a green card.
+  SceneDesc desc = texture_card(checker(8), {});
+  desc.materials[0].alpha_mode = AlphaMode::Blend;
+  desc.materials[0].alpha = 0.25f;
+  desc.materials[0].ior = 1.8f;  // not used: a blended surface does not bend light
+  add_object(desc, "back", box_mesh({-4, -4, -3}, {4, 4, -2.9f}, 0));
+  const MaterialId green = desc.add_material(Material{.name = "green", .diffuse = glm::vec3(0.0f),
+                                                      .emission = {0, 1, 0}});
+  for (MaterialId& m : desc.objects[1].mesh.materials) m = green;
+  Scene scene(desc);
+  const Image img = Tracer(scene, 1).render(scene.camera(), 64, 64);
+  // Bilinear filtering mixes red and blue near a texel's edge; their sum is the card's.
+  for (const glm::vec3& c : {img.at(4, 4), img.at(12, 4)}) {
+    EXPECT_NEAR(c.r + c.b, 0.25f, 1e-4f);
+    EXPECT_NEAR(c.g, 0.75f, 1e-4f);
+  }
+  EXPECT_GT(img.at(4, 4).r, img.at(4, 4).b);
+  // At depth 0 no child ray is traced: the card's own share alone.
+  EXPECT_NEAR(Tracer(scene, 0).render(scene.camera(), 64, 64).at(4, 4).g, 0.0f, 1e-6f);
+  // An oblique ray goes on in its own direction, from the far side.
+  const glm::vec3 d = glm::normalize(glm::vec3(0.3f, -0.2f, -1.0f));
+  Ray ray{.org = glm::vec3(0.1f, 0.2f, 0.0f) - 3.0f * d, .dir = d};
+  const auto hit = intersect(scene.all().handle(), ray);
+  ASSERT_TRUE(hit);
+  const LocalShading s = shade_local(scene, surface_hit(scene, ray, *hit), d);
+  EXPECT_NEAR(glm::length(s.refracted.dir - d), 0.0f, 1e-6f);
+  EXPECT_NEAR(s.refract_weight.g, 0.75f, 1e-6f);
+  EXPECT_FALSE(has_weight(s.reflect_weight));
+}
+
+TEST(Texture, HeightMapsBecomeNormalMaps) {
+  // A ramp rising along +x by a quarter of the range a texel: the normal leans towards -x
+  // by atan(0.25 * bm); along y nothing changes.
+  std::vector<std::uint8_t> ramp;
+  for (int y = 0; y < 4; ++y)
+    for (int x = 0; x < 8; ++x) ramp.push_back(static_cast<std::uint8_t>(std::min(255, 64 * x)));
+  const auto heights = make_texture(8, 4, 1, ramp, "ramp", false);
+  for (float bm : {1.0f, 2.0f}) {
+    const auto normals = normal_map_from_heights(*heights, bm);
+    const glm::vec4 n = sample_texture(*normals, {}, {2.5f / 8.0f, 0.5f}, 0.0f) * 2.0f - 1.0f;
+    const float slope = 64.0f / 255.0f * bm;
+    EXPECT_NEAR(n.x, -slope / std::sqrt(1.0f + slope * slope), 0.01f) << bm;
+    EXPECT_NEAR(n.y, 0.0f, 0.01f) << bm;
+    EXPECT_NEAR(n.z, 1.0f / std::sqrt(1.0f + slope * slope), 0.01f) << bm;
+  }
 }
 
 TEST(Texture, FarAwayTheMipLevelsTakeTheMean) {
@@ -353,6 +401,54 @@ TEST(TextureFiles, AClearCoatMirrorsByFresnelWhereItIsSmooth) {
     // Head on, Fresnel of ior 1.5: 0.04 of the coat (a dielectric base mirrors nothing itself).
     EXPECT_NEAR(s.reflect_weight.x, 0.04f * weight, 1e-4f) << rough;
   }
+}
+
+TEST(TextureFiles, KhrMaterialsSpecularColoursAndWeighsTheDielectricF0) {
+  test::TempDir dir;
+  write_checker_png(dir.file("checker.png"));
+  json doc = textured_gltf("checker.png", json::object(), nullptr);
+  doc["materials"][0]["pbrMetallicRoughness"]["roughnessFactor"] = 0.5;
+  doc["materials"][0]["extensions"] = {
+      {"KHR_materials_specular", {{"specularFactor", 0.5}, {"specularColorFactor", {1.0, 0.5, 0.25}}}}};
+  test::write_text(dir.file("spec.gltf"), doc.dump());
+  const SceneDesc plain = load_scene_file(dir.file("spec.gltf"));
+  const glm::vec3 f0 = 0.04f * glm::vec3(1.0f, 0.5f, 0.25f) * 0.5f;
+  EXPECT_NEAR(glm::length(plain.materials.at(0).specular - f0 * 0.5f), 0.0f, 1e-6f);
+
+  // With its textures: the checker's colour times the factor, per hit (red or blue).
+  doc["materials"][0]["extensions"]["KHR_materials_specular"]["specularColorTexture"] = {{"index", 0}};
+  test::write_text(dir.file("spec.gltf"), doc.dump());
+  SceneDesc desc = load_scene_file(dir.file("spec.gltf"));
+  ASSERT_TRUE(desc.materials.at(0).specular_texture.present());
+  desc.camera = {.eye = {0, 0, 3}, .target = {0, 0, 0}, .up = {0, 1, 0}, .fov_deg = 45};
+  Scene scene(desc);
+  const Surface f = surface_of(scene, card_hit(scene));
+  // The checker has no green; bilinear filtering mixes its red and blue, whose weights sum to 1.
+  EXPECT_NEAR(f.specular.g, 0.0f, 1e-6f);
+  EXPECT_NEAR(f.specular.r / (f0.r * 0.5f) + f.specular.b / (f0.b * 0.5f), 1.0f, 1e-3f);
+}
+
+TEST(TextureFiles, ObjSpecularShininessDissolveAndBumpMaps) {
+  test::TempDir dir;
+  write_checker_png(dir.file("checker.png"));
+  test::write_text(dir.file("card.mtl"),
+                   "newmtl card\nKd 1 1 1\nKs 0.5 0.5 0.5\nNs 100\nmap_Ks checker.png\nmap_Ns checker.png\n"
+                   "map_d checker.png\nbump -bm 2 checker.png\n");
+  test::write_text(dir.file("card.obj"),
+                   "mtllib card.mtl\nv -1 -1 0\nv 1 -1 0\nv 1 1 0\nv -1 1 0\n"
+                   "vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nusemtl card\nf 1/1 2/2 3/3 4/4\n");
+  const SceneDesc s = load_scene_file(dir.file("card.obj"));
+  EXPECT_TRUE(s.warnings.empty()) << s.warnings.front();
+  const Material& m = s.materials.at(0);
+  EXPECT_TRUE(m.specular_texture.present());
+  EXPECT_TRUE(m.shininess_texture.present());
+  EXPECT_TRUE(m.alpha_texture.present());
+  EXPECT_EQ(m.alpha_mode, AlphaMode::Blend);
+  ASSERT_TRUE(m.normal_texture.present());
+  // The checker as sRGB (Ks), as linear (Ns, d, the heights) and the heights' normal map.
+  EXPECT_EQ(s.textures.size(), 3u);
+  EXPECT_FALSE(s.textures.at(static_cast<std::size_t>(m.normal_texture.image))->srgb);
+  EXPECT_NE(m.normal_texture.image, m.alpha_texture.image);
 }
 
 TEST(TextureFiles, AMissingOrBrokenImageIsAWarningNotAFailure) {
