@@ -35,6 +35,8 @@ find_package(tinyobjloader REQUIRED)
 find_package(nlohmann_json REQUIRED)
 # Draco decodes KHR_draco_mesh_compression meshes (Debian's libdraco-dev).
 find_package(draco REQUIRED)
+# meshoptimizer decodes EXT_meshopt_compression buffer views (Debian's libmeshoptimizer-dev).
+find_package(meshoptimizer REQUIRED)
 # stb_image decodes textures (Debian's libstb-dev, through pkg-config).
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(stb REQUIRED IMPORTED_TARGET stb)

@@ -4,6 +4,7 @@ add_library(splitray_core
   camera.cpp
   error.cpp
   gltf_draco.cpp
+  gltf_meshopt.cpp
   gltf_loader.cpp
   gltf_writer.cpp
   image.cpp
@@ -30,4 +31,4 @@ target_link_libraries(splitray_core
           nlohmann_json::nlohmann_json
           # After tinygltf: Debian's libdraco.so exports a tinygltf of its own (another
           # version), which must not take the place of libtinygltf's symbols.
-          draco::draco)
+          draco::draco meshoptimizer::meshoptimizer)

@@ -31,6 +31,7 @@
 
 #include "error.h"
 #include "gltf_draco.h"
+#include "gltf_meshopt.h"
 #include "pbr.h"
 #include "scene_desc.h"
 #include "scene_io.h"
@@ -368,7 +369,7 @@ class JsonChecker {
   const json& doc_;
 };
 
-const char* const kSupportedRequired[] = {"KHR_draco_mesh_compression", "KHR_lights_punctual",
+const char* const kSupportedRequired[] = {"KHR_draco_mesh_compression", "EXT_meshopt_compression", "KHR_lights_punctual",
                                           "KHR_materials_clearcoat", "KHR_materials_transmission",
                                           "KHR_materials_ior",
                                           "KHR_materials_emissive_strength", "KHR_materials_specular",
@@ -1394,6 +1395,78 @@ bool point_draco_accessors(json& doc) {
   return changed;
 }
 
+constexpr const char* kMeshopt = "EXT_meshopt_compression";
+
+// EXT_meshopt_compression's fallback buffers may have no data at all (their views are
+// decoded from the compressed buffer), which tinygltf refuses; each is given 4 bytes of a
+// data URI for its sake. Returns whether anything changed.
+bool stand_in_meshopt_fallbacks(json& doc) {
+  bool changed = false;
+  const auto buffers = doc.find("buffers");
+  if (buffers == doc.end() || !buffers->is_array()) return false;
+  for (json& b : *buffers) {
+    if (!b.is_object() || b.contains("uri") || !b.contains("extensions") || !b["extensions"].is_object()) continue;
+    const auto ext = b["extensions"].find(kMeshopt);
+    if (ext == b["extensions"].end() || !ext->is_object() || ext->value("fallback", false) != true) continue;
+    b["uri"] = "data:application/octet-stream;base64,AAAAAA==";
+    b["byteLength"] = 4;
+    changed = true;
+  }
+  return changed;
+}
+
+// Each buffer view that EXT_meshopt_compression compresses is decoded into a buffer of its
+// own, and pointed at it: the accessors then read it as any other view.
+void decode_meshopt_views(tinygltf::Model& model) {
+  for (std::size_t i = 0; i < model.bufferViews.size(); ++i) {
+    tinygltf::BufferView& bv = model.bufferViews[i];
+    const auto it = bv.extensions.find(kMeshopt);
+    if (it == bv.extensions.end()) continue;
+    const std::string what = "buffer view " + idx(i) + ": " + kMeshopt;
+    const tinygltf::Value& e = it->second;
+    auto number = [&](const char* key, bool required, std::size_t fallback) -> std::size_t {
+      if (!e.IsObject() || !e.Has(key)) {
+        if (required) throw Error(what + " lacks '" + key + "'");
+        return fallback;
+      }
+      const tinygltf::Value& v = e.Get(key);
+      if (!v.IsNumber() || v.GetNumberAsDouble() < 0.0 || v.GetNumberAsDouble() > 9.0e15 ||
+          v.GetNumberAsDouble() != std::floor(v.GetNumberAsDouble()))
+        throw Error(what + ": '" + key + "' must be a non-negative integer");
+      return static_cast<std::size_t>(v.GetNumberAsDouble());
+    };
+    auto text = [&](const char* key, const char* fallback) {
+      return e.IsObject() && e.Has(key) && e.Get(key).IsString() ? e.Get(key).Get<std::string>() : std::string(fallback);
+    };
+    const std::size_t buffer = number("buffer", true, 0), offset = number("byteOffset", false, 0),
+                      length = number("byteLength", true, 0);
+    MeshoptView view{.count = number("count", true, 0), .stride = number("byteStride", true, 0)};
+    const std::string mode = text("mode", ""), filter = text("filter", "NONE");
+    if (mode == "ATTRIBUTES") view.mode = MeshoptView::Mode::Attributes;
+    else if (mode == "TRIANGLES") view.mode = MeshoptView::Mode::Triangles;
+    else if (mode == "INDICES") view.mode = MeshoptView::Mode::Indices;
+    else throw Error(what + ": mode '" + mode + "' (ATTRIBUTES, TRIANGLES or INDICES)");
+    if (filter == "NONE") view.filter = MeshoptView::Filter::None;
+    else if (filter == "OCTAHEDRAL") view.filter = MeshoptView::Filter::Octahedral;
+    else if (filter == "QUATERNION") view.filter = MeshoptView::Filter::Quaternion;
+    else if (filter == "EXPONENTIAL") view.filter = MeshoptView::Filter::Exponential;
+    else throw Error(what + ": filter '" + filter + "' (NONE, OCTAHEDRAL, QUATERNION or EXPONENTIAL)");
+    if (buffer >= model.buffers.size())
+      throw Error(what + ": buffer " + std::to_string(buffer) + " does not exist");
+    const std::vector<unsigned char>& data = model.buffers[buffer].data;
+    if (offset > data.size() || length > data.size() - offset)
+      throw Error(what + " reaches past the end of buffer " + std::to_string(buffer));
+    tinygltf::Buffer decoded;
+    decoded.data = decode_meshopt({data.data() + offset, length}, view, what);
+    if (decoded.data.size() < bv.byteLength)
+      throw Error(what + ": decodes to " + idx(decoded.data.size()) + " bytes, less than the view's " +
+                  idx(bv.byteLength));
+    model.buffers.push_back(std::move(decoded));
+    bv.buffer = static_cast<int>(model.buffers.size()) - 1;
+    bv.byteOffset = 0;
+  }
+}
+
 // A GLB with another JSON chunk, its binary chunk as it was.
 std::vector<unsigned char> with_json(const std::vector<unsigned char>& glb, std::string json_text) {
   while (json_text.size() % 4) json_text.push_back(' ');
@@ -1438,7 +1511,8 @@ SceneDesc load(const std::string& path) {
         throw Error("requires unsupported extension '" + name + "'");
     }
   }
-  if (point_draco_accessors(doc)) {
+  const bool pointed = point_draco_accessors(doc);
+  if (stand_in_meshopt_fallbacks(doc) || pointed) {
     text = doc.dump();
     if (binary) bytes = with_json(bytes, text);
   }
@@ -1467,6 +1541,7 @@ SceneDesc load(const std::string& path) {
     throw Error(msg.empty() ? "cannot be parsed as glTF" : msg);
   }
 
+  decode_meshopt_views(model);
   SceneDesc scene = Converter(model, images, path).run();
   scene.validate();
   return scene;

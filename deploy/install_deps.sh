@@ -14,7 +14,7 @@ packages=(
   libzmq3-dev cppzmq-dev
   liblz4-dev libzstd-dev
   libgtest-dev
-  libglfw3-dev libgl-dev libgl1-mesa-dri libimgui-dev libstb-dev libdraco-dev
+  libglfw3-dev libgl-dev libgl1-mesa-dri libimgui-dev libstb-dev libdraco-dev libmeshoptimizer-dev
   xvfb xauth
   python3-flatbuffers python3-zmq
   iproute2

@@ -11,7 +11,7 @@ endif()
 file(GLOB test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
 add_executable(splitray_tests ${test_sources} test_util.cpp)
 target_link_libraries(splitray_tests PRIVATE splitray_core splitray_protocol splitray_interact splitray_precompute
-  nlohmann_json::nlohmann_json GTest::gtest GTest::gtest_main)
+  nlohmann_json::nlohmann_json meshoptimizer::meshoptimizer GTest::gtest GTest::gtest_main)
 target_compile_definitions(splitray_tests PRIVATE
   SPLITRAY_SCENES_DIR="${SPLITRAY_SCENES_DIR}"
   SPLITRAY_INTERACT_NODE="$<TARGET_FILE:interact_node>"

@@ -2,6 +2,7 @@
 // of broken file (each must fail with one line naming the file and the problem).
 
 #include <gtest/gtest.h>
+#include <meshoptimizer.h>
 
 #include <algorithm>
 #include <cmath>
@@ -33,27 +34,7 @@ using test::write_text;
 // ---------------------------------------------------------------------------------------
 // Helpers
 
-std::string base64(const std::vector<unsigned char>& in) {
-  static const char* tbl = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-  std::string out;
-  std::size_t i = 0;
-  for (; i + 2 < in.size(); i += 3) {
-    const unsigned v = (in[i] << 16) | (in[i + 1] << 8) | in[i + 2];
-    out += {tbl[(v >> 18) & 63], tbl[(v >> 12) & 63], tbl[(v >> 6) & 63], tbl[v & 63]};
-  }
-  if (i + 1 == in.size()) {
-    const unsigned v = in[i] << 16;
-    out += {tbl[(v >> 18) & 63], tbl[(v >> 12) & 63], '=', '='};
-  } else if (i + 2 == in.size()) {
-    const unsigned v = (in[i] << 16) | (in[i + 1] << 8);
-    out += {tbl[(v >> 18) & 63], tbl[(v >> 12) & 63], tbl[(v >> 6) & 63], '='};
-  }
-  return out;
-}
-
-std::string data_uri(const std::vector<unsigned char>& bytes) {
-  return "data:application/octet-stream;base64," + base64(bytes);
-}
+using test::data_uri;
 
 // Little-endian binary buffer built piece by piece; each piece starts 4-byte aligned.
 struct Bin {
@@ -849,8 +830,111 @@ TEST(BrokenScene, GltfRecursiveNodes) {
 TEST(BrokenScene, GltfUnknownRequiredExtension) {
   TempDir dir;
   TriangleGltf g;
-  g.doc["extensionsRequired"] = {"KHR_lights_punctual", "EXT_meshopt_compression"};
-  expect_load_error(g.write(dir), "requires unsupported extension 'EXT_meshopt_compression'");
+  g.doc["extensionsRequired"] = {"KHR_lights_punctual", "EXT_mesh_gpu_instancing"};
+  expect_load_error(g.write(dir), "requires unsupported extension 'EXT_mesh_gpu_instancing'");
+}
+
+// A grid of quads, its positions and indices compressed by meshoptimizer's codecs (the
+// positions through the exponential filter, which rounds them to 24-bit mantissas) in
+// buffer 0, buffer 1 the fallback without data, as gltfpack writes them.
+struct MeshoptGrid {
+  std::vector<float> positions;
+  std::vector<std::uint32_t> indices;
+  json doc;
+
+  explicit MeshoptGrid(int n) {
+    for (int y = 0; y <= n; ++y)
+      for (int x = 0; x <= n; ++x) positions.insert(positions.end(), {x * 0.1f, y * 0.3f, std::sin(0.7f * x * y)});
+    for (int y = 0; y < n; ++y)
+      for (int x = 0; x < n; ++x) {
+        const std::uint32_t a = static_cast<std::uint32_t>(y * (n + 1) + x), b = a + 1, c = a + n + 1, d = c + 1;
+        indices.insert(indices.end(), {a, b, d, a, d, c});
+      }
+    const std::size_t vertices = positions.size() / 3;
+    std::vector<float> filtered(positions.size());
+    meshopt_encodeFilterExp(filtered.data(), vertices, 12, 24, positions.data());
+    std::vector<unsigned char> vb(meshopt_encodeVertexBufferBound(vertices, 12));
+    vb.resize(meshopt_encodeVertexBuffer(vb.data(), vb.size(), filtered.data(), vertices, 12));
+    std::vector<unsigned char> ib(meshopt_encodeIndexBufferBound(indices.size(), vertices));
+    ib.resize(meshopt_encodeIndexBuffer(ib.data(), ib.size(), indices.data(), indices.size()));
+    std::vector<unsigned char> bin = vb;
+    while (bin.size() % 4) bin.push_back(0);
+    const std::size_t ib_offset = bin.size();
+    bin.insert(bin.end(), ib.begin(), ib.end());
+    const std::size_t pos_len = positions.size() * 4, ind_len = indices.size() * 4;
+    auto view = [](std::size_t offset, std::size_t length, json ext) {
+      json v = {{"buffer", 1}, {"byteOffset", offset}, {"byteLength", length}};
+      v["extensions"] = {{"EXT_meshopt_compression", ext}};
+      return v;
+    };
+    doc = {
+        {"asset", {{"version", "2.0"}}},
+        {"extensionsUsed", {"EXT_meshopt_compression"}},
+        {"extensionsRequired", {"EXT_meshopt_compression"}},
+        {"scene", 0},
+        {"scenes", json::array({{{"nodes", {0}}}})},
+        {"nodes", json::array({{{"name", "grid"}, {"mesh", 0}}})},
+        {"meshes", json::array({{{"primitives", json::array({{{"attributes", {{"POSITION", 0}}}, {"indices", 1}}})}}})},
+        {"accessors",
+         json::array({{{"bufferView", 0}, {"componentType", 5126}, {"count", vertices}, {"type", "VEC3"}},
+                      {{"bufferView", 1}, {"componentType", 5125}, {"count", indices.size()}, {"type", "SCALAR"}}})},
+        {"bufferViews",
+         json::array({view(0, pos_len,
+                           {{"buffer", 0}, {"byteLength", vb.size()}, {"byteStride", 12}, {"count", vertices},
+                            {"mode", "ATTRIBUTES"}, {"filter", "EXPONENTIAL"}}),
+                      view(pos_len, ind_len,
+                           {{"buffer", 0}, {"byteOffset", ib_offset}, {"byteLength", ib.size()}, {"byteStride", 4},
+                            {"count", indices.size()}, {"mode", "TRIANGLES"}})})},
+        {"buffers", json::array({{{"byteLength", bin.size()}, {"uri", data_uri(bin)}},
+                                 {{"byteLength", pos_len + ind_len},
+                                  {"extensions", {{"EXT_meshopt_compression", {{"fallback", true}}}}}}})},
+    };
+    doc["bufferViews"][0]["byteStride"] = 12;
+  }
+};
+
+TEST(GltfLoader, MeshoptCompressedViewsDecodeAtLoad) {
+  TempDir dir;
+  const MeshoptGrid g(9);
+  write_text(dir.file("grid.gltf"), g.doc.dump());
+  const SceneDesc s = load_scene_file(dir.file("grid.gltf"));
+  ASSERT_EQ(s.objects.size(), 1u);
+  const Mesh& m = s.objects[0].mesh;
+  // The index codec keeps each triangle and its winding, and may rotate its corners.
+  auto canonical = [](std::vector<std::uint32_t> ind) {
+    for (std::size_t t = 0; t + 2 < ind.size(); t += 3)
+      std::rotate(ind.begin() + static_cast<long>(t), std::min_element(ind.begin() + static_cast<long>(t), ind.begin() + static_cast<long>(t) + 3),
+                  ind.begin() + static_cast<long>(t) + 3);
+    return ind;
+  };
+  EXPECT_EQ(canonical(m.indices), canonical(g.indices));
+  ASSERT_EQ(m.positions.size() * 3, g.positions.size());
+  for (std::size_t i = 0; i < m.positions.size(); ++i)
+    for (int k = 0; k < 3; ++k) {
+      const float want = g.positions[3 * i + static_cast<std::size_t>(k)];
+      EXPECT_NEAR(m.positions[i][k], want, 1e-6f * std::max(1.0f, std::abs(want))) << i;
+    }
+}
+
+TEST(BrokenScene, GltfBadMeshoptData) {
+  TempDir dir;
+  MeshoptGrid g(3);
+  const std::string path = dir.file("grid.gltf");
+  auto ext = [&]() -> json& { return g.doc["bufferViews"][1]["extensions"]["EXT_meshopt_compression"]; };
+  ext()["byteOffset"] = 0;  // the vertex stream read as indices
+  write_text(path, g.doc.dump());
+  expect_load_error(path, "does not decode");
+  ext()["byteLength"] = 1u << 30;
+  write_text(path, g.doc.dump());
+  expect_load_error(path, "reaches past the end of buffer 0");
+  ext()["byteLength"] = 4;
+  ext()["mode"] = "LINES";
+  write_text(path, g.doc.dump());
+  expect_load_error(path, "mode 'LINES'");
+  ext()["mode"] = "TRIANGLES";
+  ext()["byteStride"] = 3;
+  write_text(path, g.doc.dump());
+  expect_load_error(path, "byteStride 3");
 }
 
 TEST(BrokenScene, GltfCorruptDracoData) {

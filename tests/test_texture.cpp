@@ -333,21 +333,9 @@ json textured_gltf(const std::string& image_uri, const json& sampler, const json
       {"bufferViews", json::array({{{"buffer", 0}, {"byteOffset", 0}, {"byteLength", sizeof pos}},
                                    {{"buffer", 0}, {"byteOffset", sizeof pos}, {"byteLength", sizeof uv}},
                                    {{"buffer", 0}, {"byteOffset", sizeof pos + sizeof uv}, {"byteLength", sizeof ind}}})},
-      {"buffers", json::array({{{"byteLength", bin.size()},
-                                {"uri", "data:application/octet-stream;base64,"}}})},
+      {"buffers", json::array({{{"byteLength", bin.size()}}})},
   };
-  // Base64 of the buffer.
-  static const char* b64 = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-  std::string enc;
-  for (std::size_t i = 0; i < bin.size(); i += 3) {
-    const std::uint32_t n = (bin[i] << 16) | ((i + 1 < bin.size() ? bin[i + 1] : 0) << 8) |
-                            (i + 2 < bin.size() ? bin[i + 2] : 0);
-    enc += b64[(n >> 18) & 63];
-    enc += b64[(n >> 12) & 63];
-    enc += i + 1 < bin.size() ? b64[(n >> 6) & 63] : '=';
-    enc += i + 2 < bin.size() ? b64[n & 63] : '=';
-  }
-  doc["buffers"][0]["uri"] = doc["buffers"][0]["uri"].get<std::string>() + enc;
+  doc["buffers"][0]["uri"] = test::data_uri(bin);
   return doc;
 }
 

@@ -35,6 +35,17 @@ void write_text(const std::string& path, const std::string& text) {
   if (!f) throw std::runtime_error("cannot write " + path);
 }
 
+std::string data_uri(std::span<const unsigned char> in) {
+  static const char* tbl = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string out = "data:application/octet-stream;base64,";
+  for (std::size_t i = 0; i < in.size(); i += 3) {
+    const unsigned v = (in[i] << 16) | ((i + 1 < in.size() ? in[i + 1] : 0) << 8) | (i + 2 < in.size() ? in[i + 2] : 0);
+    out += {tbl[(v >> 18) & 63], tbl[(v >> 12) & 63], i + 1 < in.size() ? tbl[(v >> 6) & 63] : '=',
+            i + 2 < in.size() ? tbl[v & 63] : '='};
+  }
+  return out;
+}
+
 std::string read_text(const std::string& path) {
   std::ifstream f(path, std::ios::binary);
   return std::string(std::istreambuf_iterator<char>(f), {});

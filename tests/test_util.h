@@ -2,6 +2,7 @@
 #pragma once
 
 #include <filesystem>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -23,6 +24,8 @@ class TempDir {
 
 void write_text(const std::string& path, const std::string& text);
 std::string read_text(const std::string& path);
+// The bytes as a glTF buffer's data URI (base64).
+std::string data_uri(std::span<const unsigned char> bytes);
 
 struct ProcessResult {
   int exit_code = -1;  // -1 if killed by a signal
