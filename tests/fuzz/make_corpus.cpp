@@ -107,6 +107,35 @@ void textured_seeds(const fs::path& tmp, const Bytes& box_gltf) {
     const std::string text = doc.dump();
     put("gltf", name, Bytes(text.begin(), text.end()));
   }
+  // A small PNG that declares 40000 x 8000 texels in its header.
+  Bytes huge = image;
+  for (const auto& [at, side] : {std::pair{16, 40000u}, std::pair{20, 8000u}})
+    for (int b = 0; b < 4; ++b) huge[static_cast<std::size_t>(at + b)] = static_cast<std::uint8_t>(side >> (24 - 8 * b));
+  doc["images"] = nlohmann::json::array({{{"uri", "data:image/png;base64," + base64(huge)}}});
+  const std::string text = doc.dump();
+  put("gltf", "textured_huge_png.gltf", Bytes(text.begin(), text.end()));
+
+  // As a GLB whose binary chunk holds the image, cut short, in a buffer view of its own.
+  const Bytes cut(image.begin(), image.begin() + 40);
+  doc["buffers"].push_back({{"byteLength", cut.size()}});
+  std::swap(doc["buffers"][0], doc["buffers"].back());  // the GLB's chunk is buffer 0
+  for (auto& view : doc["bufferViews"]) view["buffer"] = view["buffer"].get<int>() == 0 ? 1 : 0;
+  doc["bufferViews"].push_back({{"buffer", 0}, {"byteOffset", 0}, {"byteLength", cut.size()}});
+  doc["images"] = nlohmann::json::array({{{"bufferView", doc["bufferViews"].size() - 1}, {"mimeType", "image/png"}}});
+  std::string json = doc.dump();
+  while (json.size() % 4) json.push_back(' ');
+  Bytes bin = cut;
+  while (bin.size() % 4) bin.push_back(0);
+  Bytes glb = {'g', 'l', 'T', 'F'};
+  append_u32(glb, 2);
+  append_u32(glb, static_cast<std::uint32_t>(12 + 8 + json.size() + 8 + bin.size()));
+  append_u32(glb, static_cast<std::uint32_t>(json.size()));
+  append_u32(glb, 0x4E4F534Au);  // "JSON"
+  glb.insert(glb.end(), json.begin(), json.end());
+  append_u32(glb, static_cast<std::uint32_t>(bin.size()));
+  append_u32(glb, 0x004E4942u);  // "BIN"
+  glb.insert(glb.end(), bin.begin(), bin.end());
+  put("gltf", "textured_cut_png.glb", glb);
 }
 
 void gltf_seeds(const fs::path& tmp) {
