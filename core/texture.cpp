@@ -4,6 +4,7 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <utility>
 
 #include <stb_image.h>
 
@@ -13,17 +14,15 @@ namespace splitray {
 
 namespace {
 
-const std::array<float, 256>& srgb_table() {
-  static const std::array<float, 256> table = [] {
-    std::array<float, 256> t{};
-    for (int i = 0; i < 256; ++i) {
-      const double c = i / 255.0;
-      t[i] = static_cast<float>(c <= 0.04045 ? c / 12.92 : std::pow((c + 0.055) / 1.055, 2.4));
-    }
-    return t;
-  }();
-  return table;
-}
+// The sRGB decode of each 8-bit value, made once at start-up (no guard on each read).
+const std::array<float, 256> kSrgb = [] {
+  std::array<float, 256> t{};
+  for (int i = 0; i < 256; ++i) {
+    const double c = i / 255.0;
+    t[static_cast<std::size_t>(i)] = static_cast<float>(c <= 0.04045 ? c / 12.92 : std::pow((c + 0.055) / 1.055, 2.4));
+  }
+  return t;
+}();
 
 std::uint8_t linear_to_srgb8(float v) {
   v = std::clamp(v, 0.0f, 1.0f);
@@ -48,7 +47,7 @@ void build_mips(TextureImage& t) {
             for (int dx = 0; dx < 2; ++dx) {
               const int sx = std::min(2 * x + dx, up.width - 1), sy = std::min(2 * y + dy, up.height - 1);
               const std::uint8_t v = up.rgba[(static_cast<std::size_t>(sy) * up.width + sx) * 4 + c];
-              sum += t.srgb && c < 3 ? srgb_table()[v] : static_cast<float>(v) / 255.0f;
+              sum += t.srgb && c < 3 ? kSrgb[v] : static_cast<float>(v) / 255.0f;
               ++n;
             }
           const float mean = sum / static_cast<float>(n);
@@ -81,11 +80,20 @@ int wrap(int i, int n, Wrap mode) {
   return m < 0 ? m + n : m;
 }
 
-glm::vec4 texel(const TextureImage& t, const TextureImage::Level& l, int x, int y) {
-  const std::uint8_t* p = &l.rgba[(static_cast<std::size_t>(y) * l.width + x) * 4];
-  const auto& lut = srgb_table();
-  if (t.srgb) return {lut[p[0]], lut[p[1]], lut[p[2]], static_cast<float>(p[3]) / 255.0f};
-  return glm::vec4(p[0], p[1], p[2], p[3]) / 255.0f;
+// The texels i and i + 1 after wrapping: one division for both (a texture is read 8 times
+// a hit, trilinearly).
+std::pair<int, int> wrap_pair(int i, int n, Wrap mode) {
+  if (mode == Wrap::Repeat) {
+    const int a = (n & (n - 1)) == 0 ? i & (n - 1) : wrap(i, n, mode);
+    return {a, a + 1 == n ? 0 : a + 1};
+  }
+  return {wrap(i, n, mode), wrap(i + 1, n, mode)};
+}
+
+inline glm::vec4 texel(const TextureImage& t, const TextureImage::Level& l, int x, int y) {
+  const std::uint8_t* p = &l.rgba[(static_cast<std::size_t>(y) * static_cast<std::size_t>(l.width) + static_cast<std::size_t>(x)) * 4];
+  if (t.srgb) return {kSrgb[p[0]], kSrgb[p[1]], kSrgb[p[2]], static_cast<float>(p[3]) * (1.0f / 255.0f)};
+  return glm::vec4(p[0], p[1], p[2], p[3]) * (1.0f / 255.0f);
 }
 
 glm::vec4 bilinear(const TextureImage& t, const TextureRef& ref, int level, const glm::vec2& uv) {
@@ -96,9 +104,8 @@ glm::vec4 bilinear(const TextureImage& t, const TextureRef& ref, int level, cons
   if (!(std::abs(fx) < 1e8f && std::abs(fy) < 1e8f)) return texel(t, l, 0, 0);
   const float x0f = std::floor(fx), y0f = std::floor(fy);
   const float ax = fx - x0f, ay = fy - y0f;
-  const int x0 = static_cast<int>(x0f), y0 = static_cast<int>(y0f);
-  const int xa = wrap(x0, l.width, ref.wrap_s), xb = wrap(x0 + 1, l.width, ref.wrap_s);
-  const int ya = wrap(y0, l.height, ref.wrap_t), yb = wrap(y0 + 1, l.height, ref.wrap_t);
+  const auto [xa, xb] = wrap_pair(static_cast<int>(x0f), l.width, ref.wrap_s);
+  const auto [ya, yb] = wrap_pair(static_cast<int>(y0f), l.height, ref.wrap_t);
   const glm::vec4 top = glm::mix(texel(t, l, xa, ya), texel(t, l, xb, ya), ax);
   const glm::vec4 bottom = glm::mix(texel(t, l, xa, yb), texel(t, l, xb, yb), ax);
   return glm::mix(top, bottom, ay);
@@ -106,7 +113,7 @@ glm::vec4 bilinear(const TextureImage& t, const TextureRef& ref, int level, cons
 
 }  // namespace
 
-float srgb_to_linear(std::uint8_t v) { return srgb_table()[v]; }
+float srgb_to_linear(std::uint8_t v) { return kSrgb[v]; }
 
 std::shared_ptr<const TextureImage> make_texture(int width, int height, int channels,
                                                  std::span<const std::uint8_t> pixels, const std::string& name,
