@@ -164,7 +164,8 @@ glm::vec3 from_wire(const wire::Vec3& v) {
   return {v.x(), v.y(), v.z()};
 }
 wire::Camera to_wire(const Camera& c) {
-  const Screen s = c.screen.value_or(Screen{});
+  // A pinhole view's screen fields are zeros (the struct has them all the same).
+  const Screen s = c.screen.value_or(Screen{glm::vec3(0.0f), glm::vec3(0.0f), glm::vec3(0.0f)});
   return {to_wire(c.eye),         to_wire(c.target),        to_wire(c.up),
           c.fov_deg,              c.screen.has_value(),     to_wire(s.lower_left),
           to_wire(s.lower_right), to_wire(s.upper_left)};
@@ -898,9 +899,11 @@ std::uint64_t scene_hash(const SceneDesc& s) {
   for (const Light& l : s.lights) {
     h.str(l.name);
     h.u32(static_cast<std::uint32_t>(l.type));
-    // A headlight's position is the eye of the view rendered, not the scene's.
-    h.vec3(l.follows_eye ? glm::vec3(0.0f) : l.position);
-    h.vec3(l.direction);
+    // Only what the light's type uses: a point light's position (but a headlight's is the
+    // eye of the view rendered, not the scene's), a directional light's direction.
+    const bool point = l.type == Light::Type::Point;
+    h.vec3(point && !l.follows_eye ? l.position : glm::vec3(0.0f));
+    h.vec3(point ? glm::vec3(0.0f) : l.direction);
     h.vec3(l.intensity);
     h.u32((l.shadows ? 1u : 0u) | (l.follows_eye ? 2u : 0u) | (l.falls_off ? 0u : 4u));
   }

@@ -119,6 +119,16 @@ TEST(ProtocolMessages, SceneHashCoversContentNotPose) {
   other.lights[1].intensity *= 2.0f;
   EXPECT_NE(scene_hash(other), h);
   EXPECT_NE(scene_hash(stress_scene()), h);
+  // Only what a light's type uses: a point light's direction, a directional light's
+  // position, are not hashed (protocol/README.md, "The scene hash").
+  for (std::size_t l = 0; l < a.lights.size(); ++l) {
+    other = a;
+    const bool point = a.lights[l].type == Light::Type::Point;
+    (point ? other.lights[l].direction : other.lights[l].position) += glm::vec3(0.5f);
+    EXPECT_EQ(scene_hash(other), h) << l;
+    (point ? other.lights[l].position : other.lights[l].direction) += glm::vec3(0.5f);
+    EXPECT_NE(scene_hash(other), h) << l;
+  }
 }
 
 TEST(ProtocolMessages, RefusesWrongHelloAndBadViewStates) {
