@@ -33,7 +33,8 @@ add_custom_command(
   COMMENT "flatc: Python from splitray.fbs")
 add_custom_target(python_protocol ALL DEPENDS ${python_out}/splitray/wire/Message.py)
 add_test(NAME PythonClient.DecodesAFrame
-  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python_client.py $<TARGET_FILE:precompute_node> ${python_out})
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python_client.py $<TARGET_FILE:precompute_node> ${python_out}
+          ${CMAKE_SOURCE_DIR}/protocol/README.md)
 set_tests_properties(PythonClient.DecodesAFrame PROPERTIES TIMEOUT 120)
 
 gtest_discover_tests(splitray_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)

@@ -1,9 +1,10 @@
 #!/usr/bin/env python3
-"""A protocol client in Python, from the schema alone (flatc --python): it starts a
-precompute node, says hello, sends a view state, grants one credit and decodes the frame
-that comes back. Exits non-zero, with a line saying why, on anything unexpected.
+"""A protocol client in Python, from protocol/README.md and the schema alone (flatc
+--python): it decodes the README's conformance bytes, then starts a precompute node, says
+hello, sends a view state, grants one credit and decodes the frame that comes back. Exits
+non-zero, with a line saying why, on anything unexpected.
 
-usage: python_client.py PRECOMPUTE_NODE GENERATED_PYTHON_DIR
+usage: python_client.py PRECOMPUTE_NODE GENERATED_PYTHON_DIR PROTOCOL_README
 """
 import signal
 import struct
@@ -24,11 +25,59 @@ def fail(why):
     sys.exit(1)
 
 
+def conformance_blocks(readme):
+    """The hex blocks after each "<!-- conformance: NAME -->" line, as bytes."""
+    blocks, name = {}, None
+    for line in open(readme):
+        if line.startswith("<!-- conformance: "):
+            name = line.split(": ", 1)[1].split(" ")[0]
+            blocks[name] = bytearray()
+        elif name and line.startswith("    "):
+            blocks[name] += bytes.fromhex(line)
+        elif name and line.strip() and blocks[name]:
+            name = None
+    return blocks
+
+
+def check_conformance(readme):
+    from splitray.wire import Body, Frame, Hello, Message, Role, Vec3, ViewState
+    blocks = conformance_blocks(readme)
+    for name in ("Hello", "ViewState", "Frame"):
+        if name not in blocks:
+            fail(f"the README has no conformance bytes for {name}")
+        msg = Message.Message.GetRootAs(bytes(blocks[name]), 0)
+        if not Message.Message.MessageBufferHasIdentifier(bytes(blocks[name]), 0):
+            fail(f"conformance {name}: no SRAY identifier")
+        if msg.BodyType() != getattr(Body.Body, name):
+            fail(f"conformance {name}: body type {msg.BodyType()}")
+        table = getattr({"Hello": Hello, "ViewState": ViewState, "Frame": Frame}[name], name)()
+        table.Init(msg.Body().Bytes, msg.Body().Pos)
+        if name == "Hello":
+            ok = (table.ProtocolVersion(), table.Role(), table.SceneHash(), table.Name()) == \
+                (PROTOCOL_VERSION, Role.Role.Interact, 0x0123456789ABCDEF, b"client")
+        elif name == "ViewState":
+            cam = table.Views(0).Camera()
+            ok = (table.Version(), table.ViewsLength(), table.Views(0).Width(), table.Views(0).Height(),
+                  cam.Eye(Vec3.Vec3()).Z(), cam.FovDeg(), cam.OffAxis(), table.SelectionLength(), table.TransformsLength(),
+                  table.Depth()) == (1, 1, 2, 1, 5.0, 45.0, False, 0, 1, 0)
+        else:
+            layers = {table.Layers(i).Name().decode(): table.Layers(i) for i in range(table.LayersLength())}
+            radiance = struct.unpack("<6f", bytes(layers["radiance"].Data(j) for j in range(24)))
+            primary_t = struct.unpack("<2f", bytes(layers["primary_t"].Data(j) for j in range(8)))
+            ok = (table.StateVersion(), table.Width(), table.Height(), table.Depth(), table.Nodes(),
+                  table.LightCount(), table.ComputeMs(), table.SentNs(), len(layers)) == \
+                (1, 2, 1, 0, 2, 0, 1.5, 1000, 9) and radiance == (0.5, 0.25, 1.0, 0.0, 0.0, 0.0) and \
+                primary_t == (2.0, float("inf"))
+        if not ok:
+            fail(f"conformance {name}: the fields are not the README's")
+
+
 def main():
-    node, generated = sys.argv[1], sys.argv[2]
+    node, generated, readme = sys.argv[1], sys.argv[2], sys.argv[3]
     sys.path.insert(0, generated)
     from splitray.wire import (Body, Camera, Credit, Frame, Hello, Layer, Mat4, Message, Role, Vec3, View,
                                ViewState)
+    check_conformance(readme)
 
     out = subprocess.run([node, "--scene", "demo", "--scene-hash"], capture_output=True, text=True, check=True)
     scene_hash, objects = out.stdout.split()

@@ -7,6 +7,7 @@
 #include <fstream>
 #include <functional>
 #include <limits>
+#include <map>
 #include <random>
 #include <sstream>
 #include <type_traits>
@@ -823,6 +824,93 @@ TEST(ProtocolMalformed, RandomBytesAndBitFlipsNeverCrash) {
   }
   std::printf("[ protocol ] %d malformed inputs, %d decoded anyway (flips in values), the rest refused\n",
               inputs, decoded);
+}
+
+}  // namespace
+}  // namespace splitray::protocol
+
+namespace splitray::protocol {
+namespace {
+
+// ---- Conformance: protocol/README.md's bytes of one Hello, ViewState and Frame ----
+
+using Bytes = std::vector<std::uint8_t>;
+
+// The blocks of hex that follow a "<!-- conformance: NAME -->" line of the README.
+std::map<std::string, Bytes> conformance_blocks() {
+  std::ifstream in(std::string(SPLITRAY_SOURCE_DIR) + "/protocol/README.md");
+  std::map<std::string, Bytes> blocks;
+  std::string line, name;
+  const std::string marker = "<!-- conformance: ";
+  while (std::getline(in, line)) {
+    if (line.rfind(marker, 0) == 0) {
+      name = line.substr(marker.size(), line.find(" -->") - marker.size());
+      blocks[name];
+    } else if (!name.empty() && line.rfind("    ", 0) == 0) {
+      std::istringstream hex(line);
+      std::string byte;
+      while (hex >> byte) blocks[name].push_back(static_cast<std::uint8_t>(std::stoul(byte, nullptr, 16)));
+    } else if (!name.empty() && !line.empty() && !blocks[name].empty()) {
+      name.clear();
+    }
+  }
+  return blocks;
+}
+
+std::string as_hex(const Bytes& b) {
+  std::string out;
+  char buf[4];
+  for (std::size_t i = 0; i < b.size(); ++i) {
+    std::snprintf(buf, sizeof buf, "%02x", b[i]);
+    out += (i % 16 == 0 ? "\n    " : " ") + std::string(buf);
+  }
+  return out;
+}
+
+// The messages the README's conformance section describes, field by field.
+std::map<std::string, Bytes> conformance_messages() {
+  const Camera camera{.eye = {0, 0, 5}, .target = {0, 0, 0}, .up = {0, 1, 0}, .fov_deg = 45};
+  ViewStateMsg state{.version = 1, .views = {View{0, camera, 2, 1}}, .selection = {}, .transforms = {glm::mat4(1.0f)},
+                     .depth = 0};
+  // A 2x1 G-buffer of depth 0 without lights: pixel 0 hits object 0 at distance 2, pixel 1
+  // misses; one tile, its beam empty.
+  auto own = std::make_shared<GBufferLayers>();
+  own->radiance = {glm::vec3(0.5f, 0.25f, 1.0f), glm::vec3(0.0f)};
+  own->primary_t = {2.0f, std::numeric_limits<float>::infinity()};
+  own->tile_start = {0, 2};
+  own->object = {0, GBuffer::kMiss};
+  own->visible = {0, 0};
+  own->children = {0, 0};
+  own->tile_beams = {Beam{}};
+  GBuffer g;
+  g.state = {camera, 2, 1, 0, {}, {glm::mat4(1.0f)}};
+  g.tiles_x = g.tiles_y = 1;
+  g.radiance = own->radiance;
+  g.primary_t = own->primary_t;
+  g.tile_start = own->tile_start;
+  g.object = own->object;
+  g.visible = own->visible;
+  g.children = own->children;
+  g.dir_oct = own->dir_oct;
+  g.t_half = own->t_half;
+  g.tile_beams = own->tile_beams;
+  g.layers = own;
+  return {{"Hello", encode(Hello{kVersion, Role::Interact, 0x0123456789abcdefull, "client"})},
+          {"ViewState", encode(state)},
+          {"Frame", encode_frame(g, 1, 0, Compression::None, 1.5f, 1000)}};
+}
+
+TEST(ProtocolConformance, TheEncoderWritesTheSpecsBytes) {
+  const auto spec = conformance_blocks();
+  for (const auto& [name, bytes] : conformance_messages()) {
+    const auto it = spec.find(name);
+    if (it == spec.end()) {
+      ADD_FAILURE() << "protocol/README.md has no conformance block for " << name << "; the encoder writes"
+                    << as_hex(bytes);
+      continue;
+    }
+    EXPECT_EQ(it->second, bytes) << name << ": the encoder writes" << as_hex(bytes);
+  }
 }
 
 }  // namespace
