@@ -42,11 +42,14 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(stb REQUIRED IMPORTED_TARGET stb)
 # Global: flatc generates C++ in protocol/ and Python for the tests.
 find_package(FlatBuffers REQUIRED GLOBAL)
+# CLI11 parses every binary's command line (Debian's libcli11-dev, header-only).
+find_package(CLI11 CONFIG REQUIRED)
 
 # Where the shipped scenes live, for tests that read them.
 set(SPLITRAY_SCENES_DIR "${CMAKE_CURRENT_SOURCE_DIR}/scenes")
 
 add_subdirectory(core)
+add_subdirectory(cli)
 add_subdirectory(protocol)
 add_subdirectory(precompute_node)
 add_subdirectory(interact_node)

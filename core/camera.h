@@ -13,6 +13,9 @@
 
 namespace splitray {
 
+// The largest image side splitray renders, in pixels (each of width and height).
+inline constexpr int kMaxImageSide = 16384;
+
 // What makes `camera` unusable ("is NaN or infinite", "has a screen that is not a
 // rectangle", ...), or empty. Scenes, the wire and CameraRays refuse by this one rule.
 std::string camera_problem(const Camera& camera);

@@ -10,7 +10,7 @@ packages=(
   libembree-dev libtbb-dev libglm-dev
   libopenexr-dev libpng-dev
   libtinygltf-dev libtinyobjloader-dev nlohmann-json3-dev
-  libflatbuffers-dev flatbuffers-compiler
+  libflatbuffers-dev flatbuffers-compiler libcli11-dev
   libzmq3-dev cppzmq-dev
   liblz4-dev libzstd-dev
   libgtest-dev

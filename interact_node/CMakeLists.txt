@@ -9,7 +9,7 @@ add_library(splitray_interact interact_app.cpp controls.cpp memory_budget.cpp op
   script_report.cpp session.cpp stop_signal.cpp wall.cpp wall_app.cpp window.cpp)
 target_include_directories(splitray_interact PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(splitray_interact PUBLIC splitray_core splitray_protocol
-  PRIVATE nlohmann_json::nlohmann_json glfw OpenGL::GL PkgConfig::IMGUI)
+  PRIVATE splitray_cli nlohmann_json::nlohmann_json glfw OpenGL::GL PkgConfig::IMGUI)
 
 add_executable(interact_node main.cpp)
 target_link_libraries(interact_node PRIVATE splitray_interact)

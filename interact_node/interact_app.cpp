@@ -233,24 +233,12 @@ int run_interact(const InteractOptions& o, std::ostream& out) {
   if (o.threads > 0)
     threads = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, o.threads);
 
-  if (!o.publish.empty() || !o.subscribe.empty() || !o.view.empty()) {
-    if (o.wall.empty()) throw Error("--publish, --subscribe and --view need --wall (the wall file)");
-    if (!o.publish.empty() && !o.subscribe.empty()) throw Error("--publish and --subscribe are two nodes' roles");
-    if (!o.subscribe.empty() && o.view.empty()) throw Error("--subscribe needs --view (the view to render)");
-    if (!o.view.empty() && o.subscribe.empty()) throw Error("--view needs --subscribe (the state owner's endpoint)");
-    if (!o.subscribe.empty() && !o.headless) throw Error("a wall's view renders headless for now: add --headless");
+  if (!o.publish.empty() || !o.subscribe.empty()) {
     Scene scene(load_scene_warning(o, std::cerr));
     return o.publish.empty() ? run_wall_view(o, scene, std::cerr) : run_wall_owner(o, scene, std::cerr);
   }
-  if (!o.wall.empty()) throw Error("--wall needs --publish (the state owner) or --subscribe and --view (a view)");
-
-  if (!o.headless && !o.list_objects && o.export_scene.empty()) {
-    if (!have_display()) throw Error("no display found (DISPLAY is not set); run with --headless --out FILE");
-    if (!o.script.empty()) throw Error("--script needs --headless (the window takes --input-script)");
-  }
-  if (o.headless && o.out.empty()) throw Error("--headless needs --out (a .exr or .png file; a folder with --script)");
-  if (o.full_mode && (!o.gbuffer_out.empty() || !o.debug_out.empty()))
-    throw Error("--gbuffer-out and --debug-out need --mode split");
+  if (!o.headless && !o.list_objects && o.export_scene.empty() && !have_display())
+    throw Error("no display found (DISPLAY is not set); run with --headless --out FILE");
   if (!o.list_objects && o.export_scene.empty())
     check_render_memory(o.width, o.height, o.depth, !o.full_mode, o.max_memory_mib);
 

@@ -7,11 +7,8 @@
 
 int main(int argc, char** argv) {
   try {
-    const splitray::InteractOptions options = splitray::parse_interact_options(argc, argv);
-    if (options.help) {
-      std::cout << splitray::interact_usage();
-      return 0;
-    }
+    const splitray::InteractOptions options = splitray::parse_interact_options(argc, argv, std::cout);
+    if (options.help) return 0;
     return splitray::run_interact(options, std::cout);
   } catch (const std::exception& e) {
     std::cerr << "interact_node: " << e.what() << '\n';

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <cstddef>
+#include <iosfwd>
 #include <optional>
 #include <string>
 
@@ -73,11 +74,14 @@ struct InteractOptions {
   long until_version = 0;       // a view: exit once this state version has been rendered exactly
 };
 
-// Throws splitray::Error with a one-line message on a bad command line.
-InteractOptions parse_interact_options(int argc, const char* const* argv);
+// Throws splitray::Error with a one-line message on a bad command line. With -h or --help,
+// writes the help (each option with its default) to `help_out` and sets `help`.
+InteractOptions parse_interact_options(int argc, const char* const* argv, std::ostream& help_out);
+// The combinations of options that do not go together, each refused in one line (the
+// parser calls it; tests and other front ends may too).
+void validate(const InteractOptions& o);
 // The camera a session starts with: --camera applied to the scene's, and a scene without
 // a camera of its own framed at the image's aspect.
 Camera start_camera(const InteractOptions& o, const SceneDesc& scene);
-const char* interact_usage();
 
 }  // namespace splitray

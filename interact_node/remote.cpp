@@ -248,14 +248,10 @@ void RemoteSource::reject_current(const std::string& why) {
 }
 
 std::unique_ptr<RemoteSource> connect_remote(const InteractOptions& o, const Scene& scene, std::ostream& log) {
-  if (!o.shm.empty() && o.connect.empty()) throw Error("--shm needs --connect (the precompute node's endpoint)");
+  // The combinations are validate()'s (options.h); what needs files or names, here.
   if (!o.shm.empty()) protocol::ShmRing::check_name(o.shm);  // at start, not when the first frame is due
-  if (!o.connect.empty() && o.full_mode) throw Error("--connect needs --mode split");
-  if (o.curve_keys.empty() != o.curve_server.empty())
-    throw Error("--curve-keys and --curve-server go together (this node's keys, the precompute node's public key)");
   std::optional<protocol::CurveClient> curve;
   if (!o.curve_keys.empty()) {
-    if (o.connect.empty()) throw Error("--curve-keys needs --connect");
     curve = protocol::CurveClient{protocol::read_curve_keys(o.curve_keys),
                                   protocol::read_curve_keys(o.curve_server).public_key};
     if (curve->own.secret_key.empty()) throw Error(o.curve_keys + ": no secret key (is this the .pub file?)");

@@ -51,8 +51,9 @@ WallConfig parse_wall(const std::string& text, const std::string& where) {
   if (root.contains("size")) {
     const json& s = root["size"];
     if (!s.is_array() || s.size() != 2 || !s[0].is_number_integer() || !s[1].is_number_integer() ||
-        s[0].get<long>() < 1 || s[1].get<long>() < 1 || s[0].get<long>() > 16384 || s[1].get<long>() > 16384)
-      throw Error(where + ": 'size' must be [width, height], each 1..16384");
+        s[0].get<long>() < 1 || s[1].get<long>() < 1 || s[0].get<long>() > kMaxImageSide ||
+        s[1].get<long>() > kMaxImageSide)
+      throw Error(where + ": 'size' must be [width, height], each 1.." + std::to_string(kMaxImageSide));
     w.width = s[0].get<int>();
     w.height = s[1].get<int>();
   }

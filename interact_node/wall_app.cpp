@@ -112,7 +112,6 @@ int run_wall_view(const InteractOptions& o, Scene& scene, std::ostream& log) {
   const WallConfig wall = load_wall(o.wall);
   const std::vector<WallView> views = wall_views(wall);
   const WallView& me = find_view(views, o.view);
-  if (!o.shm.empty()) throw Error("--shm serves one interact node a host; a wall's views take frames over --connect");
   const std::unique_ptr<RemoteSource> remote = connect_remote(o, scene, log);
   Session session(scene, wall.width, wall.height, o.depth, o.full_mode ? RenderMode::Full : RenderMode::Split,
                   remote.get());

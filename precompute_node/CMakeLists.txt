@@ -1,7 +1,7 @@
 # precompute_node: the service as a library (tests drive it in-process too) and a thin main.
-add_library(splitray_precompute service.cpp)
+add_library(splitray_precompute options.cpp service.cpp)
 target_include_directories(splitray_precompute PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(splitray_precompute PUBLIC splitray_protocol)
+target_link_libraries(splitray_precompute PUBLIC splitray_protocol PRIVATE splitray_cli)
 
 add_executable(precompute_node main.cpp)
 target_link_libraries(precompute_node PRIVATE splitray_precompute)

@@ -17,11 +17,8 @@ void on_signal(int) { g_stop.store(true); }
 
 int main(int argc, char** argv) {
   try {
-    const splitray::PrecomputeOptions options = splitray::parse_precompute_options(argc, argv);
-    if (options.help) {
-      std::cout << splitray::precompute_usage();
-      return 0;
-    }
+    const splitray::PrecomputeOptions options = splitray::parse_precompute_options(argc, argv, std::cout);
+    if (options.help) return 0;
     if (!options.make_keys.empty()) {
       const auto keys = splitray::protocol::make_curve_keys();
       splitray::protocol::write_curve_keys(options.make_keys, keys, true);

@@ -18,6 +18,7 @@
 #include <variant>
 #include <vector>
 
+#include "camera.h"
 #include "error.h"
 #include "gbuffer.h"
 #include "image.h"
@@ -179,7 +180,7 @@ std::vector<std::uint8_t> encode(const FrameMsg& m, Compression compression);
 // What decode() accepts. object_count, light_count and scene_hash are the receiver's scene's.
 struct Limits {
   std::size_t max_message_bytes = kMaxMessageBytes;
-  int max_width = 16384, max_height = 16384;
+  int max_width = kMaxImageSide, max_height = kMaxImageSide;
   std::size_t object_count = 0;
   int light_count = 0;
   std::uint64_t scene_hash = 0;

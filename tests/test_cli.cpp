@@ -1,11 +1,13 @@
 // interact_node as a user runs it: a real process, its exit code, its output files.
 #include <algorithm>
+#include <cctype>
 #include <cstdio>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
 #include "image.h"
+#include "options.h"
 #include "scene.h"
 #include "scene_builders.h"
 #include "test_util.h"
@@ -28,6 +30,55 @@ TEST(Cli, HelpListsTheOptions) {
   EXPECT_EQ(r.exit_code, 0);
   for (const char* opt : {"--scene", "--headless", "--size", "--depth", "--out", "--list-objects"})
     EXPECT_NE(r.out.find(opt), std::string::npos) << opt;
+}
+
+TEST(Cli, HelpShowsDefaultsAndRangesFromTheirConstants) {
+  const auto r = node({"--help"});
+  ASSERT_EQ(r.exit_code, 0);
+  // The help as one line of words: it is wrapped at 90 columns.
+  std::string words;
+  for (std::size_t i = 0; i < r.out.size(); ++i)
+    if (!std::isspace(static_cast<unsigned char>(r.out[i])) || (!words.empty() && words.back() != ' '))
+      words += std::isspace(static_cast<unsigned char>(r.out[i])) ? ' ' : r.out[i];
+  EXPECT_NE(words.find("(0.." + std::to_string(kMaxDepth) + ") (default: " + std::to_string(kDefaultDepth) + ")"),
+            std::string::npos)
+      << r.out;
+  EXPECT_NE(words.find("(default: 1280x720)"), std::string::npos);
+  EXPECT_NE(words.find("window controls:"), std::string::npos);
+}
+
+TEST(Cli, OptionsTakeEqualsAndTyposGetTheNearestName) {
+  test::TempDir dir;
+  EXPECT_EQ(node({"--headless", "--size=24x12", "--depth=1", "--spp=1", "--out", dir.file("f.png")}).exit_code, 0);
+  EXPECT_EQ(read_png(dir.file("f.png")).width, 24);
+  const auto typo = node({"--headles", "--out", dir.file("f.png")});
+  EXPECT_EQ(typo.exit_code, 1);
+  EXPECT_TRUE(one_line(typo.err)) << typo.err;
+  EXPECT_NE(typo.err.find("unknown option '--headles'; did you mean --headless?"), std::string::npos) << typo.err;
+  for (const std::vector<std::string>& bad :
+       {std::vector<std::string>{"--depth", "17"}, {"--size", "0x9"}, {"--mode", "fast"}, {"--spp"}}) {
+    const auto r = node(bad);
+    EXPECT_EQ(r.exit_code, 1) << bad[0];
+    EXPECT_TRUE(one_line(r.err)) << r.err;
+    EXPECT_NE(r.err.find(bad[0]), std::string::npos) << r.err;
+  }
+}
+
+TEST(Cli, CombinationsThatDoNothingAreRefused) {
+  test::TempDir dir;
+  const std::vector<std::pair<std::vector<std::string>, std::string>> cases = {
+      {{"--headless", "--out", dir.file("f.png"), "--input-script", dir.file("i.json")}, "--input-script is for the window"},
+      {{"--headless", "--out", dir.file("f.png"), "--no-overlay"}, "--no-overlay is for the window"},
+      {{"--headless", "--out", dir.file("f.png"), "--until-version", "3"}, "--until-version needs --subscribe"},
+      {{"--headless", "--out", dir.file("f.png"), "--shm", "/x"}, "--shm needs --connect"},
+      {{"--headless"}, "--headless needs --out"},
+  };
+  for (const auto& [args, want] : cases) {
+    const auto r = node(args);
+    EXPECT_EQ(r.exit_code, 1) << want;
+    EXPECT_TRUE(one_line(r.err)) << r.err;
+    EXPECT_NE(r.err.find(want), std::string::npos) << r.err;
+  }
 }
 
 TEST(Cli, ListObjectsPrintsOneObjectALine) {
