@@ -119,6 +119,20 @@ TEST(Deploy, ShippedConfigsAreValid) {
   EXPECT_GE(configs, 5);
 }
 
+// --check needs no binaries, and prints each node's command; a wall's files are found
+// beside the config, wherever the launcher runs.
+TEST(Deploy, CheckNeedsNoBinariesAndSaysWhatItWouldRun) {
+  test::TempDir tmp;
+  const auto r = test::run_process({"/usr/bin/python3", kLaunch, std::string(SPLITRAY_SOURCE_DIR) + "/deploy/configs/wall-cave3.json",
+                                    "--bin", tmp.file("nothing-built"), "--check"},
+                                   {}, 60.0, tmp.path().string());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("ok, starts 9 nodes"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("state owner: " + tmp.file("nothing-built") + "/interact_node/interact_node"), std::string::npos)
+      << r.out;
+  EXPECT_NE(r.out.find("/deploy/configs/cave3.wall.json"), std::string::npos) << r.out;
+}
+
 TEST(Deploy, ABadWallConfigIsOneLine) {
   test::TempDir tmp;
   test::write_text(tmp.file("w.json"), R"({"stereo": {}, "screens": [{"name": "front", "lower_left": [-1, 0, 0],
@@ -260,6 +274,8 @@ TEST(Deploy, BadArgumentsAndFilesAreOneLineWithoutATraceback) {
       {{tmp.file("deep.json")}, "nested too deeply"},
       {{"/dev/zero"}, "not a regular file"},
       {{tmp.file("big.json")}, "a config is at most"},
+      {{tmp.file("e.json"), "--chek"}, "unrecognized arguments: --chek; did you mean --check?"},
+      {{"--check"}, "needs a config file"},
   };
   for (const auto& [args, want] : cases) {
     const auto r = launch(args);
