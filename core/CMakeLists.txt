@@ -3,7 +3,10 @@ add_library(splitray_core
   atomic_file.cpp
   camera.cpp
   error.cpp
+  gltf_accessors.cpp
   gltf_draco.cpp
+  gltf_json.cpp
+  gltf_materials.cpp
   gltf_meshopt.cpp
   gltf_loader.cpp
   gltf_writer.cpp

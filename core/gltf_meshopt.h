@@ -10,6 +10,8 @@
 
 namespace splitray {
 
+inline constexpr const char* kMeshoptExtension = "EXT_meshopt_compression";
+
 // The extension's fields, as the buffer view carries them.
 struct MeshoptView {
   enum class Mode { Attributes, Triangles, Indices };
