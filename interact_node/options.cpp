@@ -7,7 +7,6 @@
 
 #include "camera.h"
 #include "cli.h"
-#include "controls.h"
 #include "error.h"
 #include "tracer.h"
 
@@ -77,7 +76,6 @@ namespace {
 // Declares every option of interact_node on `app`, writing into `o`.
 void declare(CLI::App& app, InteractOptions& o) {
   cli::configure(app);
-  app.footer(window_controls_help());
   app.add_option("--scene", o.scene, "scene file (.gltf, .glb, .obj) or a built-in scene")->type_name("PATH|demo");
   cli::add_look(app, o.look);
   app.add_option_function<std::vector<std::string>>(
@@ -260,12 +258,14 @@ void validate(const InteractOptions& o) {
   if (!o.curve_keys.empty() && o.connect.empty()) throw Error("--curve-keys needs --connect");
 }
 
-InteractOptions parse_interact_options(int argc, const char* const* argv, std::ostream& help_out) {
+InteractOptions parse_interact_options(int argc, const char* const* argv, std::ostream& help_out,
+                                       const std::string& help_footer) {
   InteractOptions o;
   CLI::App app{"Renders a scene with splitray. Without --headless it opens a window of --size pixels and renders "
                "at the window's size (a resize starts a new view state).",
                "interact_node"};
   declare(app, o);
+  app.footer(help_footer);
   if (!cli::parse(app, argc, argv, help_out)) {
     o.help = true;
     return o;

@@ -75,8 +75,10 @@ struct InteractOptions {
 };
 
 // Throws splitray::Error with a one-line message on a bad command line. With -h or --help,
-// writes the help (each option with its default) to `help_out` and sets `help`.
-InteractOptions parse_interact_options(int argc, const char* const* argv, std::ostream& help_out);
+// writes the help (each option with its default, then `help_footer`) to `help_out` and
+// sets `help`.
+InteractOptions parse_interact_options(int argc, const char* const* argv, std::ostream& help_out,
+                                       const std::string& help_footer = "");
 // The combinations of options that do not go together, each refused in one line (the
 // parser calls it; tests and other front ends may too).
 void validate(const InteractOptions& o);
