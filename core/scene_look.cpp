@@ -171,13 +171,40 @@ Camera frame_view(const Bounds& bounds, UpAxis up_axis, ViewPreset view, float a
       break;
     case ViewPreset::Iso: from = direction(front, right, up, kIsoAzimuthDeg, kIsoElevationDeg); break;
   }
-  // The sphere fits the narrower of the two fields of view, with a small margin.
-  const float half_v = 0.5f * glm::radians(fov_deg);
-  const float half_h = std::atan(std::tan(half_v) * std::max(aspect, 1e-3f));
-  const float distance = 1.05f * s.radius / std::sin(std::min(half_v, half_h));
+  // The bounding box fits the image, with a small margin: each corner inside both fields
+  // of view, and the box's image centred (a box seen from an angle projects off-centre).
+  const glm::vec3 forward = -from, cam_right = glm::normalize(glm::cross(forward, cam_up)),
+                  true_up = glm::cross(cam_right, forward);
+  const float tan_v = std::tan(0.5f * glm::radians(fov_deg)) / kFramingMargin;
+  const float tan_h = tan_v * std::max(aspect, 1e-3f);
+  const glm::vec3 lo = bounds.empty() ? glm::vec3(-1.0f) : bounds.lo, hi = bounds.empty() ? glm::vec3(1.0f) : bounds.hi;
+  glm::vec3 centre = 0.5f * (lo + hi);
+  float distance = 0.0f;
+  for (int pass = 0; pass < 3; ++pass) {
+    // The distance at which every corner is inside, looking at `centre`.
+    distance = 1e-6f + glm::length(hi - lo) * 1e-3f;
+    for (int k = 0; k < 8; ++k) {
+      const glm::vec3 p = glm::vec3(k & 1 ? hi.x : lo.x, k & 2 ? hi.y : lo.y, k & 4 ? hi.z : lo.z) - centre;
+      const float depth = glm::dot(p, forward);
+      distance = std::max({distance, std::abs(glm::dot(p, cam_right)) / tan_h - depth,
+                           std::abs(glm::dot(p, true_up)) / tan_v - depth});
+    }
+    if (pass == 2) break;
+    // Move the centre (eye and target together) to the middle of the corners' image.
+    glm::vec2 smin(1e30f), smax(-1e30f);
+    for (int k = 0; k < 8; ++k) {
+      const glm::vec3 p = glm::vec3(k & 1 ? hi.x : lo.x, k & 2 ? hi.y : lo.y, k & 4 ? hi.z : lo.z) - centre;
+      const float depth = std::max(distance + glm::dot(p, forward), 1e-6f);
+      const glm::vec2 q(glm::dot(p, cam_right) / depth, glm::dot(p, true_up) / depth);
+      smin = glm::min(smin, q);
+      smax = glm::max(smax, q);
+    }
+    const glm::vec2 mid = 0.5f * (smin + smax);
+    centre += distance * (mid.x * cam_right + mid.y * true_up);
+  }
   Camera c;
-  c.target = s.center;
-  c.eye = s.center + distance * from;
+  c.target = centre;
+  c.eye = centre + distance * from;
   c.up = cam_up;
   c.fov_deg = fov_deg;
   return c;

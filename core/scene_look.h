@@ -37,9 +37,12 @@ inline constexpr float kIsoElevationDeg = 30.0f;
 inline constexpr float kIsoAzimuthDeg = 45.0f;  // from the front towards the right
 // The field of view of a framing camera, vertical, in degrees.
 inline constexpr float kFramingFovDeg = 45.0f;
+// How much wider than the bounding box's image the framed image is (5 %).
+inline constexpr float kFramingMargin = 1.05f;
 
-// A camera with vertical field of view fov_deg that sees the whole bounding sphere of
-// `bounds` at the image's aspect (width / height), from the direction of `view`.
+// A camera with vertical field of view fov_deg that sees the whole bounding box of
+// `bounds` at the image's aspect (width / height), from the direction of `view`: the box's
+// image centred and filling the image but for the margin on its tighter side.
 Camera frame_view(const Bounds& bounds, UpAxis up, ViewPreset view, float aspect, float fov_deg = kFramingFovDeg);
 
 // Fills in what the file did not give: the camera (frame_view, Iso, at aspect 16:9) when

@@ -90,31 +90,36 @@ TEST(Look, TheRigDoesNotClipTheBrightestDiffuseSurface) {
   EXPECT_GT(peak, 0.8f);  // and not dim: the exposure uses the range
 }
 
-// Every point of the bounding sphere's surface projects inside the image, in front.
-void expect_sphere_in_view(const Bounds& b, UpAxis up, ViewPreset view, int w, int h) {
+// Every corner of the bounding box projects inside the image, in front, and the box's
+// image fills the image on one side but for the margin, centred on the other.
+void expect_box_framed(const Bounds& b, UpAxis up, ViewPreset view, int w, int h) {
   const Camera c = frame_view(b, up, view, static_cast<float>(w) / static_cast<float>(h));
   const CameraRays rays(c, w, h);
-  const glm::vec3 centre = b.center();
-  const float r = 0.5f * glm::length(b.extent());
-  constexpr int kPoints = 2000;
-  for (int i = 0; i < kPoints; ++i) {
-    const float z = 1.0f - 2.0f * (static_cast<float>(i) + 0.5f) / kPoints;
-    const float rho = std::sqrt(1.0f - z * z), phi = 2.39996323f * static_cast<float>(i);
-    const glm::vec3 p = centre + r * glm::vec3(rho * std::cos(phi), rho * std::sin(phi), z);
+  glm::vec2 lo(1e30f), hi(-1e30f);
+  for (int k = 0; k < 8; ++k) {
+    const glm::vec3 p(k & 1 ? b.hi.x : b.lo.x, k & 2 ? b.hi.y : b.lo.y, k & 4 ? b.hi.z : b.lo.z);
     const glm::vec3 px = rays.project(p);
     ASSERT_GT(px.z, 0.0f);
     ASSERT_TRUE(px.x >= 0.0f && px.x <= static_cast<float>(w) && px.y >= 0.0f && px.y <= static_cast<float>(h))
         << "view " << static_cast<int>(view) << " up " << static_cast<int>(up) << " " << w << "x" << h
-        << ": a point of the sphere at pixel " << px.x << "," << px.y;
+        << ": corner " << k << " at pixel " << px.x << "," << px.y;
+    lo = glm::min(lo, glm::vec2(px));
+    hi = glm::max(hi, glm::vec2(px));
   }
+  const glm::vec2 size(static_cast<float>(w), static_cast<float>(h)), span = (hi - lo) / size;
+  const std::string what = "view " + std::to_string(static_cast<int>(view)) + " " + std::to_string(w) + "x" +
+                           std::to_string(h);
+  EXPECT_GT(std::max(span.x, span.y), 0.9f / kFramingMargin) << what;  // tight on one side
+  const glm::vec2 off = (0.5f * (lo + hi) - 0.5f * size) / size;
+  EXPECT_LT(std::max(std::abs(off.x), std::abs(off.y)), 0.02f) << what;  // centred
 }
 
-TEST(Look, FramingHoldsTheWholeBoundingSphere) {
+TEST(Look, FramingFitsTheBoundingBoxTightlyAndCentred) {
   const Bounds b = bare_model({3, -1, 10}, {9, 2, 11}).bounds();  // off the origin, flat
   for (UpAxis up : {UpAxis::Y, UpAxis::Z})
     for (ViewPreset v : {ViewPreset::Front, ViewPreset::Back, ViewPreset::Left, ViewPreset::Right, ViewPreset::Top,
                          ViewPreset::Iso})
-      for (auto [w, h] : {std::pair{160, 90}, std::pair{90, 160}}) expect_sphere_in_view(b, up, v, w, h);
+      for (auto [w, h] : {std::pair{160, 90}, std::pair{90, 160}}) expect_box_framed(b, up, v, w, h);
 }
 
 TEST(Look, TheThreeQuarterViewIsAboveAndToTheFrontRight) {
