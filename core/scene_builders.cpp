@@ -181,6 +181,32 @@ SceneDesc stress_scene() {
   return s;
 }
 
+SceneDesc mirrors_scene() {
+  SceneDesc s;
+  const MaterialId floor = s.add_material({.name = "mirror floor", .diffuse = {0.05f, 0.05f, 0.06f}, .specular = {0.3f, 0.3f, 0.3f},
+                                           .shininess = 80, .reflectance = {0.75f, 0.75f, 0.75f}});
+  const MaterialId mirror = s.add_material({.name = "mirror", .diffuse = {0.02f, 0.02f, 0.02f}, .reflectance = {0.9f, 0.9f, 0.9f}});
+  const MaterialId glass = s.add_material({.name = "glass", .diffuse = {0.0f, 0.0f, 0.0f}, .specular = {0.6f, 0.6f, 0.6f},
+                                           .shininess = 200, .transmission = {0.9f, 0.9f, 0.9f}, .ior = 1.5f});
+  const MaterialId wall = s.add_material({.name = "wall", .diffuse = {0.7f, 0.65f, 0.55f}});
+  const MaterialId red = s.add_material({.name = "red", .diffuse = {0.8f, 0.1f, 0.1f}, .specular = {0.4f, 0.4f, 0.4f}, .shininess = 40});
+  const MaterialId green = s.add_material({.name = "green", .diffuse = {0.1f, 0.6f, 0.2f}});
+  const MaterialId blue = s.add_material({.name = "blue", .diffuse = {0.15f, 0.25f, 0.8f}, .specular = {0.3f, 0.3f, 0.3f}, .shininess = 20});
+  add_object(s, "floor", quad_mesh({0, 0, 0}, {4, 0, 0}, {0, 0, -4}, floor));
+  add_object(s, "mirror", quad_mesh({0, 1.5f, -3.0f}, {3.0f, 0, 0}, {0, 1.5f, 0}, mirror));
+  add_object(s, "back", quad_mesh({-3.9f, 1.5f, 0.0f}, {0, 0, -4}, {0, 1.5f, 0}, wall));
+  add_object(s, "pillar", box_mesh({1.8f, 0.0f, -1.8f}, {2.4f, 2.2f, -1.2f}, green));
+  add_object(s, "crate", box_mesh({-2.2f, 0.0f, 0.6f}, {-1.4f, 0.8f, 1.4f}, blue));
+  add_object(s, "sphere", sphere_mesh({0, 0, 0}, 0.5f, 24, glass), glm::translate(glm::mat4(1.0f), {0.9f, 0.5f, 0.2f}));
+  add_object(s, "probe", box_mesh({-0.3f, 0.0f, -0.3f}, {0.3f, 0.6f, 0.3f}, red), glm::translate(glm::mat4(1.0f), {-0.6f, 0.0f, -0.8f}));
+  s.lights.push_back({.name = "lamp", .type = Light::Type::Point, .position = {-1.0f, 4.0f, 2.0f}, .intensity = {22.0f, 22.0f, 22.0f}});
+  s.lights.push_back({.name = "sun", .type = Light::Type::Directional, .direction = {0.4f, -1.0f, -0.3f}, .intensity = {0.5f, 0.5f, 0.45f}});
+  s.camera = {.eye = {0.8f, 1.8f, 5.0f}, .target = {0.0f, 0.7f, -0.8f}, .up = {0, 1, 0}, .fov_deg = 50.0f};
+  s.ambient = {0.05f, 0.05f, 0.05f};
+  s.background = {0.3f, 0.4f, 0.55f};
+  return s;
+}
+
 SceneDesc demo_scene_heavy(int triangles) {
   // A sphere of n segments has about 4 n^2 triangles.
   const int n = std::max(3, static_cast<int>(std::sqrt(static_cast<double>(triangles) / 4.0)));
@@ -237,11 +263,12 @@ void add_checker_cutouts(SceneDesc& s, const std::vector<std::string>& names, in
       }
 }
 
-bool is_builtin_scene(const std::string& name) { return name == "demo" || name == "stress"; }
+bool is_builtin_scene(const std::string& name) { return name == "demo" || name == "stress" || name == "mirrors"; }
 
 SceneDesc builtin_scene(const std::string& name) {
   if (name == "demo") return demo_scene();
   if (name == "stress") return stress_scene();
+  if (name == "mirrors") return mirrors_scene();
   throw Error("no built-in scene named '" + name + "'");
 }
 

@@ -35,6 +35,11 @@ SceneDesc demo_scene_heavy(int triangles);
 // sphere) start in front of the mirror.
 SceneDesc stress_scene();
 
+// Where warping is hard: a mirror floor and a mirror wall that fill much of the view,
+// a glass sphere, matte and glossy boxes to be seen in them ("probe", a box, is the O
+// candidate), a matte back wall, a point and a directional light.
+SceneDesc mirrors_scene();
+
 // Gives the named objects (and groups) a procedural checker texture of `texels` a side as
 // their base colour and emission, a normal map of waves, planar texture coordinates from
 // their positions and vertex colours: the textured variant of a scene, for the tests and
@@ -45,7 +50,7 @@ void add_checker_textures(SceneDesc& scene, const std::vector<std::string>& name
 void add_checker_cutouts(SceneDesc& scene, const std::vector<std::string>& names, int cells = 8);
 
 // The built-in scene of a name ("demo"), or nullptr-equivalent: throws if unknown.
-// Built-in names: "demo", "stress".
+// Built-in names: "demo", "stress", "mirrors".
 bool is_builtin_scene(const std::string& name);
 SceneDesc builtin_scene(const std::string& name);
 
