@@ -30,9 +30,71 @@ void atomic_min(std::atomic<std::uint64_t>& a, std::uint64_t v) {
   }
 }
 
+constexpr std::uint32_t kNoSource = ~std::uint32_t{0};
+
+struct Basis {
+  glm::vec3 right, up, forward;
+};
+
+Basis basis_of(const Camera& c) {
+  const glm::vec3 f = glm::normalize(c.target - c.eye);
+  const glm::vec3 r = glm::normalize(glm::cross(f, c.up));
+  return {r, glm::cross(r, f), f};
+}
+
 }  // namespace
 
-Warper::Warper(const Scene& scene, int depth, std::size_t budget) : scene_(scene), full_(scene, depth), budget_(budget) {}
+double CameraDistance::share() const {
+  return std::max({turn_deg / kMaxWarpTurnDeg, move / kMaxWarpMove, fov_change_deg / kMaxWarpFovChangeDeg});
+}
+
+float scene_size(const Scene& scene) {
+  const Bounds b = scene.desc().bounds();
+  return b.empty() ? 1.0f : std::max(glm::length(b.extent()), std::numeric_limits<float>::min());
+}
+
+CameraDistance camera_distance(const Scene& scene, const Camera& from, const Camera& to) {
+  CameraDistance d;
+  d.move = glm::length(to.eye - from.eye) / scene_size(scene);
+  if (from.screen || to.screen) {
+    // An off-axis view's image plane is its screen: the same screen is the same view
+    // direction (a tracked head moves only the eye); another one is another lens.
+    d.fov_change_deg = from.screen == to.screen ? 0.0 : kInf;
+    return d;
+  }
+  const Basis a = basis_of(from), b = basis_of(to);
+  // The rotation from one basis to the other turns by acos((trace - 1) / 2).
+  const double trace = glm::dot(a.right, b.right) + glm::dot(a.up, b.up) + glm::dot(a.forward, b.forward);
+  d.turn_deg = glm::degrees(std::acos(std::clamp((trace - 1.0) / 2.0, -1.0, 1.0)));
+  d.fov_change_deg = std::abs(static_cast<double>(to.fov_deg) - static_cast<double>(from.fov_deg));
+  return d;
+}
+
+const char* warp_refusal(const CameraDistance& d) {
+  if (d.fov_change_deg > kMaxWarpFovChangeDeg) return "field of view changed";
+  if (d.turn_deg > kMaxWarpTurnDeg) return "camera turned too far";
+  if (d.move > kMaxWarpMove) return "camera moved too far";
+  return nullptr;
+}
+
+bool view_dependent(const Material& m) {
+  return has_weight(m.specular) || has_weight(m.reflectance) || has_weight(m.transmission) || m.clearcoat > 0.0f ||
+         (m.pbr && m.metal_rough_texture.present());
+}
+
+Warper::Warper(const Scene& scene, int depth, std::size_t budget, WarpOptions options)
+    : scene_(scene), full_(scene, depth), budget_(budget), options_(options) {
+  // With a headlight, diffuse shading moves with the eye too: every surface is re-shaded.
+  bool headlight = false;
+  for (const Light& l : scene.lights()) headlight = headlight || l.follows_eye;
+  for (std::size_t m = 0; m < scene.desc().materials.size(); ++m)
+    material_view_dependent_.push_back(headlight || view_dependent(scene.material(static_cast<MaterialId>(m))));
+  for (ObjectId id = 0; id < scene.object_count(); ++id) {
+    bool any = false;
+    for (MaterialId m : scene.object(id).mesh.materials) any = any || material_view_dependent_[m];
+    object_view_dependent_.push_back(any);
+  }
+}
 
 WarpStats Warper::warp(const GBuffer& g, const Image& source, std::span<const PixelClass> classes,
                        const InstanceSet& o, const Camera& camera, Image& out) {
@@ -48,11 +110,18 @@ WarpStats Warper::warp(const GBuffer& g, const Image& source, std::span<const Pi
   }
   const CameraRays from(g.state.camera, w, h), to(camera, w, h);
   // Rays that left the scene are splatted as points very far along them.
-  const Bounds scene_box = scene_.desc().bounds();
-  const float far = 1e4f * std::max(1.0f, scene_box.empty() ? 1.0f : glm::length(scene_box.extent()));
+  const float far = 1e4f * std::max(1.0f, scene_size(scene_));
+  WarpStats total;
+  total.distance = camera_distance(scene_, g.state.camera, camera);
+  if (options_.refuse && (total.refused = warp_refusal(total.distance))) return total;
 
   if (positions_of_ != &g || !(positions_camera_ == g.state.camera) || positions_.size() != n) {
     positions_.resize(n);
+    objects_.resize(n);
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, g.tiles()), [&](const tbb::blocked_range<std::size_t>& r) {
+      for (std::size_t t = r.begin(); t != r.end(); ++t)
+        g.for_each_tree(t, [&](const TreeAt& at) { objects_[at.pixel] = g.object[at.first]; });
+    });
     tbb::parallel_for(tbb::blocked_range<int>(0, h, 8), [&](const tbb::blocked_range<int>& rows) {
       for (int y = rows.begin(); y != rows.end(); ++y)
         for (int x = 0; x < w; ++x) {
@@ -87,6 +156,7 @@ WarpStats Warper::warp(const GBuffer& g, const Image& source, std::span<const Pi
   };
   tbb::enumerable_thread_specific<WarpStats> local;
   hole_.resize(n);
+  source_of_.resize(n);
   std::vector<std::uint8_t>& hole = hole_;
   tbb::parallel_for(tbb::blocked_range<int>(0, h, 8), [&](const tbb::blocked_range<int>& rows) {
     WarpStats& st = local.local();
@@ -95,8 +165,10 @@ WarpStats Warper::warp(const GBuffer& g, const Image& source, std::span<const Pi
         const std::size_t q = static_cast<std::size_t>(y) * w + x;
         const std::uint64_t k = zbuffer_[q].load(std::memory_order_relaxed);
         hole[q] = 0;
+        source_of_[q] = kNoSource;
         if (k != kEmpty) {
-          out.pixels()[q] = source.pixels()[k & 0xFFFFFFFFu];
+          source_of_[q] = static_cast<std::uint32_t>(k);
+          out.pixels()[q] = source.pixels()[source_of_[q]];
           ++st.warped;
           continue;
         }
@@ -105,11 +177,16 @@ WarpStats Warper::warp(const GBuffer& g, const Image& source, std::span<const Pi
         // Where neighbours differ in depth (a disocclusion) it stays a hole.
         float front = kInf;
         int covered = 0;
+        std::uint32_t front_source = kNoSource;  // what a re-shade takes the crack's surface from
         for (int dy = -1; dy <= 1; ++dy)
           for (int dx = -1; dx <= 1; ++dx)
             if ((dx || dy) && filled(x + dx, y + dy)) {
               ++covered;
-              front = std::min(front, depth_of(static_cast<std::size_t>(y + dy) * w + (x + dx)));
+              const std::size_t a = static_cast<std::size_t>(y + dy) * w + (x + dx);
+              if (depth_of(a) < front) {
+                front = depth_of(a);
+                front_source = static_cast<std::uint32_t>(zbuffer_[a].load(std::memory_order_relaxed));
+              }
             }
         bool crack = false;
         if (covered >= 3) {
@@ -126,14 +203,15 @@ WarpStats Warper::warp(const GBuffer& g, const Image& source, std::span<const Pi
           crack = count >= 2 && count * 2 >= covered;
           if (crack) out.pixels()[q] = sum / static_cast<float>(count);
         }
-        if (crack)
+        if (crack) {
           ++st.cracks;
-        else
+          source_of_[q] = front_source;
+        } else {
           hole[q] = 1;
+        }
       }
   });
 
-  WarpStats total;
   // 3. O at the current camera, composited by depth against the warped samples; where O
   // is in front, a hole is no hole.
   Bounds o_box;
@@ -176,16 +254,82 @@ WarpStats Warper::warp(const GBuffer& g, const Image& source, std::span<const Pi
         }
     });
   }
-  // 4. Holes, traced exactly up to the budget, spread evenly over them; the rest are
-  // filled from the nearest covered pixel of their row.
   holes_.clear();
   for (std::size_t q = 0; q < n; ++q)
     if (hole[q] == 1) holes_.push_back(static_cast<std::uint32_t>(q));
-  const std::size_t traced = std::min(holes_.size(), budget_);
+  // Holes are traced at the full resolution where the budget covers them; else at the
+  // finest reduced one that it covers (one ray for each block of scale x scale pixels
+  // with holes, its colour for the block's holes), else at the coarsest, spread.
+  int scale = 1;
+  for (int s : kHoleScales) {
+    scale = s;
+    const int bw = (w + s - 1) / s;
+    block_rep_.assign(static_cast<std::size_t>(bw) * ((h + s - 1) / s), kNoSource);
+    reps_.clear();
+    for (std::uint32_t q : holes_) {
+      std::uint32_t& rep = block_rep_[static_cast<std::size_t>(q / w / s) * bw + (q % w) / s];
+      if (rep == kNoSource) {
+        rep = q;
+        reps_.push_back(q);
+      }
+    }
+    if (reps_.size() <= budget_) break;
+  }
+  const std::size_t traced = std::min(reps_.size(), budget_);
+  // A frame that would be more than a little fill is not warped: fill is for cracks, not
+  // for disocclusions.
+  const double fill = reps_.empty() ? 0.0
+                                    : static_cast<double>(holes_.size()) * static_cast<double>(reps_.size() - traced) /
+                                          static_cast<double>(reps_.size());
+  if (options_.refuse && fill > kMaxWarpFillFraction * static_cast<double>(n)) {
+    total.refused = "holes beyond the budget";
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096), [&](const auto& r) {
+      for (std::size_t q = r.begin(); q != r.end(); ++q) zbuffer_[q].store(kEmpty, std::memory_order_relaxed);
+    });
+    return total;
+  }
+  // 4. Re-shade: a warped pixel keeps the source's primary visibility (its object), but
+  // where that object's shading depends on the view, the current camera's ray is re-hit
+  // against the object alone (the split path's solo query: exact where the object is
+  // right) and shaded anew, its highlights, reflections and refractions traced. Where
+  // the ray misses the object (its silhouette moved), the pixel is traced fully.
+  if (options_.reshade) {
+    const bool sky = scene_.desc().sky.has_value();
+    tbb::parallel_for(tbb::blocked_range<int>(0, h, 4), [&](const tbb::blocked_range<int>& rows) {
+      WarpStats& st = local.local();
+      for (int y = rows.begin(); y != rows.end(); ++y)
+        for (int x = 0; x < w; ++x) {
+          const std::size_t q = static_cast<std::size_t>(y) * w + x;
+          if (hole[q] != 0 || source_of_[q] == kNoSource) continue;
+          const std::uint16_t obj = objects_[source_of_[q]];
+          if (obj == GBuffer::kMiss) {
+            if (sky) out.pixels()[q] = background_radiance(scene_.desc(), to.primary(x, y).dir);
+            continue;
+          }
+          if (!object_view_dependent_[obj]) continue;
+          const Ray ray = to.primary(x, y);
+          ++st.rays.primary;
+          const std::optional<Hit> hit = intersect(scene_.solo(obj).handle(), ray);
+          if (!hit) {
+            ++st.rays.primary;
+            out.pixels()[q] = full_.trace(ray, 0, st.rays);
+            ++st.rehit_missed;
+            ++st.reshaded;
+            continue;
+          }
+          if (!material_view_dependent_[scene_.object(obj).mesh.materials[hit->prim]]) continue;
+          out.pixels()[q] = full_.shade(ray, hit, 0, st.rays);
+          ++st.reshaded;
+        }
+    });
+  }
+  // 5. Holes (or their blocks' representatives), traced exactly up to the budget, spread
+  // evenly over them; a block's other holes take its colour; the rest are filled from the
+  // nearest covered pixel of their row.
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, traced, 64), [&](const auto& r) {
     WarpStats& st = local.local();
     for (std::size_t i = r.begin(); i != r.end(); ++i) {
-      const std::size_t q = holes_[traced == holes_.size() ? i : i * holes_.size() / traced];
+      const std::size_t q = reps_[traced == reps_.size() ? i : i * reps_.size() / traced];
       const int x = static_cast<int>(q % w), y = static_cast<int>(q / w);
       ++st.rays.primary;
       out.pixels()[q] = full_.trace(to.primary(x, y), 0, st.rays);
@@ -194,6 +338,17 @@ WarpStats Warper::warp(const GBuffer& g, const Image& source, std::span<const Pi
   });
   total.holes = holes_.size();
   total.retraced = traced;
+  total.hole_scale = scale;
+  if (scale > 1) {
+    const int bw = (w + scale - 1) / scale;
+    for (std::uint32_t q : holes_) {
+      const std::uint32_t rep = block_rep_[static_cast<std::size_t>(q / w / scale) * bw + (q % w) / scale];
+      if (hole[q] != 1 || hole[rep] != 2) continue;
+      out.pixels()[q] = out.pixels()[rep];
+      hole[q] = 4;  // at the reduced resolution
+      ++total.upsampled;
+    }
+  }
   // Rows are independent: filled side by side; the z-buffer is emptied for the next warp
   // on the way (nothing reads it any more).
   std::atomic<std::uint64_t> filled_count{0};
@@ -226,6 +381,8 @@ WarpStats Warper::warp(const GBuffer& g, const Image& source, std::span<const Pi
     total.warped += s.warped;
     total.cracks += s.cracks;
     total.o_pixels += s.o_pixels;
+    total.reshaded += s.reshaded;
+    total.rehit_missed += s.rehit_missed;
     total.rays += s.rays;
   }
   return total;

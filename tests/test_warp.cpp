@@ -58,12 +58,14 @@ TEST(Warp, ErrorGrowsWithTheTurnAndStaysBounded) {
 
 TEST(Warp, BudgetLimitsTheRetraceAndFillsTheRest) {
   Fixture f;
-  Warper warper(f.scene, 1, 50);
+  Warper warper(f.scene, 1, 50, {.refuse = false});  // the rule would refuse this much fill
   Image out;
   const WarpStats st =
       warper.warp(*f.g, f.frame.image(), f.frame.classes(), f.frame.o_set(), turned(f.scene.camera(), 5.0f), out);
   EXPECT_EQ(st.retraced, 50u);
-  EXPECT_EQ(st.filled, st.holes - 50u);
+  EXPECT_EQ(st.hole_scale, kHoleScales[std::size(kHoleScales) - 1]);  // the coarsest, spread
+  EXPECT_EQ(st.upsampled + st.filled, st.holes - 50u);
+  EXPECT_GT(st.filled, 0u);
   for (const auto& p : out.pixels()) ASSERT_TRUE(std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z));
 }
 
@@ -89,6 +91,57 @@ TEST(Warp, OIsTracedAtTheNewCamera) {
       EXPECT_LE(glm::length(out.at(x, y) - want.at(x, y)), 1e-3f) << x << "," << y;
     }
   EXPECT_GT(checked, 20);
+}
+
+TEST(Warp, SmallTurnsAreStillWarpedAndReshaded) {
+  Fixture f;
+  Warper warper(f.scene, 1, kW * kH * 3 / 100);  // the default budget
+  const Tracer full(f.scene, 1);
+  for (float deg : {0.5f, 1.0f, 2.0f}) {
+    const Camera c = turned(f.scene.camera(), deg);
+    Image out;
+    const WarpStats st = warper.warp(*f.g, f.frame.image(), f.frame.classes(), f.frame.o_set(), c, out);
+    SCOPED_TRACE(deg);
+    ASSERT_EQ(st.refused, nullptr);
+    EXPECT_GT(st.reshaded, 0u);  // the car's paint and the mirror, seen from the new camera
+    EXPECT_GE(psnr(out, full.render(c, kW, kH)), 30.0);
+  }
+}
+
+TEST(Warp, JumpsAreRefusedWithTheReason) {
+  Fixture f;
+  Warper warper(f.scene, 1, kW * kH * 3 / 100);
+  Image out;
+  const Camera c0 = f.scene.camera();
+  auto refused = [&](const Camera& c) {
+    const WarpStats st = warper.warp(*f.g, f.frame.image(), f.frame.classes(), f.frame.o_set(), c, out);
+    return std::string(st.refused ? st.refused : "");
+  };
+  EXPECT_EQ(refused(turned(c0, 30.0f)), "camera turned too far");
+  Camera zoom = c0;
+  zoom.fov_deg += 5.0f;
+  EXPECT_EQ(refused(zoom), "field of view changed");
+  Camera moved = c0;
+  moved.eye += glm::vec3(0.25f * scene_size(f.scene), 0.0f, 0.0f);
+  moved.target += glm::vec3(0.25f * scene_size(f.scene), 0.0f, 0.0f);
+  EXPECT_EQ(refused(moved), "camera moved too far");
+  // Within the rule's angle but the budget cannot trace the holes even coarsely: refused.
+  Warper tight(f.scene, 1, 10);
+  EXPECT_STREQ(tight.warp(*f.g, f.frame.image(), f.frame.classes(), f.frame.o_set(), turned(c0, 10.0f), out).refused,
+               "holes beyond the budget");
+}
+
+TEST(Warp, HolesBeyondTheBudgetAreTracedAtAReducedResolution) {
+  Fixture f;
+  Warper warper(f.scene, 1, kW * kH * 3 / 100);
+  Image out;
+  const Camera c = turned(f.scene.camera(), 5.0f);
+  const WarpStats st = warper.warp(*f.g, f.frame.image(), f.frame.classes(), f.frame.o_set(), c, out);
+  ASSERT_EQ(st.refused, nullptr);
+  EXPECT_GT(st.hole_scale, 1);
+  EXPECT_LE(st.retraced, warper.budget());
+  EXPECT_EQ(st.retraced + st.upsampled + st.filled, st.holes);
+  EXPECT_GE(psnr(out, Tracer(f.scene, 1).render(c, kW, kH)), 30.0);
 }
 
 }  // namespace
