@@ -75,7 +75,22 @@ nlohmann::json stats_json(int index, const FrameStats& s) {
     return j;
   }
   if (s.source != "self") j["frame_age_ms"] = s.frame_age_ms;
+  if (!s.warp_refused.empty()) j["warp_refused"] = s.warp_refused;
+  if (s.mode == RenderMode::Warped || s.warp.refused) {
+    // How far the current camera is from the G-buffer's that a warp was (or would be) from.
+    j["warp_turn_deg"] = s.warp.distance.turn_deg;
+    j["warp_move"] = s.warp.distance.move;
+    j["warp_fov_change_deg"] = s.warp.distance.fov_change_deg;
+  }
   if (s.mode == RenderMode::Warped) {
+    j["warp_why"] = s.warp_why;
+    j["warp_source"] = {{"eye", {s.warp_source.eye.x, s.warp_source.eye.y, s.warp_source.eye.z}},
+                        {"target", {s.warp_source.target.x, s.warp_source.target.y, s.warp_source.target.z}},
+                        {"fov_deg", s.warp_source.fov_deg}};
+    j["reshaded"] = s.warp.reshaded;
+    j["rehit_missed"] = s.warp.rehit_missed;
+    j["hole_scale"] = s.warp.hole_scale;
+    j["upsampled"] = s.warp.upsampled;
     j["warp_ms"] = s.warp_ms;
     j["holes"] = s.warp.holes;
     j["retraced"] = s.warp.retraced;

@@ -108,20 +108,42 @@ void Session::set_warp_budget(double fraction) {
   warper_.reset();
 }
 
-std::optional<FrameStats> Session::render_warped(FrameStats s) {
-  if (!frame_ || !gbuffer_ || frame_->gbuffer() != gbuffer_.get()) return std::nullopt;
-  if (!gbuffer_->state.serves_another_camera(scene_, width_, height_, depth_, selection_)) return std::nullopt;
+std::optional<FrameStats> Session::render_warped(FrameStats& s, const char* why) {
+  if (!frame_ || !gbuffer_ || frame_->gbuffer() != gbuffer_.get()) {
+    s.warp_refused = "no exact frame to warp from";
+    return std::nullopt;
+  }
+  if (!gbuffer_->state.serves_another_camera(scene_, width_, height_, depth_, selection_)) {
+    s.warp_refused = "the last exact frame is of another state (size, depth, selection or R)";
+    return std::nullopt;
+  }
   if (!warper_)
     warper_ = std::make_unique<Warper>(
         scene_, depth_, static_cast<std::size_t>(warp_budget_ * static_cast<double>(gbuffer_->pixels())));
   if (full_image_.width() != width_ || full_image_.height() != height_) full_image_ = Image(width_, height_);
+  FrameStats w = s;
   const auto t0 = std::chrono::steady_clock::now();
-  s.warp = warper_->warp(*gbuffer_, frame_->image(), frame_->classes(), frame_->o_set(), camera_, full_image_);
-  s.warp_ms = ms_since(t0);
-  s.mode = RenderMode::Warped;
-  s.frames_since_precompute = frames_since_precompute_;
+  w.warp = warper_->warp(*gbuffer_, frame_->image(), frame_->classes(), frame_->o_set(), camera_, full_image_);
+  w.warp_ms = ms_since(t0);
+  if (w.warp.refused) {
+    // full_image_ holds no frame now: the caller traces one.
+    s.warp_refused = w.warp.refused;
+    s.warp = w.warp;
+    return std::nullopt;
+  }
+  w.mode = RenderMode::Warped;
+  w.warp_why = why;
+  w.warp_source = gbuffer_->state.camera;
+  w.frames_since_precompute = frames_since_precompute_;
   last_full_ = true;
-  return s;
+  return w;
+}
+
+bool Session::nearer_source(const GBuffer& candidate) const {
+  if (!gbuffer_ || !gbuffer_->state.serves_another_camera(scene_, width_, height_, depth_, selection_)) return true;
+  // The nearer of the two to the current camera; the newer where they are as near.
+  return camera_distance(scene_, candidate.state.camera, camera_).share() <=
+         camera_distance(scene_, gbuffer_->state.camera, camera_).share();
 }
 
 void Session::adopt(const RemoteFrame& f) {
@@ -214,10 +236,12 @@ FrameStats Session::render_frame() {
     const RemoteFrame* f = remote_->current();
     if (!f) {
       // A G-buffer of an earlier camera (the camera moves on faster than the precompute
-      // node): its exact frame there, warped, is nearer than the last one.
+      // node): its exact frame there is warped if it is nearer to the current camera than
+      // the one in use (newer, as a rule; not where the camera came back).
       const RemoteFrame* e = remote_->newest_earlier();
       if (e && e->gbuffer != gbuffer_ &&
-          e->gbuffer->state.serves_another_camera(scene_, width_, height_, depth_, selection_)) {
+          e->gbuffer->state.serves_another_camera(scene_, width_, height_, depth_, selection_) &&
+          nearer_source(*e->gbuffer)) {
         adopt(*e);
         try {
           frame_->update();
@@ -226,7 +250,7 @@ FrameStats Session::render_frame() {
         }
       }
       // Until the precompute node's frame for this camera arrives: the last one warped.
-      if (auto w = render_warped(s)) {
+      if (auto w = render_warped(s, "the precompute node's frame for this camera has not arrived")) {
         w->source = source_;
         return *w;
       }
@@ -252,7 +276,7 @@ FrameStats Session::render_frame() {
   // it was. Anything else needs a new precompute (a selection change: the paper's lag).
   if (!gbuffer_ || !gbuffer_->state.serves(scene_, camera_, width_, height_, depth_, selection_)) {
     if (frames_since_precompute_ < frames_per_precompute_)
-      if (auto w = render_warped(s)) return *w;
+      if (auto w = render_warped(s, "between precomputes (frames per precompute)")) return *w;
     frames_since_precompute_ = 0;
     if (frame_) frame_->detach();
     gbuffer_.reset();

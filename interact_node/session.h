@@ -35,6 +35,9 @@ struct FrameStats {
   int spp = 1;                // samples a pixel in the image shown (refined: after this pass)
   bool refined_fully = false; // refined: already at the most samples; nothing was traced
   int frames_since_precompute = 0;  // warped, embedded: the source's age in frames
+  std::string warp_why;       // warped: why this frame is not exact
+  std::string warp_refused;   // where a warp was considered and not done: why (docs/warping.md)
+  Camera warp_source;         // warped: the camera of the G-buffer warped from (how far: warp.distance)
   WarpStats warp;
   UpdateStats update;
   RayCounts precompute_rays, full_rays;
@@ -117,8 +120,11 @@ class Session {
   // Takes a G-buffer received from the precompute node into use.
   void adopt(const RemoteFrame& frame);
   FrameStats reject_received(const Error& e, FrameStats s);
-  // Warps the last exact frame if it may serve the current state but for the camera.
-  std::optional<FrameStats> render_warped(FrameStats s);
+  // Warps the last exact frame if it may serve the current state but for the camera and
+  // the warp rule allows it; else says in s.warp_refused why not. `why`: why a warp at all.
+  std::optional<FrameStats> render_warped(FrameStats& s, const char* why);
+  // Whether `candidate` is a nearer source to warp from than the G-buffer in use.
+  bool nearer_source(const GBuffer& candidate) const;
 };
 
 }  // namespace splitray
