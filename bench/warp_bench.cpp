@@ -1,6 +1,10 @@
-// warp_bench: depth-image warping of the demo's last exact frame to cameras turned and
-// moved away from the precomputed one, against the full trace of each new camera: PSNR,
-// hole fraction, pixels re-traced, and the warp's time. Prints one JSON object.
+// warp_bench: depth-image warping of a scene's last exact frame to cameras turned, moved,
+// zoomed and orbited away from the precomputed one, against the full trace of each new
+// camera. For each case, the plain warp (the source's colours, every frame warped: what
+// the warp was before re-shading and its rule) and the frame presented now (re-shaded
+// warp, or the full trace where the rule refuses the warp): PSNR and time. Prints one JSON
+// object.
+#include <cmath>
 #include <cstdio>
 #include <iostream>
 #include <string>
@@ -15,22 +19,86 @@
 
 namespace {
 
-const char* kUsage = R"(usage: warp_bench [--scene PATH|demo] [--size WxH] [--depth D] [--frames N]
+const char* kUsage = R"(usage: warp_bench [--scene PATH|demo|mirrors] [--size WxH] [--depth D] [--frames N]
                   [--object NAME] [--budget FRACTION]
-Warps the last exact frame to cameras turned 0.5, 1, 2 and 5 degrees and moved 1% and 5%
-of the scene's size; compares each with the full trace. --budget is the fraction of the
-pixels a frame may re-trace as holes (default 0.03). Prints one JSON object.
+Warps the last exact frame to cameras turned 0.5, 1, 2, 5, 10, 30 and 90 degrees, moved
+1%, 5% and 25% of the scene's size, with the field of view widened 5 degrees, and along
+an orbit (0.5 degrees a frame about the target) from a source 1, 4 and 16 frames old;
+compares each with the full trace. Without --scene: the demo and the mirror scene.
+--object names O (default: door in the demo, probe in the mirror scene); --budget is the
+fraction of the pixels a frame may re-trace as holes (default 0.03).
 )";
+
+constexpr float kOrbitStepDeg = 0.5f;
+
+// JSON has no infinity: an exact frame's PSNR is null.
+std::string db(double v) {
+  if (!std::isfinite(v)) return "null";
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.2f", v);
+  return buf;
+}
+
+struct Case {
+  std::string name;
+  splitray::Camera source, camera;
+};
+
+splitray::Camera turned(const splitray::Camera& c, float deg) {
+  splitray::Camera out = c;
+  const glm::mat4 r = glm::rotate(glm::mat4(1.0f), glm::radians(deg), c.up);
+  out.target = c.eye + glm::vec3(r * glm::vec4(c.target - c.eye, 0.0f));
+  return out;
+}
+
+// The eye turned `deg` about the vertical through the target.
+splitray::Camera orbited(const splitray::Camera& c, float deg) {
+  splitray::Camera out = c;
+  const glm::mat4 r = glm::rotate(glm::mat4(1.0f), glm::radians(deg), c.up);
+  out.eye = c.target + glm::vec3(r * glm::vec4(c.eye - c.target, 0.0f));
+  return out;
+}
+
+std::string number(float v) {
+  char buf[16];
+  std::snprintf(buf, sizeof buf, "%g", v);
+  return buf;
+}
+
+std::vector<Case> cases(const splitray::Scene& scene) {
+  using splitray::Camera;
+  const Camera c0 = scene.camera();
+  const float size = splitray::scene_size(scene);
+  const glm::vec3 right = glm::normalize(glm::cross(glm::normalize(c0.target - c0.eye), c0.up));
+  std::vector<Case> out;
+  for (float deg : {0.5f, 1.0f, 2.0f, 5.0f, 10.0f, 30.0f, 90.0f})
+    out.push_back({"turn_" + number(deg) + "_deg", c0, turned(c0, deg)});
+  for (float pct : {1.0f, 5.0f, 25.0f}) {
+    Camera c = c0;
+    c.eye += right * (pct / 100.0f * size);
+    c.target += right * (pct / 100.0f * size);
+    out.push_back({"move_" + number(pct) + "_pct", c0, c});
+  }
+  Camera zoom = c0;
+  zoom.fov_deg += 5.0f;
+  out.push_back({"fov_plus_5_deg", c0, zoom});
+  for (int k : {1, 4, 16})
+    out.push_back({"orbit_source_" + std::to_string(k) + "_frames_old", orbited(c0, 10.0f),
+                   orbited(c0, 10.0f + kOrbitStepDeg * static_cast<float>(k))});
+  return out;
+}
 
 }  // namespace
 
 int main(int argc, char** argv) {
   using namespace splitray;
   using namespace splitray::bench;
-  std::string object = "door";
+  std::string object;
   double budget = 0.03;
   try {
-    const Options opt = parse_options(argc, argv, {}, [&](const std::string& a, const auto& next) {
+    Options defaults;
+    defaults.scene.clear();
+    const Options opt = parse_options(argc, argv, defaults, [&](const std::string& a, const auto& next) {
       if (a == "--object")
         object = next();
       else if (a == "--budget")
@@ -43,62 +111,73 @@ int main(int argc, char** argv) {
       std::cout << kUsage;
       return 0;
     }
-    Scene scene(load_scene(opt.scene));
-    const Camera c0 = scene.camera();
-    auto g = precompute(scene, c0, opt.width, opt.height, opt.depth, scene.desc().resolve(object));
-    SplitFrame frame(scene, g);
-    frame.update();
-    const InstanceSet& o = scene.make_set(g->state.selection);
-    Warper warper(scene, opt.depth, static_cast<std::size_t>(budget * static_cast<double>(g->pixels())));
-    const Tracer full(scene, opt.depth);
-    const float size = glm::length(scene.desc().bounds().extent());
-    const glm::vec3 forward = glm::normalize(c0.target - c0.eye);
-    const glm::vec3 right = glm::normalize(glm::cross(forward, c0.up));
-
-    struct Motion {
-      std::string name;
-      Camera camera;
-    };
-    std::vector<Motion> motions;
-    for (float deg : {0.5f, 1.0f, 2.0f, 5.0f}) {
-      Camera c = c0;
-      const glm::mat4 r = glm::rotate(glm::mat4(1.0f), glm::radians(deg), c0.up);
-      c.target = c0.eye + glm::vec3(r * glm::vec4(c0.target - c0.eye, 0.0f));
-      motions.push_back({"turn_" + std::to_string(deg).substr(0, 3) + "_deg", c});
-    }
-    for (float pct : {1.0f, 5.0f}) {
-      Camera c = c0;
-      c.eye += right * (pct / 100.0f * size);
-      c.target += right * (pct / 100.0f * size);
-      motions.push_back({"move_" + std::to_string(static_cast<int>(pct)) + "_pct", c});
-    }
-
-    Image warped(opt.width, opt.height), reference(opt.width, opt.height);
-    std::string rows;
-    for (const Motion& m : motions) {
-      std::vector<double> ms;
-      WarpStats st;
-      for (int f = 0; f < opt.frames + 1; ++f) {
-        const auto t0 = Clock::now();
-        st = warper.warp(*g, frame.image(), frame.classes(), o, m.camera, warped);
-        if (f > 0) ms.push_back(ms_since(t0));
+    const std::vector<std::string> scenes =
+        opt.scene.empty() ? std::vector<std::string>{"demo", "mirrors"} : std::vector<std::string>{opt.scene};
+    std::string blocks;
+    for (const std::string& name : scenes) {
+      Scene scene(load_scene(name));
+      const std::string o_name = !object.empty() ? object : name == "mirrors" ? "probe" : "door";
+      const std::vector<ObjectId> selection = scene.desc().resolve(o_name);
+      const auto budget_pixels = static_cast<std::size_t>(budget * opt.width * opt.height);
+      Warper plain(scene, opt.depth, budget_pixels, {.reshade = false, .refuse = false});
+      Warper warper(scene, opt.depth, budget_pixels);
+      const Tracer full(scene, opt.depth);
+      Image warped(opt.width, opt.height), reference(opt.width, opt.height);
+      const double n = static_cast<double>(opt.width) * opt.height;
+      std::string rows;
+      std::shared_ptr<GBuffer> g;
+      std::unique_ptr<SplitFrame> frame;
+      for (const Case& c : cases(scene)) {
+        if (!g || !(g->state.camera == c.source)) {
+          frame.reset();
+          g = precompute(scene, c.source, opt.width, opt.height, opt.depth, selection);
+          frame = std::make_unique<SplitFrame>(scene, g);
+          frame->update();
+        }
+        // Each timed over --frames runs after one to warm up; the median.
+        auto timed = [&](auto&& run) {
+          std::vector<double> ms;
+          for (int f = 0; f < opt.frames + 1; ++f) {
+            const auto t0 = Clock::now();
+            run();
+            if (f > 0) ms.push_back(ms_since(t0));
+          }
+          return median(ms);
+        };
+        const double full_ms = timed([&] { full.render(c.camera, reference); });
+        WarpStats before, after;
+        const double before_ms =
+            timed([&] { before = plain.warp(*g, frame->image(), frame->classes(), frame->o_set(), c.camera, warped); });
+        const double before_db = psnr(warped, reference);
+        const double after_warp_ms =
+            timed([&] { after = warper.warp(*g, frame->image(), frame->classes(), frame->o_set(), c.camera, warped); });
+        // Refused: the frame presented is the full trace, after the time the refusal took.
+        const bool refused = after.refused != nullptr;
+        const double after_db = refused ? std::numeric_limits<double>::infinity() : psnr(warped, reference);
+        const double after_ms = after_warp_ms + (refused ? full_ms : 0.0);
+        char buf[1024];
+        std::snprintf(buf, sizeof buf,
+                      "%s      {\"case\": \"%s\", \"turn_deg\": %.2f, \"move\": %.4f, \"fov_change_deg\": %.2f, "
+                      "\"full_ms\": %.2f,\n       \"before\": {\"psnr_db\": %s, \"warp_ms\": %.2f, \"hole_fraction\": %.5f, "
+                      "\"filled\": %llu},\n       \"after\": {\"presented\": \"%s\", \"refused\": %s%s%s, \"psnr_db\": %s, "
+                      "\"ms\": %.2f, \"hole_fraction\": %.5f, \"reshaded_fraction\": %.4f, \"rehit_missed\": %llu, "
+                      "\"hole_scale\": %d, \"upsampled\": %llu, \"filled\": %llu}}",
+                      rows.empty() ? "" : ",\n", c.name.c_str(), after.distance.turn_deg, after.distance.move,
+                      after.distance.fov_change_deg, full_ms, db(before_db).c_str(), before_ms,
+                      static_cast<double>(before.holes) / n, static_cast<unsigned long long>(before.filled),
+                      refused ? "full" : "warped", refused ? "\"" : "", refused ? after.refused : "null",
+                      refused ? "\"" : "", db(after_db).c_str(), after_ms, static_cast<double>(after.holes) / n,
+                      static_cast<double>(after.reshaded) / n, static_cast<unsigned long long>(after.rehit_missed), after.hole_scale,
+                      static_cast<unsigned long long>(after.upsampled), static_cast<unsigned long long>(after.filled));
+        rows += buf;
       }
-      full.render(m.camera, reference);
-      const double n = static_cast<double>(g->pixels());
-      char buf[512];
-      std::snprintf(buf, sizeof buf,
-                    "%s    {\"motion\": \"%s\", \"psnr_db\": %.2f, \"hole_fraction\": %.5f, \"retraced\": %llu, "
-                    "\"filled\": %llu, \"cracks\": %llu, \"o_pixels\": %llu, \"warp_ms\": %.3f}",
-                    rows.empty() ? "" : ",\n", m.name.c_str(), psnr(warped, reference),
-                    static_cast<double>(st.holes) / n, static_cast<unsigned long long>(st.retraced),
-                    static_cast<unsigned long long>(st.filled), static_cast<unsigned long long>(st.cracks),
-                    static_cast<unsigned long long>(st.o_pixels), median(ms));
-      rows += buf;
+      frame.reset();
+      blocks += (blocks.empty() ? "" : ",\n") + std::string("    {\"scene\": \"") + name + "\", \"object\": \"" + o_name +
+                "\", \"results\": [\n" + rows + "\n    ]}";
     }
     std::printf("{\n  \"benchmark\": \"warp_bench\",\n  \"width\": %d,\n  \"height\": %d,\n  \"depth\": %d,\n"
-                "  \"object\": \"%s\",\n  \"budget_pixels\": %zu,\n  \"results\": [\n%s\n  ]\n}\n",
-                opt.width, opt.height, opt.depth, object.c_str(), warper.budget(), rows.c_str());
-    scene.release_set(o);
+                "  \"budget\": %.4f,\n  \"scenes\": [\n%s\n  ]\n}\n",
+                opt.width, opt.height, opt.depth, budget, blocks.c_str());
     return 0;
   } catch (const std::exception& e) {
     std::cerr << "warp_bench: " << e.what() << '\n';
