@@ -1,7 +1,8 @@
 // warp_bench: depth-image warping of a scene's last exact frame to cameras turned, moved,
 // zoomed and orbited away from the precomputed one, against the full trace of each new
-// camera. For each case, the plain warp (the source's colours, every frame warped: what
-// the warp was before re-shading and its rule) and the frame presented now (re-shaded
+// camera. For each case, the plain warp (the source's colours, holes over the budget
+// filled, every frame warped: the warp as it was before re-shading, coarse holes and its
+// rule) and the frame presented now (re-shaded
 // warp, or the full trace where the rule refuses the warp): PSNR and time. Prints one JSON
 // object.
 #include <cmath>
@@ -119,7 +120,7 @@ int main(int argc, char** argv) {
       const std::string o_name = !object.empty() ? object : name == "mirrors" ? "probe" : "door";
       const std::vector<ObjectId> selection = scene.desc().resolve(o_name);
       const auto budget_pixels = static_cast<std::size_t>(budget * opt.width * opt.height);
-      Warper plain(scene, opt.depth, budget_pixels, {.reshade = false, .refuse = false});
+      Warper plain(scene, opt.depth, budget_pixels, {.reshade = false, .refuse = false, .coarse_holes = false});
       Warper warper(scene, opt.depth, budget_pixels);
       const Tracer full(scene, opt.depth);
       Image warped(opt.width, opt.height), reference(opt.width, opt.height);
@@ -144,6 +145,8 @@ int main(int argc, char** argv) {
           }
           return median(ms);
         };
+        RayCounts full_rays;
+        full.render(c.camera, reference, &full_rays);  // its rays, counted once
         const double full_ms = timed([&] { full.render(c.camera, reference); });
         WarpStats before, after;
         const double before_ms =
@@ -155,20 +158,24 @@ int main(int argc, char** argv) {
         const bool refused = after.refused != nullptr;
         const double after_db = refused ? std::numeric_limits<double>::infinity() : psnr(warped, reference);
         const double after_ms = after_warp_ms + (refused ? full_ms : 0.0);
+        const std::uint64_t after_rays = after.rays.total() + (refused ? full_rays.total() : 0);
+        const std::string reason = refused ? "\"" + std::string(after.refused) + "\"" : "null";
+        auto count = [](std::uint64_t v) { return static_cast<unsigned long long>(v); };
         char buf[1024];
         std::snprintf(buf, sizeof buf,
                       "%s      {\"case\": \"%s\", \"turn_deg\": %.2f, \"move\": %.4f, \"fov_change_deg\": %.2f, "
-                      "\"full_ms\": %.2f,\n       \"before\": {\"psnr_db\": %s, \"warp_ms\": %.2f, \"hole_fraction\": %.5f, "
-                      "\"filled\": %llu},\n       \"after\": {\"presented\": \"%s\", \"refused\": %s%s%s, \"psnr_db\": %s, "
-                      "\"ms\": %.2f, \"hole_fraction\": %.5f, \"reshaded_fraction\": %.4f, \"rehit_missed\": %llu, "
+                      "\"full_ms\": %.2f, \"full_rays\": %llu,\n       \"before\": {\"psnr_db\": %s, \"warp_ms\": %.2f, "
+                      "\"hole_fraction\": %.5f, \"filled\": %llu},\n       \"after\": {\"presented\": \"%s\", "
+                      "\"refused\": %s, \"psnr_db\": %s, \"ms\": %.2f, \"rays\": %llu, \"hole_fraction\": %.5f, "
+                      "\"reshaded_fraction\": %.4f, \"rehit_missed\": %llu, \"shadows_traced\": %llu, "
                       "\"hole_scale\": %d, \"upsampled\": %llu, \"filled\": %llu}}",
                       rows.empty() ? "" : ",\n", c.name.c_str(), after.distance.turn_deg, after.distance.move,
-                      after.distance.fov_change_deg, full_ms, db(before_db).c_str(), before_ms,
-                      static_cast<double>(before.holes) / n, static_cast<unsigned long long>(before.filled),
-                      refused ? "full" : "warped", refused ? "\"" : "", refused ? after.refused : "null",
-                      refused ? "\"" : "", db(after_db).c_str(), after_ms, static_cast<double>(after.holes) / n,
-                      static_cast<double>(after.reshaded) / n, static_cast<unsigned long long>(after.rehit_missed), after.hole_scale,
-                      static_cast<unsigned long long>(after.upsampled), static_cast<unsigned long long>(after.filled));
+                      after.distance.fov_change_deg, full_ms, count(full_rays.total()), db(before_db).c_str(), before_ms,
+                      static_cast<double>(before.holes) / n, count(before.filled), refused ? "full" : "warped",
+                      reason.c_str(), db(after_db).c_str(), after_ms, count(after_rays),
+                      static_cast<double>(after.holes) / n, static_cast<double>(after.reshaded) / n,
+                      count(after.rehit_missed), count(after.shadows_traced), after.hole_scale, count(after.upsampled),
+                      count(after.filled));
         rows += buf;
       }
       frame.reset();

@@ -118,9 +118,14 @@ WarpStats Warper::warp(const GBuffer& g, const Image& source, std::span<const Pi
   if (positions_of_ != &g || !(positions_camera_ == g.state.camera) || positions_.size() != n) {
     positions_.resize(n);
     objects_.resize(n);
+    visible_.resize(n);
+    shadow_uniform_.resize(n);
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, g.tiles()), [&](const tbb::blocked_range<std::size_t>& r) {
       for (std::size_t t = r.begin(); t != r.end(); ++t)
-        g.for_each_tree(t, [&](const TreeAt& at) { objects_[at.pixel] = g.object[at.first]; });
+        g.for_each_tree(t, [&](const TreeAt& at) {
+          objects_[at.pixel] = g.object[at.first];
+          visible_[at.pixel] = g.visible[at.first];
+        });
     });
     tbb::parallel_for(tbb::blocked_range<int>(0, h, 8), [&](const tbb::blocked_range<int>& rows) {
       for (int y = rows.begin(); y != rows.end(); ++y)
@@ -128,6 +133,16 @@ WarpStats Warper::warp(const GBuffer& g, const Image& source, std::span<const Pi
           const std::size_t p = static_cast<std::size_t>(y) * w + x;
           const Ray ray = from.primary(x, y);
           positions_[p] = ray.org + (std::isfinite(g.primary_t[p]) ? g.primary_t[p] : far) * ray.dir;
+          // Away from R's shadow edges (the 8 neighbours on the same object, lit by the
+          // same lights) a point nearby has the source's R-shadows.
+          bool uniform = true;
+          for (int dy = -1; dy <= 1; ++dy)
+            for (int dx = -1; dx <= 1; ++dx) {
+              const int nx = std::clamp(x + dx, 0, w - 1), ny = std::clamp(y + dy, 0, h - 1);
+              const std::size_t a = static_cast<std::size_t>(ny) * w + nx;
+              uniform = uniform && objects_[a] == objects_[p] && visible_[a] == visible_[p];
+            }
+          shadow_uniform_[p] = uniform;
         }
     });
     positions_of_ = &g;
@@ -262,6 +277,7 @@ WarpStats Warper::warp(const GBuffer& g, const Image& source, std::span<const Pi
   // with holes, its colour for the block's holes), else at the coarsest, spread.
   int scale = 1;
   for (int s : kHoleScales) {
+    if (s > 1 && !options_.coarse_holes) break;
     scale = s;
     const int bw = (w + s - 1) / s;
     block_rep_.assign(static_cast<std::size_t>(bw) * ((h + s - 1) / s), kNoSource);
@@ -318,7 +334,14 @@ WarpStats Warper::warp(const GBuffer& g, const Image& source, std::span<const Pi
             continue;
           }
           if (!material_view_dependent_[scene_.object(obj).mesh.materials[hit->prim]]) continue;
-          out.pixels()[q] = full_.shade(ray, hit, 0, st.rays);
+          // R's shadows are the source point's where the re-hit is that point, give or
+          // take the warp's resampling, and no shadow edge is near it; elsewhere traced.
+          const glm::vec3 at = ray.org + hit->t * ray.dir;
+          const bool near = shadow_uniform_[source_of_[q]] &&
+                            glm::length(at - positions_[source_of_[q]]) <= kReuseShadowPixels * ray.cone_spread * hit->t;
+          out.pixels()[q] =
+              reshade(ray, *hit, near ? std::optional<LightMask>(visible_[source_of_[q]]) : std::nullopt, o, o_box, st.rays);
+          st.shadows_traced += !near;
           ++st.reshaded;
         }
     });
@@ -383,9 +406,46 @@ WarpStats Warper::warp(const GBuffer& g, const Image& source, std::span<const Pi
     total.o_pixels += s.o_pixels;
     total.reshaded += s.reshaded;
     total.rehit_missed += s.rehit_missed;
+    total.shadows_traced += s.shadows_traced;
     total.rays += s.rays;
   }
   return total;
+}
+
+glm::vec3 Warper::reshade(const Ray& ray, const Hit& hit, std::optional<LightMask> r_visible, const InstanceSet& o,
+                          const Bounds& o_box, RayCounts& counts) const {
+  const SurfaceHit sh = surface_hit(scene_, ray, hit);
+  const LocalShading s = shade_local(scene_, sh, ray.dir);
+  if (!r_visible) {
+    const LightMask visible = full_.visible_lights(sh, s.lit, counts);
+    const auto [reflected, refracted] = children(s, counts);
+    return combine(s, visible, reflected, refracted);
+  }
+  LightMask visible = *r_visible & s.lit;
+  const LightMask testable = visible & scene_.shadowed_lights();  // O cannot block the others
+  for (int l = 0; testable >> l; ++l) {
+    if (!((testable >> l) & 1u)) continue;
+    const Ray shadow = shadow_ray(scene_, sh, l);
+    if (!ray_may_hit(shadow.org, shadow.dir, shadow.tnear, shadow.tfar, o_box)) continue;
+    ++counts.shadow;
+    if (occluded(o.handle(), shadow)) visible &= ~(LightMask{1} << l);
+  }
+  const auto [reflected, refracted] = children(s, counts);
+  return combine(s, visible, reflected, refracted);
+}
+
+std::pair<glm::vec3, glm::vec3> Warper::children(const LocalShading& s, RayCounts& counts) const {
+  const std::uint8_t spawned = full_.children(s, 0);
+  std::pair<glm::vec3, glm::vec3> out{glm::vec3(0.0f), glm::vec3(0.0f)};
+  if (spawned & kReflectedChild) {
+    ++counts.reflected;
+    out.first = full_.trace(s.reflected, 1, counts);
+  }
+  if (spawned & kRefractedChild) {
+    ++counts.refracted;
+    out.second = full_.trace(s.refracted, 1, counts);
+  }
+  return out;
 }
 
 double psnr(const Image& image, const Image& reference) {

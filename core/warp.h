@@ -31,6 +31,9 @@ inline constexpr double kMaxWarpFillFraction = 0.002; // holes over the budget, 
 // Where the budget does not cover the holes, they are traced at a reduced resolution: one
 // ray a block of scale x scale pixels, the finest scale that the budget covers.
 inline constexpr int kHoleScales[] = {1, 2, 4};
+// A re-shaded pixel takes R's shadows from its source point (the G-buffer's R-visible
+// lights) where the re-hit lies within this many pixel footprints of it; else traces them.
+inline constexpr float kReuseShadowPixels = 2.0f;
 
 // How far a camera is from another, as the warp rule measures it.
 struct CameraDistance {
@@ -58,6 +61,9 @@ struct WarpOptions {
   // The warp refuses (warp_refusal, and holes over kMaxWarpFillFraction) and says why.
   // Off: every frame is warped, however far (the benchmark measures what that gives).
   bool refuse = true;
+  // Holes over the budget are traced at a reduced resolution before any is filled. Off:
+  // only at the full resolution, the rest filled.
+  bool coarse_holes = true;
 };
 
 struct WarpStats {
@@ -73,6 +79,7 @@ struct WarpStats {
   std::uint64_t o_pixels = 0;    // pixels where O, traced at the current camera, is in front
   std::uint64_t reshaded = 0;    // warped pixels on view-dependent surfaces, shaded for the current camera
   std::uint64_t rehit_missed = 0; // of those, where the ray misses the source's object: traced fully
+  std::uint64_t shadows_traced = 0; // of those, re-hit away from the source's point: R's shadows traced too
   RayCounts rays;                // rays of the re-traced holes and of O
 };
 
@@ -85,7 +92,8 @@ class Warper {
   // O's shadows and reflections on R come along), to `camera` (same image size). O's own
   // pixels in it (`classes`) are left out: O is traced at the current camera instead (the
   // instance set `o`, at its current transforms) and composited by depth. Holes are
-  // traced exactly up to the budget. Writes the frame into `out`, unless the warp is
+  // traced exactly up to the budget. Re-shaded pixels take R's shadows from the source's
+  // point (the G-buffer's R-visible lights) and test O's at the new one. Writes the frame into `out`, unless the warp is
   // refused (WarpStats::refused): then `out` holds no frame.
   WarpStats warp(const GBuffer& gbuffer, const Image& source, std::span<const PixelClass> classes,
                  const InstanceSet& o, const Camera& camera, Image& out);
@@ -109,6 +117,17 @@ class Warper {
   // same source many times).
   std::vector<glm::vec3> positions_;
   std::vector<std::uint16_t> objects_;  // the source's primary objects (GBuffer::kMiss: none)
+  std::vector<std::uint16_t> visible_;  // and their R-visible lights (GBuffer::visible)
+  std::vector<std::uint8_t> shadow_uniform_;  // 1: the 8 neighbours have the same object and lights
+
+  // Shades the current camera's `ray` at `hit` (on the source pixel's object): the
+  // lights R lets reach the source's point (`r_visible`), less those O now blocks at the
+  // new point; the reflected and refracted rays traced against the whole scene.
+  // Without `r_visible` (the re-hit is elsewhere on the object), every shadow ray is traced.
+  glm::vec3 reshade(const Ray& ray, const Hit& hit, std::optional<LightMask> r_visible, const InstanceSet& o,
+                    const Bounds& o_box, RayCounts& counts) const;
+  // The radiance of a primary hit's reflected and refracted rays (zero where none).
+  std::pair<glm::vec3, glm::vec3> children(const LocalShading& s, RayCounts& counts) const;
   const GBuffer* positions_of_ = nullptr;
   Camera positions_camera_;
 };
