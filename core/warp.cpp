@@ -78,8 +78,9 @@ const char* warp_refusal(const CameraDistance& d) {
 }
 
 bool view_dependent(const Material& m) {
-  return has_weight(m.specular) || has_weight(m.reflectance) || has_weight(m.transmission) || m.clearcoat > 0.0f ||
-         (m.pbr && m.metal_rough_texture.present());
+  auto weight = [](const glm::vec3& c) { return std::max({c.x, c.y, c.z}); };
+  return weight(m.specular) >= kReshadeMinWeight || has_weight(m.reflectance) || has_weight(m.transmission) ||
+         m.clearcoat > 0.0f || (m.pbr && m.metal_rough_texture.present());
 }
 
 Warper::Warper(const Scene& scene, int depth, std::size_t budget, WarpOptions options)

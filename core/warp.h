@@ -50,8 +50,11 @@ CameraDistance camera_distance(const Scene& scene, const Camera& from, const Cam
 // Why a warp over `d` is refused, or nullptr where the rule allows it.
 const char* warp_refusal(const CameraDistance& d);
 
-// Whether shading at a hit of material `m` depends on where it is seen from: highlights,
-// mirror reflection, refraction, a clear coat, or a texture that can give it any of these.
+// Whether shading at a hit of material `m` depends on where it is seen from enough to be
+// shaded anew: mirror reflection, refraction, a clear coat, a texture that can give any
+// of these, or a highlight of at least kReshadeMinWeight (a fainter one, a matte floor's
+// sheen, moves little with the view and stays as warped: part of the measured error).
+inline constexpr float kReshadeMinWeight = 0.15f;
 bool view_dependent(const Material& m);
 
 struct WarpOptions {
