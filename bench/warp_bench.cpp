@@ -27,7 +27,9 @@ Warps the last exact frame to cameras turned 0.5, 1, 2, 5, 10, 30 and 90 degrees
 an orbit (0.5 degrees a frame about the target) from a source 1, 4 and 16 frames old;
 compares each with the full trace. Without --scene: the demo and the mirror scene.
 --object names O (default: door in the demo, probe in the mirror scene); --budget is the
-fraction of the pixels a frame may re-trace as holes (default 0.03).
+fraction of the pixels a frame may re-trace as holes (default 0.03). Each case also gives
+the re-shaded warp, never refused, with the holes over the budget filled instead of
+traced coarsely: what a progressive trace of the holes would show first.
 )";
 
 constexpr float kOrbitStepDeg = 0.5f;
@@ -122,6 +124,9 @@ int main(int argc, char** argv) {
       const auto budget_pixels = static_cast<std::size_t>(budget * opt.width * opt.height);
       Warper plain(scene, opt.depth, budget_pixels, {.reshade = false, .refuse = false, .coarse_holes = false});
       Warper warper(scene, opt.depth, budget_pixels);
+      // What a progressive trace of the holes shows first: the budget's rays spread over
+      // them, the rest filled (to compare with tracing them at a reduced resolution).
+      Warper spread(scene, opt.depth, budget_pixels, {.refuse = false, .coarse_holes = false});
       const Tracer full(scene, opt.depth);
       Image warped(opt.width, opt.height), reference(opt.width, opt.height);
       const double n = static_cast<double>(opt.width) * opt.height;
@@ -157,6 +162,8 @@ int main(int argc, char** argv) {
         // Refused: the frame presented is the full trace, after the time the refusal took.
         const bool refused = after.refused != nullptr;
         const double after_db = refused ? std::numeric_limits<double>::infinity() : psnr(warped, reference);
+        spread.warp(*g, frame->image(), frame->classes(), frame->o_set(), c.camera, warped);
+        const double spread_db = psnr(warped, reference);
         const double after_ms = after_warp_ms + (refused ? full_ms : 0.0);
         const std::uint64_t after_rays = after.rays.total() + (refused ? full_rays.total() : 0);
         const std::string reason = refused ? "\"" + std::string(after.refused) + "\"" : "null";
@@ -168,14 +175,15 @@ int main(int argc, char** argv) {
                       "\"hole_fraction\": %.5f, \"filled\": %llu},\n       \"after\": {\"presented\": \"%s\", "
                       "\"refused\": %s, \"psnr_db\": %s, \"ms\": %.2f, \"rays\": %llu, \"hole_fraction\": %.5f, "
                       "\"reshaded_fraction\": %.4f, \"rehit_missed\": %llu, \"shadows_traced\": %llu, "
-                      "\"hole_scale\": %d, \"upsampled\": %llu, \"filled\": %llu}}",
+                      "\"hole_scale\": %d, \"upsampled\": %llu, \"filled\": %llu},\n       "
+                      "\"unrefused_holes_filled_psnr_db\": %s}",
                       rows.empty() ? "" : ",\n", c.name.c_str(), after.distance.turn_deg, after.distance.move,
                       after.distance.fov_change_deg, full_ms, count(full_rays.total()), db(before_db).c_str(), before_ms,
                       static_cast<double>(before.holes) / n, count(before.filled), refused ? "full" : "warped",
                       reason.c_str(), db(after_db).c_str(), after_ms, count(after_rays),
                       static_cast<double>(after.holes) / n, static_cast<double>(after.reshaded) / n,
                       count(after.rehit_missed), count(after.shadows_traced), after.hole_scale, count(after.upsampled),
-                      count(after.filled));
+                      count(after.filled), db(spread_db).c_str());
         rows += buf;
       }
       frame.reset();
