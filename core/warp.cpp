@@ -116,7 +116,9 @@ WarpStats Warper::warp(const GBuffer& g, const Image& source, std::span<const Pi
   total.distance = camera_distance(scene_, g.state.camera, camera);
   if (options_.refuse && (total.refused = warp_refusal(total.distance))) return total;
 
-  if (positions_of_ != &g || !(positions_camera_ == g.state.camera) || positions_.size() != n) {
+  const ViewState& was = positions_state_;
+  if (positions_of_ != &g || !(was.camera == g.state.camera) || was.selection != g.state.selection ||
+      was.transforms != g.state.transforms || was.depth != g.state.depth || positions_.size() != n) {
     positions_.resize(n);
     objects_.resize(n);
     visible_.resize(n);
@@ -147,7 +149,7 @@ WarpStats Warper::warp(const GBuffer& g, const Image& source, std::span<const Pi
         }
     });
     positions_of_ = &g;
-    positions_camera_ = g.state.camera;
+    positions_state_ = g.state;
   }
 
   // 1. Forward splat with a z-test, each source pixel to the target pixel it lands in.

@@ -115,13 +115,17 @@ class Warper {
   std::vector<std::uint32_t> holes_;
   std::vector<std::uint32_t> reps_;       // the holes traced for their blocks (all holes at scale 1)
   std::vector<std::uint32_t> block_rep_;  // per block of the hole scale: its representative hole
-  std::vector<std::uint8_t> hole_;  // per target pixel: 0 covered, 1 hole, 2 traced
-  // The source's world positions, computed once per source (a camera motion warps the
-  // same source many times).
+  std::vector<std::uint8_t> hole_;  // per target pixel: 0 covered, 1 hole, 2 traced, 3 O, 4 a traced block's
+  // The source's world positions and what the re-shade takes from its G-buffer, computed
+  // once per source (a camera motion warps the same source many times).
   std::vector<glm::vec3> positions_;
   std::vector<std::uint16_t> objects_;  // the source's primary objects (GBuffer::kMiss: none)
   std::vector<std::uint16_t> visible_;  // and their R-visible lights (GBuffer::visible)
   std::vector<std::uint8_t> shadow_uniform_;  // 1: the 8 neighbours have the same object and lights
+  // Which source they are of.
+  // (a G-buffer precomputed again in place is another source where its state differs).
+  const GBuffer* positions_of_ = nullptr;
+  ViewState positions_state_;
 
   // Shades the current camera's `ray` at `hit` (on the source pixel's object): the
   // lights R lets reach the source's point (`r_visible`), less those O now blocks at the
@@ -131,8 +135,6 @@ class Warper {
                     const Bounds& o_box, RayCounts& counts) const;
   // The radiance of a primary hit's reflected and refracted rays (zero where none).
   std::pair<glm::vec3, glm::vec3> children(const LocalShading& s, RayCounts& counts) const;
-  const GBuffer* positions_of_ = nullptr;
-  Camera positions_camera_;
 };
 
 // PSNR in dB of `image` against `reference` on display values (sRGB-encoded, clamped to
