@@ -208,6 +208,15 @@ void declare(CLI::App& app, InteractOptions& o) {
   app.add_option("--view", o.view, "the wall's view to render: a screen's name, or NAME.left and NAME.right in stereo")
       ->type_name("NAME")
       ->group(walls);
+  app.add_option("--tracker", o.tracker,
+                 "with --publish: move the head as an ART DTrack2 stream says, read on udp://:PORT (or "
+                 "udp://HOST:PORT); the wall file's 'tracker' maps its coordinates to the room's")
+      ->type_name("ENDPOINT")
+      ->group(walls);
+  app.add_option("--tracker-body", o.tracker_body, "with --tracker: the id of the body that is the head")
+      ->type_name("N")
+      ->check(CLI::Range(0, 1000))
+      ->group(walls);
   app.add_option("--until-version", o.until_version,
                  "with --subscribe: exit once state version N has been rendered exactly (from a precompute node's "
                  "G-buffer, with --connect)")
@@ -232,8 +241,9 @@ void validate(const InteractOptions& o) {
   } else if (!o.wall.empty()) {
     throw Error("--wall needs --publish (the state owner) or --subscribe and --view (a view)");
   }
-  if (o.publish.empty() && (o.allow_remote || o.wait_subscribers > 0))
-    throw Error("--allow-remote and --wait-subscribers need --publish (the wall's state owner)");
+  if (o.publish.empty() && (o.allow_remote || o.wait_subscribers > 0 || !o.tracker.empty()))
+    throw Error("--allow-remote, --wait-subscribers and --tracker need --publish (the wall's state owner)");
+  if (o.tracker.empty() && o.tracker_body != 0) throw Error("--tracker-body needs --tracker");
   if (o.subscribe.empty() && o.until_version > 0) throw Error("--until-version needs --subscribe (a wall's view)");
 
   const bool window = !o.headless && !o.list_objects && o.export_scene.empty() && !wall_role;

@@ -72,6 +72,8 @@ struct InteractOptions {
   bool allow_remote = false;    // --publish on an address other than loopback
   int wait_subscribers = 0;     // the state owner: wait for this many views before the script
   long until_version = 0;       // a view: exit once this state version has been rendered exactly
+  std::string tracker;          // the state owner: DTrack2 datagrams on udp://[HOST]:PORT move the head
+  int tracker_body = 0;         // the tracked body that is the head
 };
 
 // Throws splitray::Error with a one-line message on a bad command line. With -h or --help,

@@ -46,7 +46,7 @@ WallConfig parse_wall(const std::string& text, const std::string& where) {
     throw Error(where + ": not valid JSON: " + one_line(e.what()));
   }
   if (!root.is_object()) throw Error(where + ": expected an object with \"screens\"");
-  only_keys(root, {"size", "stereo", "head", "screens"}, where);
+  only_keys(root, {"size", "stereo", "head", "screens", "tracker"}, where);
   WallConfig w;
   if (root.contains("size")) {
     const json& s = root["size"];
@@ -77,6 +77,20 @@ WallConfig parse_wall(const std::string& text, const std::string& where) {
       const glm::vec3 r = vec3_at(h, "right", where + ": head");
       if (!(glm::length(r) > 0.0f)) throw Error(where + ": head: 'right' must not be zero");
       w.head.right = glm::normalize(r);
+    }
+  }
+  if (root.contains("tracker")) {
+    const json& t = root["tracker"];
+    if (!t.is_object()) throw Error(where + ": 'tracker' must be an object");
+    only_keys(t, {"to_room"}, where + ": tracker");
+    if (t.contains("to_room")) {
+      const json& m = t["to_room"];
+      if (!m.is_array() || m.size() != 16) throw Error(where + ": tracker: 'to_room' must be 16 numbers, column-major");
+      for (int i = 0; i < 16; ++i) {
+        if (!m[static_cast<std::size_t>(i)].is_number() || !std::isfinite(m[static_cast<std::size_t>(i)].get<float>()))
+          throw Error(where + ": tracker: 'to_room' must be 16 finite numbers");
+        w.tracker_to_room[i / 4][i % 4] = m[static_cast<std::size_t>(i)].get<float>();
+      }
     }
   }
   if (!root.contains("screens") || !root["screens"].is_array() || root["screens"].empty())

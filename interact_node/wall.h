@@ -5,12 +5,15 @@
 //    "stereo": {"eye_separation": 0.065},            (absent: one view a screen)
 //    "head": {"position": [0, 1.7, 0], "right": [1, 0, 0]},   (before the first state)
 //    "screens": [{"name": "front", "lower_left": [x,y,z], "lower_right": [x,y,z],
-//                 "upper_left": [x,y,z]}, ...]}
+//                 "upper_left": [x,y,z]}, ...],
+//    "tracker": {"to_room": [16 numbers, column-major]}}  (absent: mm to m, axes as they are)
 #pragma once
 
 #include <cstdint>
 #include <string>
 #include <vector>
+
+#include <glm/gtc/matrix_transform.hpp>
 
 #include "scene_desc.h"
 #include "script.h"
@@ -28,6 +31,9 @@ struct WallConfig {
   float eye_separation = 0.065f;  // metres, or the scene's unit
   int width = 1280, height = 720;  // of every view
   HeadPose head;                   // the pose until a tracker says otherwise
+  // A tracker's coordinates (DTrack's, in mm) to the room's (the screens'): by default
+  // a scale of 1/1000, the tracker's origin and axes being the room's.
+  glm::mat4 tracker_to_room = glm::scale(glm::mat4(1.0f), glm::vec3(0.001f));
 };
 
 // One image of the wall: a screen seen by one eye (or by the head's centre, mono).

@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <map>
+#include <memory>
 #include <optional>
 #include <ostream>
 #include <set>
@@ -20,6 +21,7 @@
 #include "script.h"
 #include "session.h"
 #include "stop_signal.h"
+#include "tracker.h"
 #include "wall.h"
 #include "zmq_link.h"
 
@@ -47,10 +49,21 @@ int run_wall_owner(const InteractOptions& o, Scene& scene, std::ostream& log) {
   const std::vector<WallView> views = wall_views(wall);
   const std::vector<ScriptFrame> script =
       o.script.empty() ? std::vector<ScriptFrame>{} : load_script(o.script, scene.desc(), scene.camera());
-  for (std::size_t i = 0; i < script.size(); ++i)
+  for (std::size_t i = 0; i < script.size(); ++i) {
     if (script[i].camera)
       throw Error(o.script + ": frame " + std::to_string(i) +
                   ": a wall's views follow the 'head', not a 'camera' (see docs/walls.md)");
+    // A bad head would give every view a camera it cannot render: refused before anything runs.
+    if (script[i].head)
+      if (const std::string p = head_problem(wall, *script[i].head); !p.empty())
+        throw Error(o.script + ": frame " + std::to_string(i) + ": the head " + p);
+  }
+  std::unique_ptr<TrackerListener> tracker;
+  if (!o.tracker.empty()) {
+    tracker = std::make_unique<TrackerListener>(o.tracker, o.tracker_body, wall.tracker_to_room, wall, log);
+    log << "interact_node: tracking body " << o.tracker_body << " on udp port " << tracker->port() << std::endl;
+  }
+  std::uint64_t tracked = 0;  // the serial of the tracker's pose in use
   protocol::PublishLink bus(o.publish, o.allow_remote, nullptr,
                             [&](const std::string& why) { log << "interact_node: " << why << std::endl; });
   // The script's selections and moves are a Session's, as on any interact node; it never renders.
@@ -73,6 +86,14 @@ int run_wall_owner(const InteractOptions& o, Scene& scene, std::ostream& log) {
   };
   auto last_sent = Clock::now() - kRepeat;
   auto repeat = [&] {
+    // A new tracked pose is a new state at once.
+    if (tracker)
+      if (const auto pose = tracker->latest(); pose && pose->first != tracked && !state_bytes.empty()) {
+        tracked = pose->first;
+        head = pose->second;
+        make_state();
+        bus.publish(state_bytes);
+      }
     if (Clock::now() - last_sent < kRepeat) return;
     last_sent = Clock::now();
     bus.publish(hello);
@@ -91,7 +112,7 @@ int run_wall_owner(const InteractOptions& o, Scene& scene, std::ostream& log) {
   // after script frame i. Each is shown for `pace` at least.
   for (std::size_t i = 0; i <= script.size() && !stop_requested(); ++i) {
     const auto start = Clock::now();
-    if (i > 0 && script[i - 1].head) head = *script[i - 1].head;
+    if (i > 0 && script[i - 1].head) head = *script[i - 1].head;  // a script's head, until the tracker moves it
     if (i > 0) session.apply(script[i - 1]);
     make_state();
     bus.publish(state_bytes);
