@@ -127,6 +127,10 @@ void declare(CLI::App& app, InteractOptions& o) {
                  "(precompute_node --make-keys makes one)")
       ->type_name("FILE");
   app.add_option("--curve-server", o.curve_server, "with --curve-keys: the precompute node's public key file")->type_name("FILE");
+  app.add_option("--curve-bus", o.curve_bus,
+                 "a wall's view, with --curve-keys: the state owner's public key file (the owner's --curve-keys "
+                 "then authenticate and encrypt its state bus)")
+      ->type_name("FILE");
   app.add_option("--min-frame-ms", o.min_frame_ms,
                  "scripts: give each frame at least N ms (an interactive pace; a precompute node's frames arrive "
                  "meanwhile)")
@@ -263,9 +267,16 @@ void validate(const InteractOptions& o) {
 
   if (!o.shm.empty() && o.connect.empty()) throw Error("--shm needs --connect (the precompute node's endpoint)");
   if (!o.connect.empty() && o.full_mode) throw Error("--connect needs --mode split");
-  if (o.curve_keys.empty() != o.curve_server.empty())
-    throw Error("--curve-keys and --curve-server go together (this node's keys, the precompute node's public key)");
-  if (!o.curve_keys.empty() && o.connect.empty()) throw Error("--curve-keys needs --connect");
+  // CURVE: this node's keys, and the public key of each server it connects to (the
+  // precompute node's, the state owner's); a state owner's keys are the bus server's.
+  if (!o.curve_server.empty() && (o.curve_keys.empty() || o.connect.empty()))
+    throw Error("--curve-server needs --curve-keys and --connect (this node's keys, the precompute node's endpoint)");
+  if (!o.curve_bus.empty() && (o.curve_keys.empty() || o.subscribe.empty()))
+    throw Error("--curve-bus needs --curve-keys and --subscribe (this view's keys, the state owner's endpoint)");
+  if (!o.curve_keys.empty() && o.publish.empty() && o.curve_server.empty() && o.curve_bus.empty())
+    throw Error("--curve-keys needs --curve-server (with --connect), --curve-bus (with --subscribe) or --publish");
+  if (!o.connect.empty() && !o.curve_keys.empty() && o.curve_server.empty())
+    throw Error("--curve-keys with --connect needs --curve-server (the precompute node's public key)");
 }
 
 InteractOptions parse_interact_options(int argc, const char* const* argv, std::ostream& help_out,

@@ -53,6 +53,7 @@ struct InteractOptions {
   std::string shm;         // same host: read its frames from this shared-memory ring
   std::string curve_keys;   // this node's CURVE key pair, for an authenticated link
   std::string curve_server; // the precompute node's public key file
+  std::string curve_bus;    // a wall's view: the state owner's public key file (CURVE on the state bus)
   int min_frame_ms = 0;    // scripts: each frame takes at least this long (an interactive pace)
   bool stats_only = false; // scripts: write stats.json, not the frames
   int frames_per_precompute = 1;  // split, embedded: camera changes warp between precomputes

@@ -251,11 +251,7 @@ std::unique_ptr<RemoteSource> connect_remote(const InteractOptions& o, const Sce
   // The combinations are validate()'s (options.h); what needs files or names, here.
   if (!o.shm.empty()) protocol::ShmRing::check_name(o.shm);  // at start, not when the first frame is due
   std::optional<protocol::CurveClient> curve;
-  if (!o.curve_keys.empty()) {
-    curve = protocol::CurveClient{protocol::read_curve_keys(o.curve_keys),
-                                  protocol::read_curve_keys(o.curve_server).public_key};
-    if (curve->own.secret_key.empty()) throw Error(o.curve_keys + ": no secret key (is this the .pub file?)");
-  }
+  if (!o.curve_server.empty()) curve = protocol::load_curve_client(o.curve_keys, o.curve_server);
   if (o.connect.empty()) return nullptr;
   // The link takes the keys when it is made: `curve` need not outlive it.
   return std::make_unique<RemoteSource>(scene, o.connect, o.shm, log, curve ? &*curve : nullptr);

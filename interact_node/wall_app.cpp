@@ -64,7 +64,10 @@ int run_wall_owner(const InteractOptions& o, Scene& scene, std::ostream& log) {
     log << "interact_node: tracking body " << o.tracker_body << " on udp port " << tracker->port() << std::endl;
   }
   std::uint64_t tracked = 0;  // the serial of the tracker's pose in use
-  protocol::PublishLink bus(o.publish, o.allow_remote, nullptr,
+  // With --curve-keys the bus authenticates and encrypts: views need the owner's public key.
+  std::optional<protocol::CurveServer> curve;
+  if (!o.curve_keys.empty()) curve = protocol::load_curve_server(o.curve_keys);
+  protocol::PublishLink bus(o.publish, o.allow_remote, curve ? &*curve : nullptr,
                             [&](const std::string& why) { log << "interact_node: " << why << std::endl; });
   // The script's selections and moves are a Session's, as on any interact node; it never renders.
   Session session(scene, wall.width, wall.height, o.depth, RenderMode::Full);
@@ -137,7 +140,9 @@ int run_wall_view(const InteractOptions& o, Scene& scene, std::ostream& log) {
   Session session(scene, wall.width, wall.height, o.depth, o.full_mode ? RenderMode::Full : RenderMode::Split,
                   remote.get());
   session.set_warp_budget(o.warp_budget);
-  protocol::SubscribeLink bus(o.subscribe);
+  std::optional<protocol::CurveClient> curve;
+  if (!o.curve_bus.empty()) curve = protocol::load_curve_client(o.curve_keys, o.curve_bus);
+  protocol::SubscribeLink bus(o.subscribe, curve ? &*curve : nullptr);
   const protocol::Limits limits = protocol::limits_for(scene.desc());
   std::error_code ec;
   if (!o.out.empty()) {

@@ -408,10 +408,7 @@ class Service {
 
   static std::optional<protocol::CurveServer> curve_of(const PrecomputeOptions& o) {
     if (o.curve_keys.empty()) return std::nullopt;
-    protocol::CurveServer c{protocol::read_curve_keys(o.curve_keys), {}};
-    if (c.own.secret_key.empty()) throw Error(o.curve_keys + ": no secret key (is this the .pub file?)");
-    for (const auto& f : o.curve_allow) c.allowed_clients.push_back(protocol::read_curve_keys(f).public_key);
-    return c;
+    return protocol::load_curve_server(o.curve_keys, o.curve_allow);
   }
   std::optional<protocol::ShmRing> ring_;
   std::map<std::string, Peer> peers_;

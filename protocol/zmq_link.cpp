@@ -238,6 +238,26 @@ CurveKeys read_curve_keys(const std::string& path) {
   return keys;
 }
 
+namespace {
+
+CurveKeys own_keys(const std::string& path) {
+  CurveKeys keys = read_curve_keys(path);
+  if (keys.secret_key.empty()) throw Error(path + ": no secret key (is this the .pub file?)");
+  return keys;
+}
+
+}  // namespace
+
+CurveServer load_curve_server(const std::string& keys_path, const std::vector<std::string>& allowed_paths) {
+  CurveServer server{own_keys(keys_path), {}};
+  for (const std::string& f : allowed_paths) server.allowed_clients.push_back(read_curve_keys(f).public_key);
+  return server;
+}
+
+CurveClient load_curve_client(const std::string& keys_path, const std::string& server_public_path) {
+  return {own_keys(keys_path), read_curve_keys(server_public_path).public_key};
+}
+
 void write_curve_keys(const std::string& path, const CurveKeys& keys, bool with_secret) {
   std::ofstream f(path);
   f << "public " << keys.public_key << '\n';

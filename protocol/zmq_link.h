@@ -46,6 +46,10 @@ struct CurveClient {
   CurveKeys own;
   std::string server_key;
 };
+// From key files: this side's pair (which must hold its secret key), and the server's
+// public key, or the public keys of the clients let in. Throw Error naming the file.
+CurveServer load_curve_server(const std::string& keys_path, const std::vector<std::string>& allowed_paths = {});
+CurveClient load_curve_client(const std::string& keys_path, const std::string& server_public_path);
 
 // Checks an endpoint: tcp://HOST:PORT (PORT 0..65535, or 0 or * for any free port) or
 // ipc://PATH. A tcp host other than loopback needs allow_remote (binding to another

@@ -138,6 +138,32 @@ TEST(Tracker, TheStateOwnerFollowsTheTrackedHead) {
   EXPECT_EQ(owner.wait(30.0), 0) << owner.err();
 }
 
+// With the owner's --curve-keys the state bus authenticates: a view with the owner's
+// public key gets the states, a subscriber without it gets nothing.
+TEST(Tracker, TheStateBusRefusesASubscriberWithoutTheKey) {
+  test::TempDir tmp;
+  const protocol::CurveKeys owner_keys = protocol::make_curve_keys(), view_keys = protocol::make_curve_keys();
+  protocol::write_curve_keys(tmp.file("owner"), owner_keys, true);
+  const std::string bus = "tcp://127.0.0.1:" + std::to_string(test::free_port());
+  test::Background owner({SPLITRAY_INTERACT_NODE, "--wall", kWallFile, "--publish", bus, "--size", "16x16",
+                          "--curve-keys", tmp.file("owner")});
+  for (int i = 0; i < 3000 && owner.err().find("state owner of") == std::string::npos && owner.running(); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  ASSERT_NE(owner.err().find("state owner of"), std::string::npos) << owner.err();
+  const protocol::CurveClient with_key{view_keys, owner_keys.public_key};
+  protocol::SubscribeLink keyed(bus, &with_key), plain(bus);
+  auto count = [](protocol::SubscribeLink& sub) {
+    int n = 0;
+    const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(1500);
+    while (std::chrono::steady_clock::now() < until) n += sub.receive(std::chrono::milliseconds(50)).has_value();
+    return n;
+  };
+  EXPECT_GT(count(keyed), 0) << owner.err();  // the state is repeated every 250 ms
+  EXPECT_EQ(count(plain), 0);
+  owner.signal(SIGTERM);
+  EXPECT_EQ(owner.wait(30.0), 0) << owner.err();
+}
+
 // A script's bad head would freeze every view: refused at start, naming the frame.
 TEST(Tracker, AScriptsBadHeadIsRefusedBeforeAnythingIsPublished) {
   test::TempDir tmp;
