@@ -76,14 +76,7 @@ std::optional<ObjectId> Controls::pick(glm::vec2 pos) const {
   return h->object;
 }
 
-std::vector<ObjectId> Controls::pick_set(ObjectId id) const {
-  const Group* best = nullptr;
-  for (const Group& g : scene_.desc().groups)
-    if (std::find(g.objects.begin(), g.objects.end(), id) != g.objects.end() &&
-        (!best || g.objects.size() < best->objects.size()))
-      best = &g;
-  return best ? best->objects : std::vector<ObjectId>{id};
-}
+std::vector<ObjectId> Controls::pick_set(ObjectId id) const { return click_set(scene_, id); }
 
 bool Controls::selected(ObjectId id) const {
   const auto& s = session_->selection();
@@ -162,7 +155,13 @@ void Controls::press(const InputEvent& e) {
 void Controls::move(glm::vec2 pos) {
   const glm::vec2 d = pos - last_;
   last_ = pos;
-  if (grab_ == Grab::None || (d.x == 0.0f && d.y == 0.0f)) return;
+  if (grab_ == Grab::None) {
+    // Hovering: what a click here would select is a hint for the precompute node.
+    const auto hit = trace(pos);
+    session_->hover(hit ? pick_set(hit->object) : std::vector<ObjectId>{});
+    return;
+  }
+  if (d.x == 0.0f && d.y == 0.0f) return;
   dragged_ = true;
   const Camera& cam = session_->camera();
   const Basis b = basis_of(cam);
@@ -465,6 +464,10 @@ std::vector<std::optional<InputEvent>> parse_input_script(const std::string& tex
       }
       ev.kind = InputEvent::Kind::Release;
       out.push_back(ev);
+    } else if (e.contains("move")) {
+      ev.pos = vec2_of(w, e["move"], "move");
+      ev.kind = InputEvent::Kind::Move;
+      out.push_back(ev);
     } else if (e.contains("scroll")) {
       const json& s = e["scroll"];
       if (!s.is_object() || !s.contains("dy") || !s["dy"].is_number())
@@ -488,7 +491,7 @@ std::vector<std::optional<InputEvent>> parse_input_script(const std::string& tex
         w.fail("'wait' must be a number of frames");
       for (int n = e["wait"].get<int>(); n > 0; --n) out.emplace_back(std::nullopt);
     } else {
-      w.fail("unknown event (click, drag, scroll, key or wait)");
+      w.fail("unknown event (click, move, drag, scroll, key or wait)");
     }
   }
   return out;

@@ -109,6 +109,7 @@ class Controls {
 // An input script (--input-script): {"events": [EVENT, ...]}, each one of
 //   {"click": [x, y], "shift": true?, "button": "left"|"right"|"middle"?}
 //   {"drag": {"from": [x, y], "to": [x, y], "steps": N?, "button": ..., "ctrl": .., "alt": ..}}
+//   {"move": [x, y]}   (the pointer, no button: hovering)
 //   {"scroll": {"at": [x, y], "dy": notches}}
 //   {"key": "p"}  ("escape" for Esc)
 //   {"wait": N}   (N frames without input)

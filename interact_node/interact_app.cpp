@@ -89,6 +89,7 @@ nlohmann::json stats_json(int index, const FrameStats& s) {
     j["rays"] = rays_json(s.full_rays);
     return j;
   }
+  if (s.candidate) j["candidate"] = true;  // R from a speculative precompute; frame_age_ms is its age
   j["precomputed"] = s.precomputed;
   j["precompute_ms"] = s.precompute_ms;
   j["update_ms"] = s.update_ms;
@@ -178,12 +179,14 @@ void run_script(const InteractOptions& o, const std::string& script, std::size_t
   std::filesystem::remove(stats_path, ec);
   ScriptReport report(stats_path, {{"scene", o.scene}, {"width", o.width}, {"height", o.height}, {"depth", o.depth}});
   stop_on_signals();
+  const auto script_start = std::chrono::steady_clock::now();
   // The script is parsed again as it runs, a frame at a time (it was checked whole before).
   for_each_script_frame(script, o.script, scene.desc(), scene.desc().camera, [&](std::size_t i, const ScriptFrame& f) {
     if (stop_requested()) return false;
     const auto start = std::chrono::steady_clock::now();
     session.apply(f);
     const FrameStats s = session.render();
+    const double render_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
     // An interactive pace: the precompute node's frames arrive while the frame is shown.
     for (auto left = std::chrono::milliseconds(o.min_frame_ms) - (std::chrono::steady_clock::now() - start);
          left > std::chrono::milliseconds(0) && !stop_requested();
@@ -197,7 +200,11 @@ void run_script(const InteractOptions& o, const std::string& script, std::size_t
     if (!o.stats_only)
       write_image((std::filesystem::path(o.out) / frame_name(static_cast<int>(i), o.frame_png)).string(),
                   session.image(), o.exr_pixel);
-    report.add_frame(stats_json(static_cast<int>(i), s));
+    nlohmann::json j = stats_json(static_cast<int>(i), s);
+    // When the frame began, since the script's start, and how long its render took.
+    j["start_ms"] = std::chrono::duration<double, std::milli>(start - script_start).count();
+    j["render_ms"] = render_ms;
+    report.add_frame(j);
     return !stop_requested();
   });
   if (report.frames() > 0) write_last_outputs(o, scene, session);
@@ -214,7 +221,9 @@ void run_script(const InteractOptions& o, const std::string& script, std::size_t
                         {"received", c.received},       {"dropped_invalid", c.dropped_invalid},
                         {"frames", c.frames},           {"frames_stale", c.frames_stale},
                         {"states_sent", c.states_sent},  {"passes", c.passes},
-                        {"passes_stale", c.passes_stale}};
+                        {"passes_stale", c.passes_stale}, {"hints_sent", c.hints_sent},
+                        {"candidates", c.candidates},   {"candidates_stale", c.candidates_stale},
+                        {"candidates_used", c.candidates_used}};
     if (const auto& p = remote->peer_stats())
       link["precompute_node"] = {{"received", p->received},         {"dropped_invalid", p->dropped_invalid},
                                  {"frames_sent", p->frames_sent},   {"frames_skipped", p->frames_skipped},

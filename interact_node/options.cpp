@@ -43,6 +43,10 @@ options:
                          are traced fully here: it never waits for the precompute node
   --shm NAME             with --connect, on the same host: read frames from the
                          precompute node's shared-memory ring NAME (zero copy)
+  --no-hints             with --connect: do not tell the precompute node the selections
+                         likely next (the hovered object, the last selections, the
+                         objects next to the selection), so that it computes no
+                         candidates for them while idle (default: hints on)
   --curve-keys FILE      with --connect: authenticate and encrypt the link with CURVE,
                          with this node's key pair (precompute_node --make-keys makes one)
   --curve-server FILE    with --curve-keys: the precompute node's public key file
@@ -206,6 +210,8 @@ InteractOptions parse_interact_options(int argc, const char* const* argv) {
       while (i + 1 < argc && std::strncmp(argv[i + 1], "--", 2) != 0) parse_camera_word(argv[++i], o.camera);
     } else if (arg == "--spp") {
       o.spp = parse_int(arg, value(), 1, kMaxSpp);
+    } else if (arg == "--no-hints") {
+      o.hints = false;
     } else if (arg == "--max-spp") {
       o.max_spp = parse_int(arg, value(), 1, kMaxSpp);
     } else if (arg == "--exposure") {

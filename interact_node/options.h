@@ -50,6 +50,7 @@ struct InteractOptions {
   std::string debug_out;   // the paper's figure 3a view of the last frame
   std::string connect;     // a precompute node's endpoint: R comes from there
   std::string shm;         // same host: read its frames from this shared-memory ring
+  bool hints = true;       // with --connect: hint the selections likely next (speculative precomputes)
   std::string curve_keys;   // this node's CURVE key pair, for an authenticated link
   std::string curve_server; // the precompute node's public key file
   int min_frame_ms = 0;    // scripts: each frame takes at least this long (an interactive pace)

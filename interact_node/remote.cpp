@@ -62,10 +62,76 @@ void RemoteSource::set_state(const Camera& camera, int width, int height, int de
   end_rest();
   s.version = ++version_;
   state_ = s;
-  sent_.push_back(s);
-  if (sent_.size() > kStatesKept) sent_.pop_front();
   current_.reset();
+  // A candidate that serves the new state: the precompute node need not compute it.
+  use_candidate();
+  state_.held = current_.has_value();
+  remember_and_send_state();
+}
+
+void RemoteSource::remember_and_send_state() {
+  sent_.push_back(state_);
+  if (sent_.size() > kStatesKept) sent_.pop_front();
   send_state();
+}
+
+void RemoteSource::hint(std::vector<std::vector<ObjectId>> candidates) {
+  if (!has_state_ || !hints_on_) return;
+  std::vector<std::vector<ObjectId>> kept;
+  for (auto& c : candidates) {
+    c = normalise_selection(scene_, std::move(c));
+    if (c.empty() || c == state_.selection || std::find(kept.begin(), kept.end(), c) != kept.end()) continue;
+    if (kept.size() == kCandidatesKept) break;
+    kept.push_back(std::move(c));
+  }
+  protocol::HintsMsg h{hints_.serial + 1, version_, {}, std::move(kept)};
+  for (ObjectId id = 0; id < scene_.object_count(); ++id) h.transforms.push_back(scene_.transform(id));
+  if (h.state_version == hints_.state_version && h.transforms == hints_.transforms &&
+      h.candidates == hints_.candidates)
+    return;
+  hints_ = std::move(h);
+  hints_sent_.push_back(hints_);
+  if (hints_sent_.size() > kStatesKept) hints_sent_.pop_front();
+  send_hints();
+}
+
+void RemoteSource::send_hints() {
+  if (hints_.serial == 0 || !peer_hello_) return;
+  if (link_->send(protocol::encode(hints_))) ++counters_.hints_sent;
+}
+
+void RemoteSource::take_candidate(const protocol::FrameMsg& f, const std::string& via) {
+  ++counters_.candidates;
+  const auto h = std::find_if(hints_sent_.begin(), hints_sent_.end(),
+                              [&](const protocol::HintsMsg& m) { return m.serial == f.hint_serial; });
+  const auto s = std::find_if(sent_.begin(), sent_.end(),
+                              [&](const protocol::ViewStateMsg& m) { return m.version == f.state_version; });
+  if (h == hints_sent_.end() || s == sent_.end() || h->state_version != f.state_version || f.view_id != 0) {
+    ++counters_.candidates_stale;
+    return;
+  }
+  // The frame names its selection; the transforms are those its hints were sent with.
+  auto g = std::make_shared<GBuffer>(*f.gbuffer);
+  g->state.transforms = h->transforms;
+  std::erase_if(candidates_, [&](const RemoteFrame& c) { return c.gbuffer->state.selection == g->state.selection; });
+  candidates_.push_front(RemoteFrame{std::move(g), via, f.state_version, f.compute_ms, f.sent_ns, true});
+  if (candidates_.size() > kCandidatesKept) candidates_.pop_back();
+  // It may serve the state already: the click came before its candidate.
+  if (!current_) use_candidate();
+}
+
+void RemoteSource::use_candidate() {
+  const protocol::View& view = state_.views.front();
+  for (const RemoteFrame& c : candidates_) {
+    // The state checks decide: camera, size, depth, selection, and every object of R
+    // where it was when the candidate was computed.
+    if (!c.gbuffer->state.serves(scene_, view.camera, view.width, view.height, state_.depth, state_.selection))
+      continue;
+    current_ = c;
+    newest_.reset();
+    ++counters_.candidates_used;
+    return;
+  }
 }
 
 void RemoteSource::rest(std::uint32_t samples) {
@@ -165,11 +231,13 @@ void RemoteSource::handle(std::span<const std::uint8_t> bytes, std::shared_ptr<c
     log_ << "interact_node: precompute node connected" << std::endl;
     peer_hello_ = true;
     send_state();
+    send_hints();
     if (rest_.samples > 1) send_rest();  // a restarted node does not know of the rest
     link_->send(protocol::encode(protocol::Credit{1}));
   } else if (auto* f = std::get_if<protocol::FrameMsg>(&msg)) {
     ++counters_.frames;
     if (via != "shm") link_->send(protocol::encode(protocol::Credit{1}));
+    if (f->hint_serial != 0) return take_candidate(*f, via);
     const auto it = std::find_if(sent_.begin(), sent_.end(),
                                  [&](const protocol::ViewStateMsg& s) { return s.version == f->state_version; });
     if (it == sent_.end() || f->view_id != 0) {
@@ -245,6 +313,12 @@ void RemoteSource::reject_current(const std::string& why) {
   current_.reset();
   newest_.reset();
   claim_.reset();
+  if (state_.held) {
+    // The precompute node was told it need not compute this state: now it must.
+    state_.held = false;
+    state_.version = ++version_;
+    remember_and_send_state();
+  }
 }
 
 std::unique_ptr<RemoteSource> connect_remote(const InteractOptions& o, const Scene& scene, std::ostream& log) {
@@ -262,7 +336,9 @@ std::unique_ptr<RemoteSource> connect_remote(const InteractOptions& o, const Sce
   }
   if (o.connect.empty()) return nullptr;
   // The link takes the keys when it is made: `curve` need not outlive it.
-  return std::make_unique<RemoteSource>(scene, o.connect, o.shm, log, curve ? &*curve : nullptr);
+  auto remote = std::make_unique<RemoteSource>(scene, o.connect, o.shm, log, curve ? &*curve : nullptr);
+  remote->set_hints(o.hints);
+  return remote;
 }
 
 const RemoteFrame* RemoteSource::current() const { return current_ ? &*current_ : nullptr; }

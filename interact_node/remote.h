@@ -34,11 +34,20 @@ struct RemoteFrame {
   std::uint64_t state_version = 0;
   float compute_ms = 0.0f;
   std::uint64_t sent_ns = 0;               // the precompute node's steady clock
+  bool candidate = false;                  // a speculative precompute (a hinted selection)
 };
+
+// Candidate frames kept, newest first: what one Hints names at most, and the memory bound
+// of speculation here (each a G-buffer of the view: about 40 MB at 1280x720, depth 1,
+// protocol::frame_bytes).
+inline constexpr std::size_t kCandidatesKept = 4;
 
 struct RemoteCounters {
   std::uint64_t received = 0, dropped_invalid = 0, frames = 0, frames_stale = 0, torn = 0, states_sent = 0;
   std::uint64_t passes = 0, passes_stale = 0;  // refinement passes received, and of those for an old rest
+  std::uint64_t hints_sent = 0;
+  std::uint64_t candidates = 0, candidates_stale = 0;  // candidate frames received, and of those for old hints
+  std::uint64_t candidates_used = 0;                   // selection changes served by one at once
 };
 
 class RemoteSource {
@@ -59,6 +68,15 @@ class RemoteSource {
   void end_rest();
   // Refinement pass `sample` of the current rest, if it has arrived.
   const Image* pass(std::uint32_t sample) const;
+
+  // The selections likely next, newest first (at most kCandidatesKept; the current one
+  // and empty ones left out), for the current state with the scene's transforms as they
+  // are now: the precompute node computes their G-buffers while it has nothing else to
+  // do. Sent when they or the state differ from the last hints sent.
+  void hint(std::vector<std::vector<ObjectId>> candidates);
+  // --no-hints: hint() sends nothing.
+  void set_hints(bool on) { hints_on_ = on; }
+
 
   // Reads what has arrived, waiting at most `wait` for the first message.
   void poll(std::chrono::milliseconds wait);
@@ -83,7 +101,14 @@ class RemoteSource {
  private:
   void send_hello();
   void send_state();
+  // Keeps state_ for the frames that will name it, and sends it.
+  void remember_and_send_state();
   void send_rest();
+  void send_hints();
+  // A candidate frame that arrived: kept if its hints and state are known.
+  void take_candidate(const protocol::FrameMsg& frame, const std::string& via);
+  // A kept candidate that serves the current state exactly becomes current().
+  void use_candidate();
   void handle(std::span<const std::uint8_t> bytes, std::shared_ptr<const void> owner, const std::string& via);
   void poll_ring();
   void log_once(const std::string& kind, const std::string& line);
@@ -110,6 +135,10 @@ class RemoteSource {
   std::optional<RemoteFrame> current_, newest_;
   protocol::RestMsg rest_;                           // the newest rest (samples 0: none)
   std::map<std::uint32_t, protocol::PassMsg> passes_;  // the current rest's passes, by sample
+  bool hints_on_ = true;
+  protocol::HintsMsg hints_;                         // the newest hints (serial 0: none yet)
+  std::deque<protocol::HintsMsg> hints_sent_;        // recent hints, for the candidates that name them
+  std::deque<RemoteFrame> candidates_;               // newest first, at most kCandidatesKept
   RemoteCounters counters_;
   std::optional<protocol::Stats> peer_stats_;
   std::set<std::string> logged_;

@@ -59,7 +59,7 @@ void only_keys(const Context& c, const json& obj, std::initializer_list<const ch
 // key of theirs separately).
 ScriptFrame frame_of(const json& f, const Context& c, const SceneDesc& scene, Camera& camera, HeadPose& head) {
   if (!f.is_object()) c.fail("a frame must be an object");
-  only_keys(c, f, {"camera", "select", "translate", "rotate", "head"}, "the frame");
+  only_keys(c, f, {"camera", "select", "hover", "translate", "rotate", "head"}, "the frame");
   ScriptFrame out;
   if (f.contains("camera")) {
     const json& j = f["camera"];
@@ -87,15 +87,16 @@ ScriptFrame frame_of(const json& f, const Context& c, const SceneDesc& scene, Ca
     }
     out.head = head;
   }
-  if (f.contains("select")) {
-    const json& j = f["select"];
-    if (!j.is_array()) c.fail("'select' must be an array of names");
+  for (const char* key : {"select", "hover"}) {
+    if (!f.contains(key)) continue;
+    const json& j = f[key];
+    if (!j.is_array()) c.fail(std::string("'") + key + "' must be an array of names");
     std::vector<ObjectId> ids;
     for (const json& name : j) {
       const auto more = objects_of(c, name, scene);
       ids.insert(ids.end(), more.begin(), more.end());
     }
-    out.select = ids;
+    (std::string(key) == "select" ? out.select : out.hover) = ids;
   }
   if (f.contains("translate")) {
     const json& j = f["translate"];

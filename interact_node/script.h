@@ -1,12 +1,14 @@
 // Headless scripts: a JSON list of frames, each with the events to apply before it is
 // rendered. Format (every key optional; {} renders the next frame unchanged):
 //   {"frames": [ {"camera": {"eye": [x,y,z], "target": [x,y,z], "up": [x,y,z], "fov_deg": 45},
-//                 "select": ["door", ...],
+//                 "select": ["door", ...], "hover": ["door", ...],
 //                 "translate": {"object": "door", "by": [dx,dy,dz]},
 //                 "rotate": {"object": "door", "axis": [x,y,z], "deg": 10, "pivot": [x,y,z]},
 //                 "head": {"position": [x,y,z], "right": [x,y,z]}}, ... ]}
 // "head" is a projection wall's tracked head (see wall.h); "camera" and "head" persist
-// from frame to frame, each key of theirs separately.
+// from frame to frame, each key of theirs separately. "hover" names what a click under
+// the pointer would select (as "select" names it; [] is the pointer on nothing), and
+// persists too: a hint for the precompute node (docs/two_process.md).
 #pragma once
 
 #include <cstddef>
@@ -33,6 +35,7 @@ struct ScriptFrame {
   std::optional<Camera> camera;
   std::optional<HeadPose> head;
   std::optional<std::vector<ObjectId>> select;  // resolved names; empty releases all
+  std::optional<std::vector<ObjectId>> hover;   // what a click would select; empty: nothing
   struct Translate {
     std::vector<ObjectId> objects;
     glm::vec3 by;

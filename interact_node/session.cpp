@@ -22,6 +22,16 @@ double ms_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 
+// Selections remembered as candidates, and the objects next to the selection hinted.
+constexpr std::size_t kSelectionsRemembered = 3;
+constexpr std::size_t kNeighboursHinted = 2;
+
+// The gap between two boxes (0 where they touch or overlap).
+float gap(const Bounds& a, const Bounds& b) {
+  const glm::vec3 d = glm::max(glm::vec3(0.0f), glm::max(a.lo - b.hi, b.lo - a.hi));
+  return glm::length(d);
+}
+
 }  // namespace
 
 const char* mode_name(RenderMode mode) {
@@ -46,17 +56,56 @@ void Session::set_camera(const Camera& camera) {
   camera_ = camera;
 }
 
+std::vector<ObjectId> click_set(const Scene& scene, ObjectId id) {
+  const Group* best = nullptr;
+  for (const Group& g : scene.desc().groups)
+    if (std::find(g.objects.begin(), g.objects.end(), id) != g.objects.end() &&
+        (!best || g.objects.size() < best->objects.size()))
+      best = &g;
+  return best ? best->objects : std::vector<ObjectId>{id};
+}
+
 void Session::select(const std::vector<ObjectId>& objects) {
   // The image does not depend on O, but its next frame is the new O's split frame.
   std::vector<ObjectId> next = normalise_selection(scene_, objects);
-  if (next != selection_) changed_ = true;
+  if (next == selection_) return;
+  changed_ = true;
+  if (!selection_.empty()) {
+    std::erase(history_, selection_);
+    history_.push_front(selection_);
+    if (history_.size() > kSelectionsRemembered) history_.pop_back();
+  }
   selection_ = std::move(next);
+}
+
+void Session::hover(const std::vector<ObjectId>& objects) { hovered_ = normalise_selection(scene_, objects); }
+
+std::vector<std::vector<ObjectId>> Session::candidates() const {
+  std::vector<std::vector<ObjectId>> out;
+  if (!hovered_.empty()) out.push_back(hovered_);
+  out.insert(out.end(), history_.begin(), history_.end());
+  if (selection_.empty()) return out;
+  Bounds o;
+  for (ObjectId id : selection_) o.add(scene_.world_bounds(id));
+  std::vector<std::pair<float, ObjectId>> near;
+  for (ObjectId id = 0; id < scene_.object_count(); ++id)
+    if (!std::binary_search(selection_.begin(), selection_.end(), id))
+      near.emplace_back(gap(o, scene_.world_bounds(id)), id);
+  const std::size_t n = std::min(near.size(), kNeighboursHinted);
+  std::partial_sort(near.begin(), near.begin() + static_cast<std::ptrdiff_t>(n), near.end());
+  for (std::size_t i = 0; i < n; ++i) out.push_back(click_set(scene_, near[i].second));
+  return out;
+}
+
+void Session::send_hints() {
+  // Not while O moves: a candidate needs O's transform where the user leaves it.
+  if (remote_ && !o_moved_) remote_->hint(candidates());
 }
 
 void Session::translate(const std::vector<ObjectId>& objects, const glm::vec3& by) {
   const glm::mat4 t = glm::translate(glm::mat4(1.0f), by);
   for (ObjectId id : objects) scene_.set_transform(id, t * scene_.transform(id));
-  if (!objects.empty() && by != glm::vec3(0.0f)) changed_ = true;
+  if (!objects.empty() && by != glm::vec3(0.0f)) changed_ = o_moved_ = true;
 }
 
 void Session::set_transforms(const std::vector<glm::mat4>& transforms) {
@@ -66,7 +115,7 @@ void Session::set_transforms(const std::vector<glm::mat4>& transforms) {
   for (ObjectId id = 0; id < transforms.size(); ++id)
     if (scene_.transform(id) != transforms[id]) {
       scene_.set_transform(id, transforms[id]);
-      changed_ = true;
+      changed_ = o_moved_ = true;
     }
 }
 
@@ -83,12 +132,13 @@ void Session::rotate(const std::vector<ObjectId>& objects, const glm::vec3& axis
   const glm::mat4 r = glm::translate(glm::mat4(1.0f), p) * glm::rotate(glm::mat4(1.0f), glm::radians(deg), glm::normalize(axis)) *
                       glm::translate(glm::mat4(1.0f), -p);
   for (ObjectId id : objects) scene_.set_transform(id, r * scene_.transform(id));
-  if (!objects.empty() && deg != 0.0f) changed_ = true;
+  if (!objects.empty() && deg != 0.0f) changed_ = o_moved_ = true;
 }
 
 void Session::apply(const ScriptFrame& f) {
   if (f.camera) set_camera(*f.camera);
   if (f.select) select(*f.select);
+  if (f.hover) hover(*f.hover);
   if (f.translate) translate(f.translate->objects, f.translate->by);
   if (f.rotate) rotate(f.rotate->objects, f.rotate->axis, f.rotate->deg, f.rotate->pivot);
 }
@@ -150,11 +200,16 @@ void Session::set_exposure(float ev) {
 
 FrameStats Session::render() {
   scene_.set_eye(camera_.eye);  // headlights follow the camera
-  if (!changed_ && last_exact_ && max_spp_ > 1) return refine();
+  if (!changed_ && last_exact_ && max_spp_ > 1) {
+    FrameStats s = refine();
+    o_moved_ = false;
+    return s;
+  }
   changed_ = false;
   if (remote_) remote_->end_rest();
   passes_ = Accumulation();
   FrameStats s = render_frame();
+  o_moved_ = false;
   last_exact_ = s.mode != RenderMode::Warped;
   present();
   return s;
@@ -173,6 +228,7 @@ FrameStats Session::refine() {
   }
   if (remote_) {
     remote_->set_state(camera_, width_, height_, depth_, selection_);
+    send_hints();
     remote_->poll(std::chrono::milliseconds(0));
     if (remote_->connected()) {
       // The precompute node is idle while the view rests: the passes are its work. Taken
@@ -210,6 +266,7 @@ FrameStats Session::render_frame() {
   ++frames_since_precompute_;
   if (remote_) {
     remote_->set_state(camera_, width_, height_, depth_, selection_);
+    send_hints();
     remote_->poll(std::chrono::milliseconds(0));
     const RemoteFrame* f = remote_->current();
     if (!f) {
@@ -234,6 +291,7 @@ FrameStats Session::render_frame() {
     }
     if (f->gbuffer != gbuffer_) adopt(*f);
     s.source = f->via;
+    s.candidate = f->candidate;
     s.frame_age_ms = f->compute_ms + (static_cast<double>(now_ns()) - static_cast<double>(f->sent_ns)) / 1e6;
     const auto t0 = std::chrono::steady_clock::now();
     try {

@@ -3,6 +3,7 @@
 // it; the window will too.
 #pragma once
 
+#include <deque>
 #include <memory>
 #include <string>
 #include <vector>
@@ -35,6 +36,7 @@ struct FrameStats {
   int spp = 1;                // samples a pixel in the image shown (refined: after this pass)
   bool refined_fully = false; // refined: already at the most samples; nothing was traced
   int frames_since_precompute = 0;  // warped, embedded: the source's age in frames
+  bool candidate = false;     // split: R came from a speculative precompute (frame_age_ms: its age)
   WarpStats warp;
   UpdateStats update;
   RayCounts precompute_rays, full_rays;
@@ -42,6 +44,9 @@ struct FrameStats {
 
 class RemoteSource;
 struct RemoteFrame;
+
+// What a click on `id` selects: the smallest group containing it, or `id` alone.
+std::vector<ObjectId> click_set(const Scene& scene, ObjectId id);
 
 class Session {
  public:
@@ -68,6 +73,13 @@ class Session {
   // O: every object given (duplicates allowed); empty releases all.
   void select(const std::vector<ObjectId>& objects);
   const std::vector<ObjectId>& selection() const { return selection_; }
+  // What a click would select now (the object under the pointer, with its group); empty
+  // when the pointer is on nothing. With a precompute node, the first of the selections
+  // hinted as likely next (candidates()).
+  void hover(const std::vector<ObjectId>& objects);
+  // The selections likely next, newest first: the hovered one, the last few selections,
+  // the objects next to the selection (each with its smallest group).
+  std::vector<std::vector<ObjectId>> candidates() const;
   void translate(const std::vector<ObjectId>& objects, const glm::vec3& by);
   // Every object's transform, by id (a projection wall's broadcast state).
   void set_transforms(const std::vector<glm::mat4>& transforms);
@@ -89,6 +101,9 @@ class Session {
   RenderMode mode_;
   Camera camera_;
   std::vector<ObjectId> selection_;
+  std::vector<ObjectId> hovered_;
+  std::deque<std::vector<ObjectId>> history_;  // earlier selections, newest first
+  bool o_moved_ = false;                       // O moved since the last frame
   RemoteSource* remote_;
   std::shared_ptr<GBuffer> own_;              // the embedded precompute's G-buffer
   std::shared_ptr<const GBuffer> gbuffer_;    // the one in use (own_ or a received one)
@@ -108,6 +123,8 @@ class Session {
   Image pass_, shown_;         // a refinement pass; the image shown when it is not a frame's own
 
   FrameStats render_frame();
+  // Tells the precompute node the candidates, unless O is moving.
+  void send_hints();
   FrameStats refine();
   // The last frame's own image (one sample), as the split path or the full trace left it.
   const Image& frame_image() const;

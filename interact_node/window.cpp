@@ -456,7 +456,8 @@ int run_window(const InteractOptions& o, Scene& scene, RemoteSource* remote, std
       if (last.source == "self")
         ImGui::Text("mode %s, R: self", mode);
       else
-        ImGui::Text("mode %s, R: %s, age %.0f ms", mode, last.source.c_str(), last.frame_age_ms);
+        ImGui::Text("mode %s, R: %s%s, age %.0f ms", mode, last.source.c_str(),
+                    last.candidate ? " (candidate)" : "", last.frame_age_ms);
       if (last.mode == RenderMode::Split)
         ImGui::Text("update %.1f ms, O covers %.1f%%", last.update_ms, 100.0 * last.o_coverage);
       else if (last.mode == RenderMode::Full)

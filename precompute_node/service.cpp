@@ -127,6 +127,19 @@ std::uint64_t now_ns() {
       std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now().time_since_epoch()).count());
 }
 
+// What a candidate G-buffer was computed for: a state's views and depth, every object's
+// transform and the selection. Equal keys, equal G-buffers.
+struct CandidateKey {
+  std::uint64_t state_version = 0;
+  std::vector<glm::mat4> transforms;
+  std::vector<ObjectId> selection;
+
+  bool operator==(const CandidateKey&) const = default;
+};
+// Candidates remembered per peer as computed (their keys only: the G-buffers went to the
+// interact node, which keeps as many, interact_node/remote.h).
+constexpr std::size_t kCandidatesRemembered = 8;
+
 // A frame ready to go: its encoded bytes, and a serial that grows with every new one.
 struct Ready {
   std::uint64_t serial = 0;
@@ -151,8 +164,20 @@ struct Peer {
   std::optional<protocol::RestMsg> rest;
   std::uint32_t next_sample = 1;
   std::deque<std::vector<std::uint8_t>> passes;  // encoded, waiting for credit
+  // Speculative precomputes (a Hints): its candidates from next_candidate on, one at a
+  // time, each sent before the next is computed. What was computed lately is remembered,
+  // so that hints repeated (the pointer back on an object) cost nothing.
+  std::optional<protocol::HintsMsg> hints;
+  std::size_t next_candidate = 0;
+  std::optional<std::vector<std::uint8_t>> candidate;  // encoded, waiting for credit
+  std::shared_ptr<GBuffer> candidate_recycle;           // the last candidate's memory
+  std::deque<CandidateKey> computed;                   // the last kCandidatesRemembered
 
   bool work_waiting() const { return state && state_serial != computed_serial; }
+  bool candidate_waiting() const {
+    return hints && state && !work_waiting() && hints->state_version == state->version && !candidate &&
+           next_candidate < hints->candidates.size();
+  }
   bool refinement_waiting() const {
     return rest && state && !work_waiting() && state->version == rest->state_version && passes.empty() &&
            next_sample < rest->samples;
@@ -178,14 +203,14 @@ class Service {
 
   void run(const std::atomic<bool>& stop) {
     while (!stop.load()) {
-      receive(std::chrono::milliseconds(work_waiting() || refinement_waiting() ? 0 : 10));
+      receive(std::chrono::milliseconds(work_waiting() || candidate_waiting() || refinement_waiting() ? 0 : 10));
       keep_alive();
       compute();
       deliver();
     }
     log_refusal_counts();
-    log_ << "precompute_node: stopped (" << frames_computed_ << " frames computed, " << passes_computed_
-         << " refinement passes, " << dropped_ << " messages dropped)"
+    log_ << "precompute_node: stopped (" << frames_computed_ << " frames computed, " << candidates_computed_
+         << " candidates, " << passes_computed_ << " refinement passes, " << dropped_ << " messages dropped)"
          << std::endl;
   }
 
@@ -195,6 +220,9 @@ class Service {
   }
   bool refinement_waiting() const {
     return std::any_of(peers_.begin(), peers_.end(), [](const auto& p) { return p.second.refinement_waiting(); });
+  }
+  bool candidate_waiting() const {
+    return std::any_of(peers_.begin(), peers_.end(), [](const auto& p) { return p.second.candidate_waiting(); });
   }
 
   void log_once(const std::string& kind, const std::string& line) {
@@ -299,6 +327,8 @@ class Service {
       peer.last_state = s->version;
       peer.state = std::move(*s);
       ++peer.state_serial;
+      // A state whose G-buffer the peer holds (a candidate it took) needs no precompute.
+      if (peer.state->held) peer.computed_serial = peer.state_serial;
     } else if (auto* rest = std::get_if<protocol::RestMsg>(&msg)) {
       // A new rest (or its end) replaces the last: its passes not yet sent are dropped.
       if (!peer.rest || rest->serial != peer.rest->serial) {
@@ -308,6 +338,13 @@ class Service {
           peer.rest = std::move(*rest);
         else
           peer.rest.reset();
+      }
+    } else if (auto* h = std::get_if<protocol::HintsMsg>(&msg)) {
+      // Newer hints replace the last; a candidate computed but not sent is of older guesses.
+      if (!peer.hints || h->serial > peer.hints->serial) {
+        peer.hints = std::move(*h);
+        peer.next_candidate = 0;
+        peer.candidate.reset();
       }
     } else if (auto* c = std::get_if<protocol::Credit>(&msg)) {
       peer.credit = std::min<std::uint32_t>(peer.credit + c->frames, 8);
@@ -365,7 +402,7 @@ class Service {
   // to the peer and the log; the service carries on with the next state.
   void compute() {
     const auto it = next_peer(last_computed_, &Peer::work_waiting);
-    if (it == peers_.end()) return refine();
+    if (it == peers_.end()) return speculate();
     last_computed_ = it->first;
     Peer& peer = it->second;
     const std::uint64_t serial = peer.state_serial;
@@ -381,8 +418,7 @@ class Service {
 
   void compute_state(Peer& peer) {
     const protocol::ViewStateMsg& s = *peer.state;
-    for (ObjectId id = 0; id < scene_.object_count() && id < s.transforms.size(); ++id)
-      if (scene_.transform(id) != s.transforms[id]) scene_.set_transform(id, s.transforms[id]);
+    place_objects(s.transforms);
     for (const auto& view : s.views) {
       const auto t0 = Clock::now();
       scene_.set_eye(view.camera.eye);  // headlights follow each view's eye
@@ -419,6 +455,52 @@ class Service {
     }
   }
 
+  // Sets the scene's objects where `transforms` says.
+  void place_objects(const std::vector<glm::mat4>& transforms) {
+    for (ObjectId id = 0; id < scene_.object_count() && id < transforms.size(); ++id)
+      if (scene_.transform(id) != transforms[id]) scene_.set_transform(id, transforms[id]);
+  }
+
+  // With no state to precompute: the next candidate of a peer's hints, the peers in turn,
+  // each computed once; with none, a refinement pass. A state that arrives meanwhile waits
+  // for this one precompute to end, and goes before the next candidate.
+  void speculate() {
+    const auto it = next_peer(last_speculated_, &Peer::candidate_waiting);
+    if (it == peers_.end()) return refine();
+    last_speculated_ = it->first;
+    Peer& peer = it->second;
+    const protocol::HintsMsg& hints = *peer.hints;
+    const std::vector<ObjectId>& selection = hints.candidates[peer.next_candidate++];
+    CandidateKey key{hints.state_version, hints.transforms, selection};
+    if (std::find(peer.computed.begin(), peer.computed.end(), key) != peer.computed.end()) return;
+    try {
+      place_objects(hints.transforms);
+      // Views of a wall are peers of their own: a peer with several views gets candidates
+      // for its first only.
+      const protocol::View& view = peer.state->views.front();
+      const auto t0 = Clock::now();
+      scene_.set_eye(view.camera.eye);
+      peer.candidate_recycle = precompute(scene_, view.camera, view.width, view.height, peer.state->depth, selection,
+                                          nullptr, std::move(peer.candidate_recycle));
+      const float ms = std::chrono::duration<float, std::milli>(Clock::now() - t0).count();
+      // Candidates always go over the link, also where frames go through the ring.
+      peer.candidate = protocol::encode_frame(*peer.candidate_recycle, hints.state_version, view.id, link_compression(),
+                                              ms, now_ns(), {}, hints.serial);
+      if (peer.candidate->size() > limits_.max_message_bytes) peer.candidate.reset();
+      ++candidates_computed_;
+    } catch (const std::exception& e) {
+      log_once(std::string("candidate:") + e.what(), std::string("cannot precompute a candidate: ") + e.what());
+    }
+    peer.computed.push_back(std::move(key));
+    if (peer.computed.size() > kCandidatesRemembered) peer.computed.pop_front();
+  }
+
+  // Passes and candidates always go over the link, compressed, also where frames go
+  // through the ring.
+  protocol::Compression link_compression() const {
+    return ring_name() ? protocol::Compression::Lz4 : options_.compression;
+  }
+
   // With no state to precompute: the next refinement pass of a resting peer, the peers in
   // turn. Each view is traced fully (the whole scene at the rest's transforms) through
   // sub-pixel sample next_sample; pass 0 is the interact node's own exact frame.
@@ -429,8 +511,7 @@ class Service {
     Peer& peer = it->second;
     const protocol::RestMsg& rest = *peer.rest;
     try {
-      for (ObjectId id = 0; id < scene_.object_count(); ++id)
-        if (scene_.transform(id) != rest.transforms[id]) scene_.set_transform(id, rest.transforms[id]);
+      place_objects(rest.transforms);
       const Tracer tracer(scene_, peer.state->depth);
       for (const auto& view : peer.state->views) {
         const auto t0 = Clock::now();
@@ -439,10 +520,7 @@ class Service {
         tracer.render(view.camera, pass.radiance, nullptr, peer.next_sample);
         pass.compute_ms = std::chrono::duration<float, std::milli>(Clock::now() - t0).count();
         pass.sent_ns = now_ns();
-        // Passes always go over the link, also where frames go through the ring.
-        const protocol::Compression c =
-            ring_name() ? protocol::Compression::Lz4 : options_.compression;
-        peer.passes.push_back(protocol::encode(pass, c));
+        peer.passes.push_back(protocol::encode(pass, link_compression()));
         ++passes_computed_;
       }
     } catch (const std::exception& e) {
@@ -469,7 +547,12 @@ class Service {
         ++frames_sent_;
         bytes_sent_ += ready.bytes.size();
       }
-      // Refinement passes after the frames, on the same credit.
+      // A candidate after the frames, then refinement passes, on the same credit.
+      if (peer.candidate && peer.credit > 0 && link_.send(peer_id, *peer.candidate)) {
+        --peer.credit;
+        bytes_sent_ += peer.candidate->size();
+        peer.candidate.reset();
+      }
       while (!peer.passes.empty() && peer.credit > 0) {
         if (!link_.send(peer_id, peer.passes.front())) break;
         --peer.credit;
@@ -509,7 +592,8 @@ class Service {
   std::map<std::string, Peer> peers_;
   std::string last_computed_;  // the peer whose state was computed last
   std::string last_refined_;   // the peer whose refinement pass was traced last
-  std::uint64_t passes_computed_ = 0;
+  std::string last_speculated_;  // the peer whose candidate was computed last
+  std::uint64_t passes_computed_ = 0, candidates_computed_ = 0;
   std::uint64_t ready_serial_ = 0;
   std::set<std::string> logged_;
   struct Refusals {

@@ -289,6 +289,21 @@ std::vector<glm::mat4> decode_transforms(const fb::Vector<const wire::Mat4*>* in
   return out;
 }
 
+// A selection from the wire: sorted, unique, every id one of the scene's.
+std::vector<ObjectId> decode_selection(const fb::Vector<std::uint32_t>* in, const Limits& limits) {
+  std::vector<ObjectId> out;
+  if (!in) return out;
+  out.assign(in->begin(), in->end());
+  for (std::size_t i = 0; i < out.size(); ++i) {
+    if (out[i] >= limits.object_count)
+      fail(Kind::Inconsistent, "selected object " + std::to_string(out[i]) + " out of range (" +
+                                   std::to_string(limits.object_count) + " objects)");
+    if (i > 0 && out[i] <= out[i - 1])
+      fail(Kind::Inconsistent, "selection not sorted or with duplicates at object " + std::to_string(out[i]));
+  }
+  return out;
+}
+
 ViewStateMsg decode_view_state(const wire::ViewState& v, const Limits& limits) {
   ViewStateMsg out;
   out.version = v.version();
@@ -319,24 +334,29 @@ ViewStateMsg decode_view_state(const wire::ViewState& v, const Limits& limits) {
     }
   }
 
-  if (v.selection()) {
-    out.selection.assign(v.selection()->begin(), v.selection()->end());
-    for (std::size_t i = 0; i < out.selection.size(); ++i) {
-      if (out.selection[i] >= limits.object_count)
-        fail(Kind::Inconsistent, "selected object " + std::to_string(out.selection[i]) + " out of range (" +
-                                     std::to_string(limits.object_count) + " objects)");
-      if (i > 0 && out.selection[i] <= out.selection[i - 1])
-        fail(Kind::Inconsistent,
-             "selection not sorted or with duplicates at object " + std::to_string(out.selection[i]));
-    }
-  }
-
+  out.selection = decode_selection(v.selection(), limits);
   out.transforms = decode_transforms(v.transforms(), limits, "view state");
+  out.held = v.held();
   return out;
 }
 
 RestMsg decode_rest(const wire::Rest& r, const Limits& limits) {
   return RestMsg{r.serial(), r.state_version(), decode_transforms(r.transforms(), limits, "rest"), r.samples()};
+}
+
+HintsMsg decode_hints(const wire::Hints& h, const Limits& limits) {
+  HintsMsg out{h.serial(), h.state_version(), decode_transforms(h.transforms(), limits, "hints"), {}};
+  if (h.serial() == 0) fail(Kind::Inconsistent, "hints of serial 0 (frames of the view state name 0)");
+  if (h.candidates()) {
+    if (h.candidates()->size() > kMaxCandidates)
+      fail(Kind::Oversized, "hints with " + std::to_string(h.candidates()->size()) + " candidates, at most " +
+                                std::to_string(kMaxCandidates));
+    for (const wire::Candidate* c : *h.candidates()) {
+      out.candidates.push_back(decode_selection(c->selection(), limits));
+      if (out.candidates.back().empty()) fail(Kind::Inconsistent, "a hinted candidate selects nothing");
+    }
+  }
+  return out;
 }
 
 PassMsg decode_pass(const wire::Pass& p, const Limits& limits) {
@@ -532,7 +552,15 @@ FrameMsg decode_frame(const wire::Frame& f, const Limits& limits, std::shared_pt
   for (float v : tile_floats)
     if (std::isnan(v)) fail(Kind::Inconsistent, what + ": tile bounds hold NaN");
 
+  // A candidate names its selection; the frame of a view state leaves it to the receiver.
+  g->state.selection = decode_selection(f.selection(), limits);
+  if (f.hint_serial() == 0 && !g->state.selection.empty())
+    fail(Kind::Inconsistent, what + " names a selection but no hints");
+  if (f.hint_serial() != 0 && g->state.selection.empty())
+    fail(Kind::Inconsistent, what + ": a candidate frame without its selection");
+
   FrameMsg out;
+  out.hint_serial = f.hint_serial();
   out.state_version = f.state_version();
   out.view_id = f.view_id();
   out.compute_ms = f.compute_ms();
@@ -576,7 +604,7 @@ struct Fnv1a {
 
 const char* kind_name(const Message& m) {
   static constexpr const char* kNames[] = {"hello", "view_state", "frame", "heartbeat", "credit",
-                                           "stats", "error",      "rest",  "pass"};
+                                           "stats", "error",      "rest",  "pass",  "hints"};
   static_assert(std::size(kNames) == std::variant_size_v<Message>);
   return kNames[m.index()];
 }
@@ -629,7 +657,7 @@ std::vector<std::uint8_t> encode(const ViewStateMsg& m) {
   }
   const std::vector<wire::Mat4> transforms = to_wire(m.transforms);
   const auto body =
-      wire::CreateViewStateDirect(b, m.version, &views, &m.selection, &transforms, to_uint(m.depth, "depth"));
+      wire::CreateViewStateDirect(b, m.version, &views, &m.selection, &transforms, to_uint(m.depth, "depth"), m.held);
   return finish(b, wire::Body::ViewState, body);
 }
 
@@ -660,6 +688,17 @@ std::vector<std::uint8_t> encode(const RestMsg& m) {
   fb::FlatBufferBuilder b(128 + m.transforms.size() * 64);
   const std::vector<wire::Mat4> transforms = to_wire(m.transforms);
   return finish(b, wire::Body::Rest, wire::CreateRestDirect(b, m.serial, m.state_version, &transforms, m.samples));
+}
+
+std::vector<std::uint8_t> encode(const HintsMsg& m) {
+  std::size_t ids = 0;
+  for (const auto& c : m.candidates) ids += c.size();
+  fb::FlatBufferBuilder b(128 + m.transforms.size() * 64 + m.candidates.size() * 16 + ids * 4);
+  const std::vector<wire::Mat4> transforms = to_wire(m.transforms);
+  std::vector<fb::Offset<wire::Candidate>> candidates;
+  for (const auto& c : m.candidates) candidates.push_back(wire::CreateCandidateDirect(b, &c));
+  return finish(b, wire::Body::Hints,
+                wire::CreateHintsDirect(b, m.serial, m.state_version, &transforms, &candidates));
 }
 
 std::vector<std::uint8_t> encode(const PassMsg& m, Compression compression) {
@@ -707,7 +746,7 @@ PackedFrame pack_frame(const GBuffer& g, Compression compression) {
 // each layer's data lies is recorded instead.
 void build_frame(fb::FlatBufferBuilder& b, const GBuffer& g, const PackedFrame& packed,
                  std::array<std::uint8_t*, kLayerCount>* holes, std::uint64_t state_version, std::uint32_t view_id,
-                 float compute_ms, std::uint64_t sent_ns) {
+                 float compute_ms, std::uint64_t sent_ns, std::uint64_t hint_serial = 0) {
   std::vector<fb::Offset<wire::Layer>> layers;
   for (int i = 0; i < kLayerCount; ++i) {
     const auto name = b.CreateString(kGBufferLayers[i].name);
@@ -728,7 +767,7 @@ void build_frame(fb::FlatBufferBuilder& b, const GBuffer& g, const PackedFrame& 
       b, state_version, view_id, &camera, static_cast<std::uint32_t>(g.width()),
       static_cast<std::uint32_t>(g.height()), static_cast<std::uint32_t>(g.state.depth),
       static_cast<std::uint32_t>(g.nodes()), static_cast<std::uint32_t>(g.shape().lights), compute_ms, sent_ns,
-      &layers);
+      &layers, hint_serial, hint_serial ? &g.state.selection : nullptr);
   wire::FinishMessageBuffer(b, wire::CreateMessage(b, wire::Body::Frame, body.Union()));
 }
 
@@ -744,11 +783,12 @@ class UntouchedAllocator : public fb::Allocator {
 
 std::vector<std::uint8_t> encode_frame(const GBuffer& g, std::uint64_t state_version, std::uint32_t view_id,
                                        Compression compression, float compute_ms, std::uint64_t sent_ns,
-                                       std::vector<std::uint8_t> reuse) {
-  const PackedFrame packed = pack_frame(g, compression);
+                                       std::vector<std::uint8_t> reuse, std::uint64_t hint_serial) {
+  PackedFrame packed = pack_frame(g, compression);
+  packed.bound += g.state.selection.size() * sizeof(ObjectId);
   VectorAllocator allocator(std::move(reuse));  // outlives the builder, which returns its memory to it
   fb::FlatBufferBuilder b(packed.bound, &allocator);
-  build_frame(b, g, packed, nullptr, state_version, view_id, compute_ms, sent_ns);
+  build_frame(b, g, packed, nullptr, state_version, view_id, compute_ms, sent_ns, hint_serial);
   return allocator.take(b.GetBufferPointer(), b.GetSize());
 }
 
@@ -788,7 +828,8 @@ std::size_t encode_frame_into(const GBuffer& g, std::uint64_t state_version, std
 
 std::vector<std::uint8_t> encode(const FrameMsg& m, Compression compression) {
   if (!m.gbuffer) throw Error("cannot encode a frame without a G-buffer");
-  return encode_frame(*m.gbuffer, m.state_version, m.view_id, compression, m.compute_ms, m.sent_ns);
+  return encode_frame(*m.gbuffer, m.state_version, m.view_id, compression, m.compute_ms, m.sent_ns, {},
+                      m.hint_serial);
 }
 
 Message decode(std::span<const std::uint8_t> bytes, const Limits& limits, std::shared_ptr<const void> keep_alive,
@@ -841,6 +882,9 @@ Message decode(std::span<const std::uint8_t> bytes, const Limits& limits, std::s
       break;
     case wire::Body::Pass:
       if (const auto* p = m->body_as_Pass()) return decode_pass(*p, limits);
+      break;
+    case wire::Body::Hints:
+      if (const auto* h = m->body_as_Hints()) return decode_hints(*h, limits);
       break;
     case wire::Body::Error:
       if (const auto* e = m->body_as_Error())

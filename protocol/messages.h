@@ -26,9 +26,11 @@
 namespace splitray::protocol {
 
 // Peers must speak the same version; Hello carries it.
-inline constexpr std::uint32_t kVersion = 4;
+inline constexpr std::uint32_t kVersion = 5;
 // The most views one ViewState may hold.
 inline constexpr std::size_t kMaxViews = 64;
+// The most candidate selections one Hints may name.
+inline constexpr std::size_t kMaxCandidates = 8;
 // The largest message a node accepts: the decoder's limit (Limits below), and every
 // socket's (zmq_link.h), so that a peer cannot make a node hold a bigger one. A view
 // state whose frames would not fit is refused when it arrives (frame_bytes), not after
@@ -62,19 +64,23 @@ struct ViewStateMsg {
   std::vector<ObjectId> selection;    // O: sorted, no duplicates
   std::vector<glm::mat4> transforms;  // of every object, by id
   int depth = 1;                      // 0..kMaxDepth
+  bool held = false;                  // the interact node has R's G-buffer for it (a candidate)
 
   bool operator==(const ViewStateMsg&) const = default;
 };
 
 // A G-buffer of one view for the ViewState of `state_version`. A decoded one has its
 // gbuffer->state.selection and .transforms empty: the receiver fills them in from the
-// ViewState it sent with that version (the frame does not repeat them).
+// ViewState it sent with that version (the frame does not repeat them). A candidate frame
+// (hint_serial > 0) was computed for the Hints of that serial: its selection is sent (and
+// decoded into gbuffer->state.selection), its transforms are the Hints'.
 struct FrameMsg {
   std::uint64_t state_version = 0;
   std::uint32_t view_id = 0;
   float compute_ms = 0.0f;
   std::uint64_t sent_ns = 0;  // sender's steady clock
   std::shared_ptr<const GBuffer> gbuffer;
+  std::uint64_t hint_serial = 0;
 };
 
 struct Heartbeat {
@@ -134,6 +140,16 @@ struct RestMsg {
   bool operator==(const RestMsg&) const = default;
 };
 
+// Selections likely next, for idle precomputes (splitray.fbs, Hints).
+struct HintsMsg {
+  std::uint64_t serial = 0;
+  std::uint64_t state_version = 0;
+  std::vector<glm::mat4> transforms;               // of every object, by id
+  std::vector<std::vector<ObjectId>> candidates;   // newest first; each sorted, unique, not empty
+
+  bool operator==(const HintsMsg&) const = default;
+};
+
 // Refinement pass `sample` of the Rest of `rest_serial`, for one view.
 struct PassMsg {
   std::uint64_t rest_serial = 0;
@@ -144,9 +160,11 @@ struct PassMsg {
   Image radiance;
 };
 
-using Message = std::variant<Hello, ViewStateMsg, FrameMsg, Heartbeat, Credit, Stats, ErrorMsg, RestMsg, PassMsg>;
+using Message =
+    std::variant<Hello, ViewStateMsg, FrameMsg, Heartbeat, Credit, Stats, ErrorMsg, RestMsg, PassMsg, HintsMsg>;
 
-// "hello", "view_state", "frame", "heartbeat", "credit", "stats", "error", "rest", "pass".
+// "hello", "view_state", "frame", "heartbeat", "credit", "stats", "error", "rest", "pass",
+// "hints".
 const char* kind_name(const Message& message);
 
 enum class Compression { None, Lz4, Zstd };
@@ -158,16 +176,19 @@ std::vector<std::uint8_t> encode(const Credit& m);
 std::vector<std::uint8_t> encode(const Stats& m);
 std::vector<std::uint8_t> encode(const ErrorMsg& m);
 std::vector<std::uint8_t> encode(const RestMsg& m);
+std::vector<std::uint8_t> encode(const HintsMsg& m);
 // The radiance compressed as encode_frame compresses a layer.
 std::vector<std::uint8_t> encode(const PassMsg& m, Compression compression);
 // The G-buffer's layers, each compressed with `compression` (lz4 at its default level,
 // zstd at level 1: a frame must leave soon). Layers that the compressor cannot take (over
 // 2 GiB) or that would not shrink go uncompressed. Its selection and transforms are not
 // sent. Throws splitray::Error if the G-buffer is inconsistent or too large for one message.
-// `reuse`: an earlier frame's bytes, whose memory the new frame takes over.
+// `reuse`: an earlier frame's bytes, whose memory the new frame takes over. With
+// hint_serial > 0, a candidate frame: the G-buffer's selection is sent too.
 std::vector<std::uint8_t> encode_frame(const GBuffer& gbuffer, std::uint64_t state_version,
                                        std::uint32_t view_id, Compression compression, float compute_ms,
-                                       std::uint64_t sent_ns, std::vector<std::uint8_t> reuse = {});
+                                       std::uint64_t sent_ns, std::vector<std::uint8_t> reuse = {},
+                                       std::uint64_t hint_serial = 0);
 // The same bytes written straight into memory that `place(size)` returns for the
 // message's exact size (a shared-memory ring's slot, at least `size` bytes): the layers
 // are copied once, from the G-buffer into the slot. Returns the size.

@@ -16,7 +16,7 @@ import flatbuffers
 import zmq
 
 # protocol/messages.h kVersion: peers of another version refuse each other.
-PROTOCOL_VERSION = 4
+PROTOCOL_VERSION = 5
 
 
 def fail(why):

@@ -79,6 +79,9 @@ TEST(ProtocolMessages, RoundTripEveryKind) {
   bare.selection.clear();
   bare.depth = 0;
   EXPECT_EQ(round_trip(bare, limits), bare);
+  ViewStateMsg held = view;
+  held.held = true;
+  EXPECT_EQ(round_trip(held, limits), held);
 
   const Heartbeat beat{~0ull, 123456789012345ull};
   EXPECT_EQ(round_trip(beat), beat);
@@ -723,6 +726,40 @@ TEST(ProtocolMessages, RestAndPassRoundTrip) {
                    limits, Kind::Malformed);
 }
 
+TEST(ProtocolMessages, HintsAndCandidateFramesRoundTrip) {
+  Scene scene(demo_scene());
+  const Limits limits = limits_for(scene);
+  const HintsMsg hints{5, 42, sample_view_state(scene).transforms, {{2}, {3, 4, 5}}};
+  EXPECT_EQ(std::get<HintsMsg>(decode(encode(hints), limits)), hints);
+  EXPECT_STREQ(kind_name(Message{hints}), "hints");
+  HintsMsg bad = hints;
+  bad.candidates.push_back({});
+  expect_refused(encode(bad), limits, Kind::Inconsistent);
+  bad = hints;
+  bad.candidates[1] = {4, 3};
+  expect_refused(encode(bad), limits, Kind::Inconsistent);
+  bad = hints;
+  bad.candidates[0] = {static_cast<ObjectId>(scene.object_count())};
+  expect_refused(encode(bad), limits, Kind::Inconsistent);
+  bad = hints;
+  bad.serial = 0;
+  expect_refused(encode(bad), limits, Kind::Inconsistent);
+  bad = hints;
+  bad.candidates.assign(kMaxCandidates + 1, {1});
+  expect_refused(encode(bad), limits, Kind::Oversized);
+
+  // A candidate frame carries its selection (a frame of the view state does not).
+  auto g = precompute(scene, scene.camera(), 40, 24, 1, {2});
+  const auto candidate = std::get<FrameMsg>(decode(encode_frame(*g, 42, 0, Compression::Lz4, 1.0f, 2, {}, 5), limits));
+  EXPECT_EQ(candidate.hint_serial, 5u);
+  EXPECT_EQ(candidate.gbuffer->state.selection, std::vector<ObjectId>{2});
+  const auto plain = std::get<FrameMsg>(decode(encode_frame(*g, 42, 0, Compression::Lz4, 1.0f, 2), limits));
+  EXPECT_EQ(plain.hint_serial, 0u);
+  EXPECT_TRUE(plain.gbuffer->state.selection.empty());
+  g->state.selection.clear();
+  expect_refused(encode_frame(*g, 42, 0, Compression::Lz4, 1.0f, 2, {}, 5), limits, Kind::Inconsistent);
+}
+
 TEST(ProtocolMalformed, EveryPrefixIsRefused) {
   Scene scene(demo_scene());
   const Limits limits = limits_for(scene);
@@ -732,6 +769,7 @@ TEST(ProtocolMalformed, EveryPrefixIsRefused) {
       encode(Heartbeat{5, 6}),
       encode(ErrorMsg{1, "bad"}),
       encode(RestMsg{3, 42, sample_view_state(scene).transforms, 16}),
+      encode(HintsMsg{4, 42, sample_view_state(scene).transforms, {{1}, {2, 3}}}),
   };
   // A cut may take only the padding at the end, behind the last string's terminator:
   // then the message is whole and must decode as it was sent.

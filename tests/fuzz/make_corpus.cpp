@@ -184,6 +184,7 @@ void decode_seeds() {
   put("decode", "stats", encode(Stats{1, 2, 3, 4, 5, 6, 7, 8, 9, 1.5f}));
   put("decode", "error", encode(ErrorMsg{static_cast<std::uint32_t>(ErrorCode::Malformed), "bad"}));
   put("decode", "rest", encode(RestMsg{2, 3, v.transforms, 16}));
+  put("decode", "hints", encode(HintsMsg{2, 3, v.transforms, {{1}, {2, 3}}}));
   put("decode", "pass_lz4", encode(PassMsg{2, 1, 5, 0.5f, 9, Tracer(scene, 1).render(scene.camera(), 12, 8, nullptr, 5)},
                                    Compression::Lz4));
   // Frames small enough to mutate quickly, at depths 1 and 2, in each compression.
@@ -192,6 +193,7 @@ void decode_seeds() {
   put("decode", "frame_none", encode_frame(*g1, 3, 1, Compression::None, 1.0f, 5));
   put("decode", "frame_lz4", encode_frame(*g1, 3, 1, Compression::Lz4, 1.0f, 5));
   put("decode", "frame_zstd_depth2", encode_frame(*g2, 4, 2, Compression::Zstd, 1.0f, 5));
+  put("decode", "frame_candidate", encode_frame(*g1, 3, 1, Compression::Lz4, 1.0f, 5, {}, 2));
   // Sparse trees deep enough to branch far: depth 8 over six tiles, edge tiles partial, so
   // that mutations reach the tile starts, the children masks and the tile boundaries.
   const auto g8 = precompute(scene, scene.camera(), 40, 20, 8, scene.desc().resolve("door"));

@@ -1,0 +1,209 @@
+// Speculative precomputes with a real precompute node: the interact node hints the
+// selections likely next, the precompute node computes their G-buffers while it has
+// nothing requested, and a click that hits one is served at once, exactly; a candidate
+// that no longer serves (the camera moved) is refused by the state checks; and a
+// requested state never waits behind more than the one candidate being computed.
+#include <signal.h>
+
+#include <chrono>
+#include <cstdio>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "image.h"
+#include "messages.h"
+#include "scene_builders.h"
+#include "test_util.h"
+#include "zmq_link.h"
+
+namespace splitray {
+namespace {
+
+const std::string kInteract = SPLITRAY_INTERACT_NODE;
+const std::string kPrecompute = SPLITRAY_PRECOMPUTE_NODE;
+constexpr const char* kSize = "80x45";
+constexpr int kWidth = 80, kHeight = 45;
+
+std::string frame_file(const std::string& dir, int i) {
+  char name[32];
+  std::snprintf(name, sizeof name, "/frame_%04d.exr", i);
+  return dir + name;
+}
+
+nlohmann::json stats_of(const std::string& dir) { return nlohmann::json::parse(test::read_text(dir + "/stats.json")); }
+
+void quiet(nlohmann::json& frames, int n) {
+  for (int i = 0; i < n; ++i) frames.push_back(nlohmann::json::object());
+}
+
+struct SessionRun {
+  nlohmann::json stats;
+  std::string out, precompute_log;
+};
+
+// The script against a precompute node over tcp, with time between frames for its work.
+SessionRun run_two_process(const test::TempDir& tmp, const std::string& script, const std::string& name) {
+  const std::string endpoint = "tcp://127.0.0.1:" + std::to_string(test::free_port());
+  test::Background pre({kPrecompute, "--scene", "demo", "--listen", endpoint, "--threads", "1"});
+  const std::string out = tmp.file(name);
+  const auto r = test::run_process({kInteract, "--headless", "--size", kSize, "--script", script, "--out", out,
+                                    "--connect", endpoint, "--min-frame-ms", "40", "--max-spp", "1"});
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  pre.signal(SIGTERM);
+  EXPECT_EQ(pre.wait(10.0), 0) << pre.err();
+  return {stats_of(out), out, pre.err()};
+}
+
+// Every frame but the warped ones equals the full trace of the same script.
+void expect_exact(const test::TempDir& tmp, const std::string& script, const SessionRun& run) {
+  const std::string full = tmp.file("full");
+  const auto r = test::run_process({kInteract, "--headless", "--size", kSize, "--script", script, "--out", full,
+                                    "--mode", "full", "--max-spp", "1"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto& frames = run.stats["frames"];
+  for (std::size_t i = 0; i < frames.size(); ++i) {
+    if (frames[i]["mode"] == "warped") continue;
+    EXPECT_LE(max_abs_diff(read_exr(frame_file(run.out, static_cast<int>(i))),
+                           read_exr(frame_file(full, static_cast<int>(i)))),
+              1e-4f)
+        << "frame " << i << ": " << frames[i].dump();
+  }
+}
+
+// The door selected, the pointer on the glass ball long enough for its candidate, then
+// `click` (the ball selected, maybe with more), `after` frames and `rest` quiet ones.
+// Runs it against a precompute node; returns the run and the click's frame index.
+std::pair<SessionRun, int> hover_then_click(const test::TempDir& tmp, nlohmann::json click,
+                                            const nlohmann::json& after, std::string* script_path, int rest = 5) {
+  nlohmann::json frames = nlohmann::json::array();
+  frames.push_back({{"select", {"door"}}});
+  quiet(frames, 10);
+  frames.push_back({{"hover", {"glass_ball"}}});
+  quiet(frames, 30);
+  const int at = static_cast<int>(frames.size());
+  click["select"] = {"glass_ball"};
+  frames.push_back(click);
+  for (const auto& f : after) frames.push_back(f);
+  quiet(frames, rest);
+  *script_path = tmp.file("s.json");
+  test::write_text(*script_path, nlohmann::json{{"frames", frames}}.dump());
+  SessionRun run = run_two_process(tmp, *script_path, "tcp");
+  EXPECT_EQ(run.stats["frames"].size(), frames.size());
+  return {std::move(run), at};
+}
+
+TEST(Speculative, AHoveredObjectsCandidateServesTheClickExactly) {
+  test::TempDir tmp;
+  std::string script;
+  const auto [run, click] = hover_then_click(
+      tmp, nlohmann::json::object(),
+      nlohmann::json::array({{{"translate", {{"object", "glass_ball"}, {"by", {0.2, 0.0, 0.1}}}}}}), &script);
+  const auto& f = run.stats["frames"];
+  ASSERT_GT(f.size(), static_cast<std::size_t>(click + 1));
+  // The click's own frame: the split path on the candidate, no full trace, no wait.
+  EXPECT_EQ(f[click]["mode"], "split") << f[click].dump();
+  EXPECT_EQ(f[click].value("candidate", false), true) << f[click].dump();
+  EXPECT_EQ(f[click + 1]["mode"], "split") << f[click + 1].dump();
+  EXPECT_GE(run.stats["link"]["candidates_used"].get<int>(), 1) << run.stats["link"].dump();
+  EXPECT_NE(run.precompute_log.find("candidates"), std::string::npos);
+  expect_exact(tmp, script, run);
+}
+
+TEST(Speculative, ACandidateForAnEarlierCameraIsRefused) {
+  test::TempDir tmp;
+  std::string script;
+  // The candidate was computed for the camera before this one: the click may not use it.
+  const auto [run, click] = hover_then_click(tmp, {{"camera", {{"eye", {5.2, 2.8, 7.2}}}}},
+                                             nlohmann::json::array(), &script, 15);
+  const auto& f = run.stats["frames"];
+  ASSERT_GT(f.size(), static_cast<std::size_t>(click));
+  EXPECT_NE(f[click]["mode"], "split") << f[click].dump();
+  EXPECT_FALSE(f[click].value("candidate", false)) << f[click].dump();
+  // Candidates were made (for the hover), and the click waited for its own precompute.
+  EXPECT_GE(run.stats["link"]["candidates"].get<int>(), 1) << run.stats["link"].dump();
+  EXPECT_EQ(run.stats["link"]["candidates_used"], 0) << run.stats["link"].dump();
+  EXPECT_EQ(f[f.size() - 1]["mode"], "split") << f.dump();
+  expect_exact(tmp, script, run);
+}
+
+// --- The precompute node's order of work, seen from a raw client ---
+
+protocol::Limits demo_limits() { return protocol::limits_for(demo_scene()); }
+
+bool handshake(protocol::DealerLink& link) {
+  const auto hello = protocol::encode(
+      protocol::Hello{protocol::kVersion, protocol::Role::Interact, protocol::scene_hash(demo_scene()), "test"});
+  for (int attempt = 0; attempt < 1000; ++attempt) {
+    link.send(hello);
+    for (auto r = link.receive(std::chrono::milliseconds(20)); r; r = link.receive(std::chrono::milliseconds(0)))
+      if (std::holds_alternative<protocol::Hello>(protocol::decode(r->bytes, demo_limits()))) return true;
+  }
+  return false;
+}
+
+// The next frame from the node, which must be of `state_version` and `hint_serial`.
+void expect_next_frame(protocol::DealerLink& link, std::uint64_t state_version, std::uint64_t hint_serial,
+                       const std::vector<ObjectId>* selection = nullptr);
+
+// The next frame from the node; fails the test after a minute without one.
+std::optional<protocol::FrameMsg> next_frame(protocol::DealerLink& link) {
+  for (int i = 0; i < 3000; ++i) {
+    auto r = link.receive(std::chrono::milliseconds(20));
+    if (!r) continue;
+    auto m = protocol::decode(r->bytes, demo_limits());
+    if (auto* f = std::get_if<protocol::FrameMsg>(&m)) return std::move(*f);
+  }
+  ADD_FAILURE() << "no frame from the precompute node";
+  return std::nullopt;
+}
+
+void expect_next_frame(protocol::DealerLink& link, std::uint64_t state_version, std::uint64_t hint_serial,
+                       const std::vector<ObjectId>* selection) {
+  const auto f = next_frame(link);
+  ASSERT_TRUE(f);
+  EXPECT_EQ(f->state_version, state_version);
+  EXPECT_EQ(f->hint_serial, hint_serial);
+  if (selection) EXPECT_EQ(f->gbuffer->state.selection, *selection);
+}
+
+TEST(Speculative, CandidatesNeverDelayARequestedState) {
+  const SceneDesc scene = demo_scene();
+  const std::string endpoint = "tcp://127.0.0.1:" + std::to_string(test::free_port());
+  test::Background pre({kPrecompute, "--scene", "demo", "--listen", endpoint, "--threads", "1"});
+  protocol::DealerLink link(endpoint);
+  ASSERT_TRUE(handshake(link)) << pre.err();
+  protocol::ViewStateMsg state;
+  state.version = 1;
+  state.views.push_back({0, scene.camera, 1280, 720});  // a precompute long enough to arrive mid-way
+  state.selection = scene.resolve("door");
+  for (const ObjectDesc& o : scene.objects) state.transforms.push_back(o.transform);
+  protocol::HintsMsg hints{1, 1, state.transforms, {}};
+  for (const char* name : {"glass_ball", "body", "window", "mirror"}) hints.candidates.push_back(scene.resolve(name));
+  link.send(protocol::encode(state));
+  link.send(protocol::encode(hints));
+  // Credit for two frames: the state's and one candidate. The next candidate is then
+  // computed but held until more credit comes, and none after it.
+  link.send(protocol::encode(protocol::Credit{2}));
+  expect_next_frame(link, 1, 0);
+  expect_next_frame(link, 1, 1, &hints.candidates[0]);
+  // A new state while candidates remain: its frame goes before the candidate held, and
+  // the rest of the old state's candidates are never computed.
+  state.version = 2;
+  state.selection = hints.candidates[1];
+  link.send(protocol::encode(state));
+  link.send(protocol::encode(protocol::Credit{1}));
+  expect_next_frame(link, 2, 0);
+  pre.signal(SIGTERM);
+  EXPECT_EQ(pre.wait(10.0), 0) << pre.err();
+  // The log's last line counts them: the state's two frames, and at most the candidate
+  // sent and the one held.
+  const std::string& log = pre.err();
+  const auto at = log.find("frames computed, ");
+  ASSERT_NE(at, std::string::npos) << log;
+  EXPECT_NE(log.find("(2 frames computed"), std::string::npos) << log;
+  EXPECT_LE(std::stoi(log.substr(at + std::string("frames computed, ").size())), 2) << log;
+}
+
+}  // namespace
+}  // namespace splitray
