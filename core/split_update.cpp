@@ -35,24 +35,42 @@ void count_kind(RayCounts& c, int node) {
     ++c.refracted;
 }
 
+// Which of a tile's stored rays O may meet, by its tile beams: the reflected and
+// refracted segments, and the shadow rays to each light.
+struct TileReach {
+  bool segments = false;
+  LightMask shadows = 0;
+  bool any() const { return segments || shadows != 0; }
+};
+
+TileReach tile_reach(const GBuffer& g, std::size_t tile, const Bounds& o_box) {
+  const std::span<const Beam> beams = g.tile(tile);
+  TileReach r;
+  r.segments = beams[0].may_hit(o_box);
+  for (std::size_t l = 1; l < beams.size(); ++l)
+    if (beams[l].may_hit(o_box)) r.shadows |= LightMask{1} << (l - 1);
+  return r;
+}
+
 // May O change anything of a pixel's stored tree, besides its primary ray? Walks the tree
-// with the approximate segments, every test widened by the cull margins.
+// with the approximate segments, every test widened by the cull margins (as a Beam of the
+// one segment would be, segment_may_hit); only the kinds of ray that `reach` allows.
 bool tree_may_change(const Scene& scene, const GBuffer& g, const TreeAt& at, const Ray& primary,
-                     const Bounds& target) {
+                     const Bounds& target, const TileReach& reach) {
   if (g.object[at.first] == GBuffer::kMiss) return false;
   const float eps = kCullEpsilons * scene.epsilon();
   const auto& lights = scene.lights();
   auto shadows_may_change = [&](std::size_t node, const glm::vec3& pos, float path) {
-    const LightMask visible = g.visible[node] & scene.shadowed_lights();
+    const LightMask visible = g.visible[node] & scene.shadowed_lights() & reach.shadows;
     for (int l = 0; visible >> l; ++l) {
       if (!((visible >> l) & 1u)) continue;
-      // To a point light the beam's direction is light - origin, as uncertain as the
-      // origin; a directional light's is exact.
-      Beam b;
-      add_shadow_ray(b, lights[l], pos);
+      // To a point light the direction is light - origin, as uncertain as the origin; a
+      // directional light's is exact.
       const float m = kCullMargin * path + eps;
-      b.widen(m, lights[l].type == Light::Type::Point ? m : 1e-6f);
-      if (b.may_hit(target)) return true;
+      const Light& light = lights[l];
+      const bool point = light.type == Light::Type::Point;
+      const glm::vec3 dir = point ? light.position - pos : -glm::normalize(light.direction);
+      if (segment_may_hit(pos, dir, point ? 1.0f : kInf, m, point ? m : 1e-6f, target)) return true;
     }
     return false;
   };
@@ -77,11 +95,9 @@ bool tree_may_change(const Scene& scene, const GBuffer& g, const TreeAt& at, con
     const std::uint16_t obj = g.object[node];
     const glm::vec3 dir = decode_oct(g.dir_oct[node - at.shift]);
     const float t = obj == GBuffer::kMiss ? kInf : decode_half(g.t_half[node - at.shift]);
-    Beam b;
-    b.add(parent.pos, dir, t);
     const float length = parent.path + (std::isinf(t) ? 0.0f : t);
-    b.widen(kCullMargin * length + eps, kDirMargin);
-    if (b.may_hit(target)) return true;
+    if (reach.segments && segment_may_hit(parent.pos, dir, t, kCullMargin * length + eps, kDirMargin, target))
+      return true;
     if (obj != GBuffer::kMiss) {
       const glm::vec3 pos = parent.pos + t * dir;
       if (shadows_may_change(node, pos, length)) return true;
@@ -232,8 +248,8 @@ UpdateStats SplitFrame::update() {
     if (o_box.empty()) return;
 
     const bool in_rect = x0 <= rx1 && x1 - 1 >= rx0 && y0 <= ry1 && y1 - 1 >= ry0;
-    bool rays_may_change = false;
-    for (const Beam& b : g.tile(tile)) rays_may_change = rays_may_change || b.may_hit(o_box);
+    const TileReach reach = tile_reach(g, tile, o_box);
+    const bool rays_may_change = reach.any();
     if (!in_rect && !rays_may_change) return;
     ++stats.tiles_tested;
 
@@ -256,7 +272,7 @@ UpdateStats SplitFrame::update() {
           return;
         }
       }
-      if (!rays_may_change || !tree_may_change(scene_, g, at, ray, o_box)) return;
+      if (!rays_may_change || !tree_may_change(scene_, g, at, ray, o_box, reach)) return;
       ++stats.tested_pixels;
       ev.changed = false;
       std::size_t next = 0;
