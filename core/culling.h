@@ -72,26 +72,18 @@ inline bool ray_may_hit(const glm::vec3& org, const glm::vec3& dir, float tnear,
 // May a ray from some origin within pos_margin (per axis) of `org`, with some direction
 // within dir_margin (per axis) of `dir`, meet `box` at a parameter s in [0, smax] (smax may
 // be infinite)? What Beam::may_hit answers for one segment widened so, without building
-// the beam: such a point o' + s d' lies within pos_margin + s dir_margin of org + s dir on
-// every axis, and it can be in the box only for s |d'| <= |q - o'|, so s is bounded by the
-// farthest corner of the box; the nominal ray then meets the box grown by that much.
+// the beam: a finite segment's points o' + s d' lie within pos_margin + s dir_margin of
+// its box on every axis, which must meet `box` first; then the interval test of the beam.
 inline bool segment_may_hit(const glm::vec3& org, const glm::vec3& dir, float smax, float pos_margin,
                             float dir_margin, const Bounds& box) {
   if (box.empty()) return false;
   if (std::isfinite(smax)) {
-    // The segment's own box, grown as the beam's is, must meet the target first.
     const glm::vec3 end = org + smax * dir;
     const float grow = pos_margin + smax * dir_margin;
     const Bounds seg{glm::min(org, end) - grow, glm::max(org, end) + grow};
     if (!overlaps(seg, box)) return false;
   }
-  const glm::vec3 far = glm::max(glm::abs(box.lo - org), glm::abs(box.hi - org));
-  constexpr float kSqrt3 = 1.7320508f;
-  const float least_speed = glm::length(dir) - kSqrt3 * dir_margin;
-  if (!(least_speed > 0.0f)) return true;  // the direction may vanish: no bound on s
-  const float reach = (glm::length(far) + kSqrt3 * pos_margin) / least_speed;
-  const float s = std::min(smax, reach * (1.0f + 1e-5f));
-  return ray_may_hit(org, dir, 0.0f, s, expanded(box, pos_margin + s * dir_margin));
+  return beam_may_hit({org - pos_margin, org + pos_margin}, {dir - dir_margin, dir + dir_margin}, smax, box);
 }
 
 }  // namespace splitray
