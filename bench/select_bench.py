@@ -90,7 +90,7 @@ def run(a, hints, tmp):
         i += hover_frames
         clicks.append(i)
         i += 1 + DRAG_FRAMES + settle_frames
-    served, waits, ages = 0, [], []
+    served, waits, ages, in_frames = 0, [], [], []
     for c in clicks:
         exact = next((j for j in range(c, len(frames)) if frames[j]["mode"] == "split"), None)
         if frames[c]["mode"] == "split" and frames[c].get("candidate"):
@@ -98,6 +98,10 @@ def run(a, hints, tmp):
             ages.append(frames[c]["frame_age_ms"])
         if exact is not None:
             waits.append(frames[exact]["start_ms"] + frames[exact]["render_ms"] - frames[c]["start_ms"])
+            # Against this object's own interaction frame: its split frames while dragged.
+            own = [frames[c + d]["render_ms"] for d in range(1, DRAG_FRAMES + 1) if frames[c + d]["mode"] == "split"]
+            if own:
+                in_frames.append(waits[-1] / statistics.median(own))
     # An interaction frame: the drag frames' split renders (O traced, R's rays updated).
     drags = [frames[c + d]["render_ms"] for c in clicks for d in range(1, DRAG_FRAMES + 1)
              if frames[c + d]["mode"] == "split"]
@@ -110,6 +114,8 @@ def run(a, hints, tmp):
         "click_to_exact_ms_median": statistics.median(waits) if waits else None,
         "click_to_exact_ms_p95": percentile(waits, 95),
         "clicks_without_exact_frame": len(clicks) - len(waits),
+        # The wait in units of the clicked object's own interaction frame (its drag frames).
+        "click_to_exact_in_frames_median": statistics.median(in_frames) if in_frames else None,
         "interaction_frame_ms_median": statistics.median(drags) if drags else None,
         "candidate_age_ms_median": statistics.median(ages) if ages else None,
         "candidates_received": link.get("candidates"),

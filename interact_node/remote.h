@@ -38,8 +38,8 @@ struct RemoteFrame {
 };
 
 // Candidate frames kept, newest first: what one Hints names at most, and the memory bound
-// of speculation here (each a G-buffer of the view: about 40 MB at 1280x720, depth 1,
-// protocol::frame_bytes).
+// of speculation here (each a G-buffer of the view: about 22 MB at 1280x720, depth 1, as
+// bench/handoff_bench measures it).
 inline constexpr std::size_t kCandidatesKept = 4;
 
 struct RemoteCounters {
@@ -117,7 +117,8 @@ class RemoteSource {
   std::ostream& log_;
   protocol::Limits limits_;
   // Layer memory for decoded frames, reused once the frames that held it are let go.
-  std::array<std::shared_ptr<GBufferLayers>, 3> layer_pool_;
+  // (The frame in use, the newest earlier one, one arriving, and the candidates kept.)
+  std::array<std::shared_ptr<GBufferLayers>, 3 + kCandidatesKept> layer_pool_;
   std::unique_ptr<protocol::DealerLink> link_;
   std::string link_kind_;
   std::string shm_name_;
