@@ -25,6 +25,10 @@ double ms_since(std::chrono::steady_clock::time_point t0) {
 // Selections remembered as candidates, and the objects next to the selection hinted.
 constexpr std::size_t kSelectionsRemembered = 3;
 constexpr std::size_t kNeighboursHinted = 2;
+// Frames the selection and O hold still before hints go out: a click is mostly followed
+// by a drag, which would make the candidates computed meanwhile stale (they depend on
+// O's transform) and their work and transfer a cost to the drag's frames.
+constexpr int kStillFramesBeforeHints = 3;
 
 // The gap between two boxes (0 where they touch or overlap).
 float gap(const Bounds& a, const Bounds& b) {
@@ -70,6 +74,7 @@ void Session::select(const std::vector<ObjectId>& objects) {
   std::vector<ObjectId> next = normalise_selection(scene_, objects);
   if (next == selection_) return;
   changed_ = true;
+  still_frames_ = 0;
   if (!selection_.empty()) {
     std::erase(history_, selection_);
     history_.push_front(selection_);
@@ -97,15 +102,20 @@ std::vector<std::vector<ObjectId>> Session::candidates() const {
   return out;
 }
 
+void Session::moved() {
+  changed_ = true;
+  still_frames_ = 0;
+}
+
 void Session::send_hints() {
   // Not while O moves: a candidate needs O's transform where the user leaves it.
-  if (remote_ && !o_moved_) remote_->hint(candidates());
+  if (remote_ && still_frames_ >= kStillFramesBeforeHints) remote_->hint(candidates());
 }
 
 void Session::translate(const std::vector<ObjectId>& objects, const glm::vec3& by) {
   const glm::mat4 t = glm::translate(glm::mat4(1.0f), by);
   for (ObjectId id : objects) scene_.set_transform(id, t * scene_.transform(id));
-  if (!objects.empty() && by != glm::vec3(0.0f)) changed_ = o_moved_ = true;
+  if (!objects.empty() && by != glm::vec3(0.0f)) moved();
 }
 
 void Session::set_transforms(const std::vector<glm::mat4>& transforms) {
@@ -115,7 +125,7 @@ void Session::set_transforms(const std::vector<glm::mat4>& transforms) {
   for (ObjectId id = 0; id < transforms.size(); ++id)
     if (scene_.transform(id) != transforms[id]) {
       scene_.set_transform(id, transforms[id]);
-      changed_ = o_moved_ = true;
+      moved();
     }
 }
 
@@ -132,7 +142,7 @@ void Session::rotate(const std::vector<ObjectId>& objects, const glm::vec3& axis
   const glm::mat4 r = glm::translate(glm::mat4(1.0f), p) * glm::rotate(glm::mat4(1.0f), glm::radians(deg), glm::normalize(axis)) *
                       glm::translate(glm::mat4(1.0f), -p);
   for (ObjectId id : objects) scene_.set_transform(id, r * scene_.transform(id));
-  if (!objects.empty() && deg != 0.0f) changed_ = o_moved_ = true;
+  if (!objects.empty() && deg != 0.0f) moved();
 }
 
 void Session::apply(const ScriptFrame& f) {
@@ -202,14 +212,14 @@ FrameStats Session::render() {
   scene_.set_eye(camera_.eye);  // headlights follow the camera
   if (!changed_ && last_exact_ && max_spp_ > 1) {
     FrameStats s = refine();
-    o_moved_ = false;
+    ++still_frames_;
     return s;
   }
   changed_ = false;
   if (remote_) remote_->end_rest();
   passes_ = Accumulation();
   FrameStats s = render_frame();
-  o_moved_ = false;
+  ++still_frames_;
   last_exact_ = s.mode != RenderMode::Warped;
   present();
   return s;

@@ -103,7 +103,7 @@ class Session {
   std::vector<ObjectId> selection_;
   std::vector<ObjectId> hovered_;
   std::deque<std::vector<ObjectId>> history_;  // earlier selections, newest first
-  bool o_moved_ = false;                       // O moved since the last frame
+  int still_frames_ = 0;                       // frames rendered since the selection changed or O moved
   RemoteSource* remote_;
   std::shared_ptr<GBuffer> own_;              // the embedded precompute's G-buffer
   std::shared_ptr<const GBuffer> gbuffer_;    // the one in use (own_ or a received one)
@@ -123,7 +123,9 @@ class Session {
   Image pass_, shown_;         // a refinement pass; the image shown when it is not a frame's own
 
   FrameStats render_frame();
-  // Tells the precompute node the candidates, unless O is moving.
+  // An object moved: the frame changes, and O is not still.
+  void moved();
+  // Tells the precompute node the candidates, once the selection and O have held still.
   void send_hints();
   FrameStats refine();
   // The last frame's own image (one sample), as the split path or the full trace left it.
