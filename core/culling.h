@@ -69,4 +69,21 @@ inline bool ray_may_hit(const glm::vec3& org, const glm::vec3& dir, float tnear,
   return true;
 }
 
+// May a ray from some origin within pos_margin (per axis) of `org`, with some direction
+// within dir_margin (per axis) of `dir`, meet `box` at a parameter s in [0, smax] (smax may
+// be infinite)? What Beam::may_hit answers for one segment widened so, without building
+// the beam: a finite segment's points o' + s d' lie within pos_margin + s dir_margin of
+// its box on every axis, which must meet `box` first; then the interval test of the beam.
+inline bool segment_may_hit(const glm::vec3& org, const glm::vec3& dir, float smax, float pos_margin,
+                            float dir_margin, const Bounds& box) {
+  if (box.empty()) return false;
+  if (std::isfinite(smax)) {
+    const glm::vec3 end = org + smax * dir;
+    const float grow = pos_margin + smax * dir_margin;
+    const Bounds seg{glm::min(org, end) - grow, glm::max(org, end) + grow};
+    if (!overlaps(seg, box)) return false;
+  }
+  return beam_may_hit({org - pos_margin, org + pos_margin}, {dir - dir_margin, dir + dir_margin}, smax, box);
+}
+
 }  // namespace splitray

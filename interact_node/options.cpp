@@ -122,6 +122,10 @@ void declare(CLI::App& app, InteractOptions& o) {
                  "with --connect, on the same host: read frames from the precompute node's shared-memory ring NAME "
                  "(zero copy)")
       ->type_name("NAME");
+  app.add_flag_callback("--no-hints", [&o] { o.hints = false; },
+                        "with --connect: do not tell the precompute node the selections likely next (the hovered "
+                        "object, the last selections, the objects next to the selection), so that it computes no "
+                        "candidates for them while idle (hints are on by default)");
   app.add_option("--curve-keys", o.curve_keys,
                  "with --connect: authenticate and encrypt the link with CURVE, with this node's key pair "
                  "(precompute_node --make-keys makes one)")

@@ -51,6 +51,7 @@ struct InteractOptions {
   std::string debug_out;   // the paper's figure 3a view of the last frame
   std::string connect;     // a precompute node's endpoint: R comes from there
   std::string shm;         // same host: read its frames from this shared-memory ring
+  bool hints = true;       // with --connect: hint the selections likely next (speculative precomputes)
   std::string curve_keys;   // this node's CURVE key pair, for an authenticated link
   std::string curve_server; // the precompute node's public key file
   std::string curve_bus;    // a wall's view: the state owner's public key file (CURVE on the state bus)
