@@ -9,12 +9,12 @@
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
-#include "bench_common.h"
-#include "error.h"
-#include "precompute.h"
-#include "query.h"
-#include "scene_builders.h"
-#include "split_update.h"
+#include "bench/bench_common.h"
+#include "core/error.h"
+#include "core/precompute.h"
+#include "core/query.h"
+#include "core/scene_builders.h"
+#include "core/split_update.h"
 
 namespace {
 

@@ -10,11 +10,11 @@
 #include <string>
 #include <unistd.h>
 
-#include "bench_common.h"
-#include "messages.h"
-#include "precompute.h"
-#include "scene_builders.h"
-#include "shm_ring.h"
+#include "bench/bench_common.h"
+#include "protocol/messages.h"
+#include "core/precompute.h"
+#include "core/scene_builders.h"
+#include "protocol/shm_ring.h"
 
 namespace {
 

@@ -6,10 +6,10 @@
 #include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
 
-#include "bench_common.h"
-#include "error.h"
-#include "scene_builders.h"
-#include "tracer.h"
+#include "bench/bench_common.h"
+#include "core/error.h"
+#include "core/scene_builders.h"
+#include "core/tracer.h"
 
 namespace {
 

@@ -12,11 +12,11 @@
 
 #include <glm/gtc/matrix_transform.hpp>
 
-#include "bench_common.h"
-#include "precompute.h"
-#include "scene_builders.h"
-#include "split_update.h"
-#include "warp.h"
+#include "bench/bench_common.h"
+#include "core/precompute.h"
+#include "core/scene_builders.h"
+#include "core/split_update.h"
+#include "core/warp.h"
 
 namespace {
 

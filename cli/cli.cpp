@@ -1,13 +1,13 @@
-#include "cli.h"
+#include "cli/cli.h"
 
 #include <algorithm>
 #include <charconv>
 #include <ostream>
 #include <vector>
 
-#include "camera.h"
-#include "error.h"
-#include "shading.h"
+#include "core/camera.h"
+#include "core/error.h"
+#include "core/shading.h"
 
 namespace splitray::cli {
 

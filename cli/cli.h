@@ -8,7 +8,7 @@
 
 #include <CLI/CLI.hpp>
 
-#include "scene_look.h"
+#include "core/scene_look.h"
 
 namespace splitray::cli {
 

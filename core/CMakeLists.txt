@@ -26,7 +26,7 @@ add_library(splitray_core
   texture.cpp
   tracer.cpp
 )
-target_include_directories(splitray_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(splitray_core PUBLIC ${PROJECT_SOURCE_DIR})
 # glm and TBB appear in the public headers; Embree appears there only as opaque handles.
 target_link_libraries(splitray_core
   PUBLIC glm::glm TBB::tbb embree

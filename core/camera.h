@@ -8,8 +8,8 @@
 
 #include <glm/glm.hpp>
 
-#include "query.h"
-#include "scene_desc.h"
+#include "core/query.h"
+#include "core/scene_desc.h"
 
 namespace splitray {
 

@@ -1,12 +1,12 @@
-#include "gbuffer.h"
+#include "core/gbuffer.h"
 
 #include <cmath>
 
 #include <glm/gtc/packing.hpp>
 
-#include "camera.h"
-#include "culling.h"
-#include "shading.h"
+#include "core/camera.h"
+#include "core/culling.h"
+#include "core/shading.h"
 
 namespace splitray {
 

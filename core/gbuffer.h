@@ -28,11 +28,11 @@
 
 #include <glm/glm.hpp>
 
-#include "gbuffer_layout.h"
-#include "image.h"
-#include "scene.h"
-#include "shading.h"
-#include "tiling.h"
+#include "core/gbuffer_layout.h"
+#include "core/image.h"
+#include "core/scene.h"
+#include "core/shading.h"
+#include "core/tiling.h"
 
 namespace splitray {
 

@@ -1,6 +1,6 @@
 // glTF's accessors read with every index, offset, stride and count checked, and the
 // compressed forms (KHR_draco_mesh_compression, EXT_meshopt_compression) decoded.
-#include "gltf_parts.h"
+#include "core/gltf_parts.h"
 
 #include <algorithm>
 #include <cmath>
@@ -11,8 +11,8 @@
 #include <string>
 #include <vector>
 
-#include "error.h"
-#include "gltf_meshopt.h"
+#include "core/error.h"
+#include "core/gltf_meshopt.h"
 
 namespace splitray::gltf {
 

@@ -1,11 +1,11 @@
-#include "gltf_draco.h"
+#include "core/gltf_draco.h"
 
 #include <cmath>
 #include <limits>
 
 #include <draco/compression/decode.h>
 
-#include "error.h"
+#include "core/error.h"
 
 namespace splitray {
 

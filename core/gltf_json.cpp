@@ -1,7 +1,7 @@
 // glTF's first stage: the file read whole, its GLB container opened, and its JSON checked
 // against the structure splitray reads (tinygltf skips members of the wrong type without a
 // word), then rewritten where tinygltf would refuse what splitray decodes itself.
-#include "gltf_parts.h"
+#include "core/gltf_parts.h"
 
 #include <algorithm>
 #include <cstdint>
@@ -14,8 +14,8 @@
 #include <string>
 #include <vector>
 
-#include "error.h"
-#include "gltf_meshopt.h"
+#include "core/error.h"
+#include "core/gltf_meshopt.h"
 
 namespace splitray::gltf {
 

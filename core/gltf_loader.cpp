@@ -6,7 +6,7 @@
 // the conversion here, which reads the accessors (gltf_accessors.cpp) and materials
 // (gltf_materials.cpp) with every index, offset, stride and count checked.
 
-#include "gltf_parts.h"
+#include "core/gltf_parts.h"
 
 #include <algorithm>
 #include <cmath>
@@ -30,9 +30,9 @@
 #include <utility>
 #include <vector>
 
-#include "error.h"
-#include "scene_desc.h"
-#include "scene_io.h"
+#include "core/error.h"
+#include "core/scene_desc.h"
+#include "core/scene_io.h"
 
 namespace splitray {
 

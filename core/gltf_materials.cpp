@@ -1,13 +1,13 @@
 // glTF materials onto the Whitted rule (docs/scene_formats.md, "Materials"), and the
 // splitray extras that give exact parameters.
-#include "gltf_parts.h"
+#include "core/gltf_parts.h"
 
 #include <algorithm>
 #include <cmath>
 #include <string>
 
-#include "error.h"
-#include "pbr.h"
+#include "core/error.h"
+#include "core/pbr.h"
 
 namespace splitray::gltf {
 

@@ -1,8 +1,8 @@
-#include "gltf_meshopt.h"
+#include "core/gltf_meshopt.h"
 
 #include <meshoptimizer.h>
 
-#include "error.h"
+#include "core/error.h"
 
 namespace splitray {
 

@@ -13,8 +13,8 @@
 
 #include <glm/glm.hpp>
 
-#include "gltf_draco.h"
-#include "scene_desc.h"
+#include "core/gltf_draco.h"
+#include "core/scene_desc.h"
 
 namespace splitray::gltf {
 

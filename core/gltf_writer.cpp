@@ -22,10 +22,10 @@
 #include <unordered_map>
 #include <vector>
 
-#include "atomic_file.h"
-#include "error.h"
-#include "scene_desc.h"
-#include "scene_io.h"
+#include "core/atomic_file.h"
+#include "core/error.h"
+#include "core/scene_desc.h"
+#include "core/scene_io.h"
 
 namespace splitray {
 

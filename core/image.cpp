@@ -1,4 +1,4 @@
-#include "image.h"
+#include "core/image.h"
 
 #include <algorithm>
 #include <cmath>
@@ -14,8 +14,8 @@
 #include <ImfStdIO.h>
 #include <png.h>
 
-#include "atomic_file.h"
-#include "error.h"
+#include "core/atomic_file.h"
+#include "core/error.h"
 
 namespace splitray {
 

@@ -21,9 +21,9 @@
 #include <utility>
 #include <vector>
 
-#include "error.h"
-#include "scene_desc.h"
-#include "scene_io.h"
+#include "core/error.h"
+#include "core/scene_desc.h"
+#include "core/scene_io.h"
 
 namespace splitray {
 

@@ -1,4 +1,4 @@
-#include "precompute.h"
+#include "core/precompute.h"
 
 #include <algorithm>
 #include <limits>
@@ -6,7 +6,7 @@
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
-#include "error.h"
+#include "core/error.h"
 
 namespace splitray {
 

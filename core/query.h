@@ -8,7 +8,7 @@
 
 #include <glm/glm.hpp>
 
-#include "scene_desc.h"
+#include "core/scene_desc.h"
 
 typedef struct RTCSceneTy* RTCScene;
 

@@ -1,11 +1,11 @@
-#include "scene.h"
+#include "core/scene.h"
 
 #include <algorithm>
 #include <cstring>
 
 #include <embree3/rtcore.h>
 
-#include "error.h"
+#include "core/error.h"
 
 namespace splitray {
 

@@ -10,7 +10,7 @@
 
 #include <glm/glm.hpp>
 
-#include "scene_desc.h"
+#include "core/scene_desc.h"
 
 // Opaque Embree handles, so that users of this header need no Embree include.
 typedef struct RTCDeviceTy* RTCDevice;

@@ -1,11 +1,11 @@
-#include "scene_builders.h"
+#include "core/scene_builders.h"
 
 #include <cmath>
 
 #include <glm/gtc/matrix_transform.hpp>
 
-#include "error.h"
-#include "scene_io.h"
+#include "core/error.h"
+#include "core/scene_io.h"
 
 namespace splitray {
 

@@ -5,8 +5,8 @@
 #include <string>
 #include <vector>
 
-#include "scene_desc.h"
-#include "scene_look.h"
+#include "core/scene_desc.h"
+#include "core/scene_look.h"
 
 namespace splitray {
 

@@ -1,11 +1,11 @@
-#include "scene_desc.h"
+#include "core/scene_desc.h"
 
 #include <algorithm>
 #include <cmath>
 #include <unordered_set>
 
-#include "camera.h"
-#include "error.h"
+#include "core/camera.h"
+#include "core/error.h"
 
 namespace splitray {
 

@@ -12,7 +12,7 @@
 
 #include <glm/glm.hpp>
 
-#include "texture.h"
+#include "core/texture.h"
 
 namespace splitray {
 

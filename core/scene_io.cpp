@@ -1,7 +1,7 @@
 // Scene files by extension. The loaders name the file in their errors; the checks of
 // SceneDesc::validate() are named here.
 
-#include "scene_io.h"
+#include "core/scene_io.h"
 
 #include <algorithm>
 #include <cctype>
@@ -9,7 +9,7 @@
 #include <fstream>
 #include <string>
 
-#include "error.h"
+#include "core/error.h"
 
 namespace splitray {
 

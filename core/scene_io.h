@@ -4,7 +4,7 @@
 
 #include <string>
 
-#include "scene_desc.h"
+#include "core/scene_desc.h"
 
 namespace splitray {
 

@@ -1,9 +1,9 @@
-#include "scene_look.h"
+#include "core/scene_look.h"
 
 #include <algorithm>
 #include <cmath>
 
-#include "error.h"
+#include "core/error.h"
 
 namespace splitray {
 

@@ -1,6 +1,6 @@
-#include "shading.h"
+#include "core/shading.h"
 
-#include "pbr.h"
+#include "core/pbr.h"
 
 #include <algorithm>
 #include <array>

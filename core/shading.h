@@ -8,8 +8,8 @@
 
 #include <glm/glm.hpp>
 
-#include "query.h"
-#include "scene.h"
+#include "core/query.h"
+#include "core/scene.h"
 
 namespace splitray {
 

@@ -1,13 +1,13 @@
-#include "split_update.h"
+#include "core/split_update.h"
 
 #include <algorithm>
 #include <cmath>
 
 #include <tbb/enumerable_thread_specific.h>
 
-#include "camera.h"
-#include "culling.h"
-#include "error.h"
+#include "core/camera.h"
+#include "core/culling.h"
+#include "core/error.h"
 
 namespace splitray {
 

@@ -7,8 +7,8 @@
 #include <memory>
 #include <vector>
 
-#include "gbuffer.h"
-#include "tracer.h"
+#include "core/gbuffer.h"
+#include "core/tracer.h"
 
 namespace splitray {
 

@@ -1,4 +1,4 @@
-#include "texture.h"
+#include "core/texture.h"
 
 #include <algorithm>
 #include <array>
@@ -8,7 +8,7 @@
 
 #include <stb_image.h>
 
-#include "error.h"
+#include "core/error.h"
 
 namespace splitray {
 

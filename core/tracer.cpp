@@ -1,8 +1,8 @@
-#include "tracer.h"
+#include "core/tracer.h"
 
 #include <tbb/enumerable_thread_specific.h>
 
-#include "error.h"
+#include "core/error.h"
 
 namespace splitray {
 

@@ -5,11 +5,11 @@
 #include <cstdint>
 #include <vector>
 
-#include "camera.h"
-#include "image.h"
-#include "scene.h"
-#include "shading.h"
-#include "tiling.h"
+#include "core/camera.h"
+#include "core/image.h"
+#include "core/scene.h"
+#include "core/shading.h"
+#include "core/tiling.h"
 
 namespace splitray {
 

@@ -1,4 +1,4 @@
-#include "warp.h"
+#include "core/warp.h"
 
 #include <algorithm>
 #include <bit>
@@ -8,9 +8,9 @@
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
-#include "camera.h"
-#include "culling.h"
-#include "error.h"
+#include "core/camera.h"
+#include "core/culling.h"
+#include "core/error.h"
 
 namespace splitray {
 

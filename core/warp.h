@@ -15,9 +15,9 @@
 #include <span>
 #include <vector>
 
-#include "gbuffer.h"
-#include "split_update.h"
-#include "tracer.h"
+#include "core/gbuffer.h"
+#include "core/split_update.h"
+#include "core/tracer.h"
 
 namespace splitray {
 

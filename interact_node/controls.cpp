@@ -1,4 +1,4 @@
-#include "controls.h"
+#include "interact_node/controls.h"
 
 #include <tbb/parallel_for.h>
 
@@ -9,10 +9,10 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
-#include "camera.h"
-#include "error.h"
-#include "precompute.h"
-#include "query.h"
+#include "core/camera.h"
+#include "core/error.h"
+#include "core/precompute.h"
+#include "core/query.h"
 
 namespace splitray {
 

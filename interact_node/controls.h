@@ -9,9 +9,9 @@
 #include <string>
 #include <vector>
 
-#include "scene.h"
-#include "script.h"
-#include "session.h"
+#include "core/scene.h"
+#include "interact_node/script.h"
+#include "interact_node/session.h"
 
 namespace splitray {
 

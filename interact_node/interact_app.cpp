@@ -1,4 +1,4 @@
-#include "interact_app.h"
+#include "interact_node/interact_app.h"
 
 #include <cstdio>
 #include <cstdlib>
@@ -14,18 +14,18 @@
 #include <nlohmann/json.hpp>
 #include <tbb/global_control.h>
 
-#include "error.h"
-#include "memory_budget.h"
-#include "scene.h"
-#include "scene_builders.h"
-#include "scene_io.h"
-#include "script.h"
-#include "script_report.h"
-#include "remote.h"
-#include "session.h"
-#include "stop_signal.h"
-#include "wall_app.h"
-#include "window.h"
+#include "core/error.h"
+#include "interact_node/memory_budget.h"
+#include "core/scene.h"
+#include "core/scene_builders.h"
+#include "core/scene_io.h"
+#include "interact_node/script.h"
+#include "interact_node/script_report.h"
+#include "interact_node/remote.h"
+#include "interact_node/session.h"
+#include "interact_node/stop_signal.h"
+#include "interact_node/wall_app.h"
+#include "interact_node/window.h"
 
 namespace splitray {
 

@@ -3,7 +3,7 @@
 
 #include <iosfwd>
 
-#include "options.h"
+#include "interact_node/options.h"
 
 namespace splitray {
 

@@ -1,10 +1,10 @@
 // interact_node: traces the manipulated objects, composites, shows or writes the image.
 #include <iostream>
 
-#include "controls.h"
-#include "error.h"
-#include "interact_app.h"
-#include "options.h"
+#include "interact_node/controls.h"
+#include "core/error.h"
+#include "interact_node/interact_app.h"
+#include "interact_node/options.h"
 
 int main(int argc, char** argv) {
   try {

@@ -1,9 +1,9 @@
-#include "memory_budget.h"
+#include "interact_node/memory_budget.h"
 
 #include <unistd.h>
 
-#include "error.h"
-#include "gbuffer.h"
+#include "core/error.h"
+#include "core/gbuffer.h"
 
 namespace splitray {
 

@@ -1,14 +1,14 @@
-#include "options.h"
+#include "interact_node/options.h"
 
 #include <charconv>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
 
-#include "camera.h"
-#include "cli.h"
-#include "error.h"
-#include "tracer.h"
+#include "core/camera.h"
+#include "cli/cli.h"
+#include "core/error.h"
+#include "core/tracer.h"
 
 namespace splitray {
 

@@ -6,8 +6,8 @@
 #include <optional>
 #include <string>
 
-#include "image.h"
-#include "scene_look.h"
+#include "core/image.h"
+#include "core/scene_look.h"
 
 namespace splitray {
 

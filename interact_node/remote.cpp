@@ -1,13 +1,13 @@
-#include "remote.h"
+#include "interact_node/remote.h"
 
 #include <algorithm>
 #include <ostream>
 #include <random>
 
-#include "error.h"
-#include "precompute.h"
-#include "shm_ring.h"
-#include "zmq_link.h"
+#include "core/error.h"
+#include "core/precompute.h"
+#include "protocol/shm_ring.h"
+#include "protocol/zmq_link.h"
 
 namespace splitray {
 

@@ -16,10 +16,10 @@
 #include <string>
 #include <vector>
 
-#include "messages.h"
-#include "options.h"
-#include "shm_ring.h"
-#include "scene.h"
+#include "protocol/messages.h"
+#include "interact_node/options.h"
+#include "protocol/shm_ring.h"
+#include "core/scene.h"
 
 namespace splitray {
 

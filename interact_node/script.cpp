@@ -1,4 +1,4 @@
-#include "script.h"
+#include "interact_node/script.h"
 
 #include <cmath>
 #include <fstream>
@@ -7,8 +7,8 @@
 
 #include <nlohmann/json.hpp>
 
-#include "camera.h"
-#include "error.h"
+#include "core/camera.h"
+#include "core/error.h"
 
 namespace splitray {
 

@@ -19,7 +19,7 @@
 
 #include <glm/glm.hpp>
 
-#include "scene_desc.h"
+#include "core/scene_desc.h"
 
 namespace splitray {
 

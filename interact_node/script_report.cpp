@@ -1,6 +1,6 @@
-#include "script_report.h"
+#include "interact_node/script_report.h"
 
-#include "error.h"
+#include "core/error.h"
 
 namespace splitray {
 

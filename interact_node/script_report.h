@@ -9,7 +9,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "atomic_file.h"
+#include "core/atomic_file.h"
 
 namespace splitray {
 

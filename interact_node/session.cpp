@@ -1,12 +1,12 @@
-#include "session.h"
+#include "interact_node/session.h"
 
 #include <chrono>
 #include <cmath>
 
 #include <glm/gtc/matrix_transform.hpp>
 
-#include "error.h"
-#include "remote.h"
+#include "core/error.h"
+#include "interact_node/remote.h"
 
 namespace splitray {
 

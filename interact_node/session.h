@@ -8,12 +8,12 @@
 #include <string>
 #include <vector>
 
-#include "error.h"
-#include "precompute.h"
-#include "script.h"
-#include "split_update.h"
-#include "tracer.h"
-#include "warp.h"
+#include "core/error.h"
+#include "core/precompute.h"
+#include "interact_node/script.h"
+#include "core/split_update.h"
+#include "core/tracer.h"
+#include "core/warp.h"
 
 namespace splitray {
 

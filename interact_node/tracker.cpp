@@ -1,4 +1,4 @@
-#include "tracker.h"
+#include "interact_node/tracker.h"
 
 #include <arpa/inet.h>
 #include <netinet/in.h>
@@ -14,9 +14,9 @@
 #include <ostream>
 #include <sstream>
 
-#include "camera.h"
-#include "error.h"
-#include "wall.h"
+#include "core/camera.h"
+#include "core/error.h"
+#include "interact_node/wall.h"
 
 namespace splitray {
 

@@ -13,7 +13,7 @@
 
 #include <glm/glm.hpp>
 
-#include "script.h"
+#include "interact_node/script.h"
 
 namespace splitray {
 

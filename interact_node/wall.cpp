@@ -1,4 +1,4 @@
-#include "wall.h"
+#include "interact_node/wall.h"
 
 #include <cmath>
 #include <fstream>
@@ -6,8 +6,8 @@
 
 #include <nlohmann/json.hpp>
 
-#include "camera.h"
-#include "error.h"
+#include "core/camera.h"
+#include "core/error.h"
 
 namespace splitray {
 

@@ -15,8 +15,8 @@
 
 #include <glm/gtc/matrix_transform.hpp>
 
-#include "scene_desc.h"
-#include "script.h"
+#include "core/scene_desc.h"
+#include "interact_node/script.h"
 
 namespace splitray {
 

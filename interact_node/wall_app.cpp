@@ -1,4 +1,4 @@
-#include "wall_app.h"
+#include "interact_node/wall_app.h"
 
 #include <chrono>
 #include <cstdio>
@@ -12,18 +12,18 @@
 
 #include <nlohmann/json.hpp>
 
-#include "atomic_file.h"
-#include "error.h"
-#include "image.h"
-#include "messages.h"
-#include "precompute.h"
-#include "remote.h"
-#include "script.h"
-#include "session.h"
-#include "stop_signal.h"
-#include "tracker.h"
-#include "wall.h"
-#include "zmq_link.h"
+#include "core/atomic_file.h"
+#include "core/error.h"
+#include "core/image.h"
+#include "protocol/messages.h"
+#include "core/precompute.h"
+#include "interact_node/remote.h"
+#include "interact_node/script.h"
+#include "interact_node/session.h"
+#include "interact_node/stop_signal.h"
+#include "interact_node/tracker.h"
+#include "interact_node/wall.h"
+#include "protocol/zmq_link.h"
 
 namespace splitray {
 

@@ -5,8 +5,8 @@
 
 #include <iosfwd>
 
-#include "options.h"
-#include "scene.h"
+#include "interact_node/options.h"
+#include "core/scene.h"
 
 namespace splitray {
 

@@ -1,4 +1,4 @@
-#include "window.h"
+#include "interact_node/window.h"
 
 #include <algorithm>
 #include <array>
@@ -19,13 +19,13 @@
 #include <imgui.h>
 #include <tbb/parallel_for.h>
 
-#include "atomic_file.h"
-#include "controls.h"
-#include "error.h"
-#include "gbuffer.h"
-#include "image.h"
-#include "remote.h"
-#include "session.h"
+#include "core/atomic_file.h"
+#include "interact_node/controls.h"
+#include "core/error.h"
+#include "core/gbuffer.h"
+#include "core/image.h"
+#include "interact_node/remote.h"
+#include "interact_node/session.h"
 
 namespace splitray {
 

@@ -1,6 +1,6 @@
 # precompute_node: the service as a library (tests drive it in-process too) and a thin main.
 add_library(splitray_precompute options.cpp service.cpp)
-target_include_directories(splitray_precompute PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(splitray_precompute PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(splitray_precompute PUBLIC splitray_protocol PRIVATE splitray_cli)
 
 add_executable(precompute_node main.cpp)

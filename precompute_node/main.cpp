@@ -4,11 +4,11 @@
 #include <cstdio>
 #include <iostream>
 
-#include "error.h"
-#include "messages.h"
-#include "scene_builders.h"
-#include "zmq_link.h"
-#include "service.h"
+#include "core/error.h"
+#include "protocol/messages.h"
+#include "core/scene_builders.h"
+#include "protocol/zmq_link.h"
+#include "precompute_node/service.h"
 
 namespace {
 std::atomic<bool> g_stop{false};

@@ -1,12 +1,12 @@
-#include "options.h"
+#include "precompute_node/options.h"
 
 #include <map>
 #include <ostream>
 
-#include "cli.h"
-#include "error.h"
-#include "shm_ring.h"
-#include "zmq_link.h"
+#include "cli/cli.h"
+#include "core/error.h"
+#include "protocol/shm_ring.h"
+#include "protocol/zmq_link.h"
 
 namespace splitray {
 

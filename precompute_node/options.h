@@ -5,8 +5,8 @@
 #include <string>
 #include <vector>
 
-#include "messages.h"
-#include "scene_look.h"
+#include "protocol/messages.h"
+#include "core/scene_look.h"
 
 namespace splitray {
 

@@ -1,4 +1,4 @@
-#include "service.h"
+#include "precompute_node/service.h"
 
 #include <algorithm>
 #include <chrono>
@@ -14,12 +14,12 @@
 
 #include <tbb/global_control.h>
 
-#include "error.h"
-#include "precompute.h"
-#include "scene_builders.h"
-#include "shm_ring.h"
-#include "tracer.h"
-#include "zmq_link.h"
+#include "core/error.h"
+#include "core/precompute.h"
+#include "core/scene_builders.h"
+#include "protocol/shm_ring.h"
+#include "core/tracer.h"
+#include "protocol/zmq_link.h"
 
 namespace splitray {
 

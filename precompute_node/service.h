@@ -7,7 +7,7 @@
 #include <atomic>
 #include <iosfwd>
 
-#include "options.h"
+#include "precompute_node/options.h"
 
 namespace splitray {
 

@@ -18,7 +18,7 @@ if(NOT protocol_sources)
   return()
 endif()
 add_library(splitray_protocol ${protocol_sources} ${generated})
-target_include_directories(splitray_protocol PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} PRIVATE ${CMAKE_CURRENT_BINARY_DIR})
+target_include_directories(splitray_protocol PUBLIC ${PROJECT_SOURCE_DIR} PRIVATE ${CMAKE_CURRENT_BINARY_DIR})
 target_link_libraries(splitray_protocol
   PUBLIC splitray_core
   PRIVATE flatbuffers::flatbuffers PkgConfig::ZMQ PkgConfig::LZ4 PkgConfig::ZSTD rt)

@@ -1,4 +1,4 @@
-#include "messages.h"
+#include "protocol/messages.h"
 
 #include <algorithm>
 #include <array>
@@ -15,9 +15,9 @@
 #include <tbb/parallel_for.h>
 #include <zstd.h>
 
-#include "camera.h"
+#include "core/camera.h"
 #include "splitray_generated.h"
-#include "tiling.h"
+#include "core/tiling.h"
 
 namespace splitray::protocol {
 

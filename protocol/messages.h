@@ -18,11 +18,11 @@
 #include <variant>
 #include <vector>
 
-#include "camera.h"
-#include "error.h"
-#include "gbuffer.h"
-#include "image.h"
-#include "scene_desc.h"
+#include "core/camera.h"
+#include "core/error.h"
+#include "core/gbuffer.h"
+#include "core/image.h"
+#include "core/scene_desc.h"
 
 namespace splitray::protocol {
 

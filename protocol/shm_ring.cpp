@@ -1,4 +1,4 @@
-#include "shm_ring.h"
+#include "protocol/shm_ring.h"
 
 #include <fcntl.h>
 #include <signal.h>
@@ -17,7 +17,7 @@
 #include <system_error>
 #include <utility>
 
-#include "error.h"
+#include "core/error.h"
 
 namespace splitray::protocol {
 namespace {

@@ -1,4 +1,4 @@
-#include "zmq_link.h"
+#include "protocol/zmq_link.h"
 
 #include <algorithm>
 #include <atomic>
@@ -19,8 +19,8 @@
 
 #include <zmq.hpp>
 
-#include "error.h"
-#include "messages.h"
+#include "core/error.h"
+#include "protocol/messages.h"
 
 namespace splitray::protocol {
 

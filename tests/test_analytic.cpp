@@ -5,8 +5,8 @@
 #include <glm/gtc/matrix_transform.hpp>
 #include <gtest/gtest.h>
 
-#include "scene_builders.h"
-#include "tracer.h"
+#include "core/scene_builders.h"
+#include "core/tracer.h"
 
 namespace splitray {
 namespace {

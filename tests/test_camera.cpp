@@ -4,8 +4,8 @@
 
 #include <gtest/gtest.h>
 
-#include "camera.h"
-#include "error.h"
+#include "core/camera.h"
+#include "core/error.h"
 
 namespace splitray {
 namespace {

@@ -28,13 +28,13 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "error.h"
-#include "image.h"
-#include "messages.h"
-#include "scene_builders.h"
-#include "shm_ring.h"
-#include "test_util.h"
-#include "zmq_link.h"
+#include "core/error.h"
+#include "core/image.h"
+#include "protocol/messages.h"
+#include "core/scene_builders.h"
+#include "protocol/shm_ring.h"
+#include "tests/test_util.h"
+#include "protocol/zmq_link.h"
 
 namespace splitray {
 namespace {

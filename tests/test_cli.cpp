@@ -6,12 +6,12 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "image.h"
-#include "options.h"
-#include "scene.h"
-#include "scene_builders.h"
-#include "test_util.h"
-#include "tracer.h"
+#include "core/image.h"
+#include "interact_node/options.h"
+#include "core/scene.h"
+#include "core/scene_builders.h"
+#include "tests/test_util.h"
+#include "core/tracer.h"
 
 namespace splitray {
 namespace {

@@ -5,9 +5,9 @@
 
 #include <gtest/gtest.h>
 
-#include "error.h"
-#include "test_util.h"
-#include "zmq_link.h"
+#include "core/error.h"
+#include "tests/test_util.h"
+#include "protocol/zmq_link.h"
 
 namespace splitray::protocol {
 namespace {

@@ -1,8 +1,8 @@
 // The shipped demo file and the demo builder are the same scene.
 #include <gtest/gtest.h>
 
-#include "scene_builders.h"
-#include "scene_io.h"
+#include "core/scene_builders.h"
+#include "core/scene_io.h"
 
 namespace splitray {
 namespace {

@@ -1,8 +1,8 @@
 #include <gtest/gtest.h>
 
-#include "error.h"
-#include "image.h"
-#include "test_util.h"
+#include "core/error.h"
+#include "core/image.h"
+#include "tests/test_util.h"
 
 namespace splitray {
 namespace {

@@ -17,12 +17,12 @@
 #include <string>
 #include <vector>
 
-#include "error.h"
-#include "scene_builders.h"
-#include "scene_desc.h"
-#include "scene_io.h"
-#include "scene_look.h"
-#include "test_util.h"
+#include "core/error.h"
+#include "core/scene_builders.h"
+#include "core/scene_desc.h"
+#include "core/scene_io.h"
+#include "core/scene_look.h"
+#include "tests/test_util.h"
 
 namespace splitray {
 namespace {

@@ -8,14 +8,14 @@
 #include <nlohmann/json.hpp>
 #include <tbb/global_control.h>
 
-#include "camera.h"
-#include "image.h"
-#include "scene.h"
-#include "scene_builders.h"
-#include "scene_look.h"
-#include "session.h"
-#include "test_util.h"
-#include "tracer.h"
+#include "core/camera.h"
+#include "core/image.h"
+#include "core/scene.h"
+#include "core/scene_builders.h"
+#include "core/scene_look.h"
+#include "interact_node/session.h"
+#include "tests/test_util.h"
+#include "core/tracer.h"
 
 namespace splitray {
 namespace {

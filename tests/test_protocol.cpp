@@ -18,11 +18,11 @@
 #include <lz4.h>
 #include <zstd.h>
 
-#include "messages.h"
-#include "precompute.h"
-#include "scene_builders.h"
-#include "split_update.h"
-#include "tracer.h"
+#include "protocol/messages.h"
+#include "core/precompute.h"
+#include "core/scene_builders.h"
+#include "core/split_update.h"
+#include "core/tracer.h"
 
 namespace splitray::protocol {
 namespace {

@@ -5,11 +5,11 @@
 
 #include <gtest/gtest.h>
 
-#include "image.h"
-#include "scene.h"
-#include "scene_builders.h"
-#include "scene_look.h"
-#include "tracer.h"
+#include "core/image.h"
+#include "core/scene.h"
+#include "core/scene_builders.h"
+#include "core/scene_look.h"
+#include "core/tracer.h"
 
 namespace splitray {
 namespace {

@@ -21,8 +21,8 @@
 #include <string>
 #include <vector>
 
-#include "error.h"
-#include "shm_ring.h"
+#include "core/error.h"
+#include "protocol/shm_ring.h"
 
 namespace splitray::protocol {
 namespace {

@@ -11,11 +11,11 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "image.h"
-#include "messages.h"
-#include "scene_builders.h"
-#include "test_util.h"
-#include "zmq_link.h"
+#include "core/image.h"
+#include "protocol/messages.h"
+#include "core/scene_builders.h"
+#include "tests/test_util.h"
+#include "protocol/zmq_link.h"
 
 namespace splitray {
 namespace {

@@ -8,12 +8,12 @@
 #include <glm/gtc/matrix_transform.hpp>
 #include <gtest/gtest.h>
 
-#include "culling.h"
-#include "error.h"
-#include "precompute.h"
-#include "scene_builders.h"
-#include "scene_look.h"
-#include "split_update.h"
+#include "core/culling.h"
+#include "core/error.h"
+#include "core/precompute.h"
+#include "core/scene_builders.h"
+#include "core/scene_look.h"
+#include "core/split_update.h"
 
 namespace splitray {
 namespace {

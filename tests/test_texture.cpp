@@ -7,16 +7,16 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "camera.h"
-#include "error.h"
-#include "image.h"
-#include "scene.h"
-#include "scene_builders.h"
-#include "scene_io.h"
-#include "shading.h"
-#include "test_util.h"
-#include "texture.h"
-#include "tracer.h"
+#include "core/camera.h"
+#include "core/error.h"
+#include "core/image.h"
+#include "core/scene.h"
+#include "core/scene_builders.h"
+#include "core/scene_io.h"
+#include "core/shading.h"
+#include "tests/test_util.h"
+#include "core/texture.h"
+#include "core/tracer.h"
 
 namespace splitray {
 namespace {

@@ -4,9 +4,9 @@
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
 
-#include "error.h"
-#include "scene_builders.h"
-#include "tracer.h"
+#include "core/error.h"
+#include "core/scene_builders.h"
+#include "core/tracer.h"
 
 namespace splitray {
 namespace {

@@ -12,13 +12,13 @@
 
 #include <gtest/gtest.h>
 
-#include "error.h"
-#include "messages.h"
-#include "scene_builders.h"
-#include "test_util.h"
-#include "tracker.h"
-#include "wall.h"
-#include "zmq_link.h"
+#include "core/error.h"
+#include "protocol/messages.h"
+#include "core/scene_builders.h"
+#include "tests/test_util.h"
+#include "interact_node/tracker.h"
+#include "interact_node/wall.h"
+#include "protocol/zmq_link.h"
 
 namespace splitray {
 namespace {

@@ -10,15 +10,15 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "error.h"
-#include "image.h"
-#include "scene.h"
-#include "scene_builders.h"
-#include "script.h"
-#include "session.h"
-#include "test_util.h"
-#include "tracer.h"
-#include "wall.h"
+#include "core/error.h"
+#include "core/image.h"
+#include "core/scene.h"
+#include "core/scene_builders.h"
+#include "interact_node/script.h"
+#include "interact_node/session.h"
+#include "tests/test_util.h"
+#include "core/tracer.h"
+#include "interact_node/wall.h"
 
 namespace splitray {
 namespace {

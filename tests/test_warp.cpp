@@ -2,10 +2,10 @@
 #include <glm/gtc/matrix_transform.hpp>
 #include <gtest/gtest.h>
 
-#include "precompute.h"
-#include "scene_builders.h"
-#include "split_update.h"
-#include "warp.h"
+#include "core/precompute.h"
+#include "core/scene_builders.h"
+#include "core/split_update.h"
+#include "core/warp.h"
 
 namespace splitray {
 namespace {

@@ -9,10 +9,10 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "scene_builders.h"
-#include "session.h"
-#include "test_util.h"
-#include "warp.h"
+#include "core/scene_builders.h"
+#include "interact_node/session.h"
+#include "tests/test_util.h"
+#include "core/warp.h"
 
 namespace splitray {
 namespace {

@@ -8,15 +8,15 @@
 #include <cstdlib>
 #include <filesystem>
 
-#include "camera.h"
-#include "controls.h"
-#include "error.h"
-#include "image.h"
-#include "scene.h"
-#include "scene_builders.h"
-#include "script.h"
-#include "session.h"
-#include "test_util.h"
+#include "core/camera.h"
+#include "interact_node/controls.h"
+#include "core/error.h"
+#include "core/image.h"
+#include "core/scene.h"
+#include "core/scene_builders.h"
+#include "interact_node/script.h"
+#include "interact_node/session.h"
+#include "tests/test_util.h"
 
 namespace splitray {
 namespace {

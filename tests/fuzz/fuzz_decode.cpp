@@ -10,8 +10,8 @@
 #include <variant>
 #include <vector>
 
-#include "messages.h"
-#include "scene_builders.h"
+#include "protocol/messages.h"
+#include "core/scene_builders.h"
 
 namespace {
 

@@ -3,9 +3,9 @@
 #include <cstddef>
 #include <cstdint>
 
-#include "error.h"
-#include "fuzz_files.h"
-#include "scene_io.h"
+#include "core/error.h"
+#include "tests/fuzz/fuzz_files.h"
+#include "core/scene_io.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const std::string path = splitray::fuzz::write_scratch("scene.gltf", data, size);

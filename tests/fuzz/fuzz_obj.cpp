@@ -5,9 +5,9 @@
 #include <filesystem>
 #include <string_view>
 
-#include "error.h"
-#include "fuzz_files.h"
-#include "scene_io.h"
+#include "core/error.h"
+#include "tests/fuzz/fuzz_files.h"
+#include "core/scene_io.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const std::string_view text(reinterpret_cast<const char*>(data), size);

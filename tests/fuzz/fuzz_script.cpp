@@ -4,9 +4,9 @@
 #include <cstdint>
 #include <string>
 
-#include "error.h"
-#include "scene_builders.h"
-#include "script.h"
+#include "core/error.h"
+#include "core/scene_builders.h"
+#include "interact_node/script.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   static const splitray::SceneDesc scene = splitray::demo_scene();

@@ -10,8 +10,8 @@
 #include <cstdlib>
 #include <string>
 
-#include "error.h"
-#include "shm_ring.h"
+#include "core/error.h"
+#include "protocol/shm_ring.h"
 
 namespace {
 

@@ -19,15 +19,15 @@
 #include <string>
 #include <vector>
 
-#include "error.h"
-#include "image.h"
-#include "messages.h"
-#include "precompute.h"
-#include "scene.h"
-#include "scene_builders.h"
-#include "scene_io.h"
-#include "shm_ring.h"
-#include "tracer.h"
+#include "core/error.h"
+#include "core/image.h"
+#include "protocol/messages.h"
+#include "core/precompute.h"
+#include "core/scene.h"
+#include "core/scene_builders.h"
+#include "core/scene_io.h"
+#include "protocol/shm_ring.h"
+#include "core/tracer.h"
 
 namespace {
 
