@@ -4,6 +4,7 @@
 #include <ostream>
 #include <random>
 
+#include "core/clock.h"
 #include "core/error.h"
 #include "core/precompute.h"
 #include "protocol/shm_ring.h"
@@ -14,11 +15,6 @@ namespace splitray {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-
-std::uint64_t now_ns() {
-  return static_cast<std::uint64_t>(
-      std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now().time_since_epoch()).count());
-}
 
 constexpr std::size_t kStatesKept = 16;
 

@@ -5,18 +5,13 @@
 
 #include <glm/gtc/matrix_transform.hpp>
 
+#include "core/clock.h"
 #include "core/error.h"
 #include "interact_node/remote.h"
 
 namespace splitray {
 
 namespace {
-
-std::uint64_t now_ns() {
-  return static_cast<std::uint64_t>(std::chrono::duration_cast<std::chrono::nanoseconds>(
-                                        std::chrono::steady_clock::now().time_since_epoch())
-                                        .count());
-}
 
 double ms_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();

@@ -14,6 +14,7 @@
 
 #include <tbb/global_control.h>
 
+#include "core/clock.h"
 #include "core/error.h"
 #include "core/precompute.h"
 #include "core/scene_builders.h"
@@ -29,11 +30,6 @@ using Clock = std::chrono::steady_clock;
 
 // The most memory the G-buffers (and their encoded frames) of one view state may take.
 constexpr std::size_t kMaxStateBytes = std::size_t{4} << 30;
-
-std::uint64_t now_ns() {
-  return static_cast<std::uint64_t>(
-      std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now().time_since_epoch()).count());
-}
 
 // What a candidate G-buffer was computed for: a state's views and depth, every object's
 // transform and the selection. Equal keys, equal G-buffers.

@@ -17,6 +17,7 @@
 #include <system_error>
 #include <utility>
 
+#include "core/clock.h"
 #include "core/error.h"
 
 namespace splitray::protocol {
@@ -110,12 +111,6 @@ constexpr std::size_t kMaxRingNameChars = kMaxNameChars - 5;
 
 std::size_t page_bytes() { return static_cast<std::size_t>(sysconf(_SC_PAGESIZE)); }
 std::size_t round_up(std::size_t n, std::size_t to) { return (n + to - 1) / to * to; }
-
-std::int64_t now_ns() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(
-             std::chrono::steady_clock::now().time_since_epoch())
-      .count();
-}
 
 // Closes a descriptor when leaving the scope.
 struct Fd {
@@ -305,7 +300,7 @@ ShmRing ShmRing::create(const std::string& name, std::size_t slot_bytes, int slo
   h->generation = ring.generation_;
   h->claimed.store(-1, std::memory_order_relaxed);
   h->writing.store(-1, std::memory_order_relaxed);
-  h->heartbeat_ns.store(now_ns(), std::memory_order_relaxed);
+  h->heartbeat_ns.store(static_cast<std::int64_t>(now_ns()), std::memory_order_relaxed);
   for (int i = 0; i < slots; ++i) new (slot_at(base, header_bytes, stride, i)) SlotHeader{};
   h->magic.store(kMagic, std::memory_order_release);
   unlink_on_failure.armed = false;
@@ -459,7 +454,7 @@ bool ShmRing::remove_abandoned(const std::string& name) {
 bool ShmRing::writer_alive(std::chrono::milliseconds stale_after) const {
   if (!base_) return false;
   const std::int64_t beat = header_of(base_)->heartbeat_ns.load(std::memory_order_acquire);
-  if (now_ns() - beat > std::chrono::duration_cast<std::chrono::nanoseconds>(stale_after).count())
+  if (static_cast<std::int64_t>(now_ns()) - beat > std::chrono::duration_cast<std::chrono::nanoseconds>(stale_after).count())
     return false;
   if (writer_pid_ <= 0) return false;
   return kill(static_cast<pid_t>(writer_pid_), 0) == 0 || errno == EPERM;
@@ -475,7 +470,7 @@ bool ShmRing::replaced() const {
 void ShmRing::heartbeat() {
   require_writer("heartbeat");
   Header* h = header_of(base_);
-  h->heartbeat_ns.store(now_ns(), std::memory_order_relaxed);
+  h->heartbeat_ns.store(static_cast<std::int64_t>(now_ns()), std::memory_order_relaxed);
   h->heartbeat_count.store(h->heartbeat_count.load(std::memory_order_relaxed) + 1, std::memory_order_release);
 }
 
