@@ -7,6 +7,7 @@
 #include "core/clock.h"
 #include "core/error.h"
 #include "core/precompute.h"
+#include "protocol/peer.h"
 #include "protocol/shm_ring.h"
 #include "protocol/zmq_link.h"
 
@@ -29,6 +30,7 @@ RemoteSource::RemoteSource(const Scene& scene, const std::string& endpoint, cons
   limits_ = protocol::limits_for(scene.desc());
   link_ = std::make_unique<protocol::DealerLink>(endpoint, curve);
   link_kind_ = endpoint.rfind("ipc://", 0) == 0 ? "ipc" : "tcp";
+  endpoint_ = endpoint;
 }
 
 RemoteSource::~RemoteSource() = default;
@@ -170,15 +172,22 @@ void RemoteSource::poll(std::chrono::milliseconds wait) {
   const auto now = Clock::now();
   // Until the precompute node has said hello, say ours again: a message to a peer that
   // is not connected yet is dropped, not queued.
-  if (!peer_hello_ && now - last_hello_ > std::chrono::milliseconds(250)) send_hello();
-  if (now - last_beat_ > std::chrono::milliseconds(250)) {
+  if (!peer_hello_ && now - last_hello_ > protocol::kHelloRepeat) send_hello();
+  // Nobody answered since the start: say so once (frames are traced here meanwhile).
+  if (!peer_hello_ && !answered_ever_ && !said_unanswered_ && now - started_ > protocol::kPeerSilence) {
+    said_unanswered_ = true;
+    log_ << "interact_node: no precompute node answers at " << endpoint_ << " (for "
+         << std::chrono::duration_cast<std::chrono::seconds>(protocol::kPeerSilence).count()
+         << " s); frames are traced here until one does" << std::endl;
+  }
+  if (now - last_beat_ > protocol::kHeartbeatInterval) {
     last_beat_ = now;
     link_->send(protocol::encode(protocol::Heartbeat{++beat_seq_, now_ns()}));
   }
   // As long as the precompute node waits for us: it beats between precomputes, and one
   // precompute of a large view on a loaded host takes more than a second. (Frames never
   // wait for it either way.)
-  if (peer_hello_ && now - last_heard_ > std::chrono::seconds(3)) {
+  if (peer_hello_ && now - last_heard_ > protocol::kPeerSilence) {
     log_ << "interact_node: the precompute node went silent; rendering on our own until it is back" << std::endl;
     peer_hello_ = false;
   }
@@ -226,6 +235,7 @@ void RemoteSource::handle(std::span<const std::uint8_t> bytes, std::shared_ptr<c
     // The answer to our hello: the precompute node gets the whole state and one credit.
     log_ << "interact_node: precompute node connected" << std::endl;
     peer_hello_ = true;
+    answered_ever_ = true;
     send_state();
     send_hints();
     if (rest_.samples > 1) send_rest();  // a restarted node does not know of the rest

@@ -132,6 +132,9 @@ class RemoteSource {
   bool has_state_ = false;  // set_state() has been called
   bool peer_hello_ = false;
   std::chrono::steady_clock::time_point last_heard_{}, last_beat_{}, last_hello_{};
+  std::chrono::steady_clock::time_point started_ = std::chrono::steady_clock::now();
+  std::string endpoint_;
+  bool answered_ever_ = false, said_unanswered_ = false;  // no precompute node answered: said once
   std::uint64_t beat_seq_ = 0;
   std::optional<RemoteFrame> current_, newest_;
   protocol::RestMsg rest_;                           // the newest rest (samples 0: none)

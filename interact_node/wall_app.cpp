@@ -23,6 +23,7 @@
 #include "interact_node/stop_signal.h"
 #include "interact_node/tracker.h"
 #include "interact_node/wall.h"
+#include "protocol/peer.h"
 #include "protocol/zmq_link.h"
 
 namespace splitray {
@@ -30,11 +31,6 @@ namespace splitray {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-
-// How often the owner repeats its hello and the current state: a view that starts (or
-// restarts) late has both within this time.
-constexpr auto kRepeat = std::chrono::milliseconds(250);
-
 
 std::string version_name(std::uint64_t v) {
   char buf[40];
@@ -87,7 +83,7 @@ int run_wall_owner(const InteractOptions& o, Scene& scene, std::ostream& log) {
     state.depth = o.depth;
     state_bytes = protocol::encode(state);
   };
-  auto last_sent = Clock::now() - kRepeat;
+  auto last_sent = Clock::now() - protocol::kHelloRepeat;
   auto repeat = [&] {
     // A new tracked pose is a new state at once.
     if (tracker)
@@ -97,7 +93,7 @@ int run_wall_owner(const InteractOptions& o, Scene& scene, std::ostream& log) {
         make_state();
         bus.publish(state_bytes);
       }
-    if (Clock::now() - last_sent < kRepeat) return;
+    if (Clock::now() - last_sent < protocol::kHelloRepeat) return;
     last_sent = Clock::now();
     bus.publish(hello);
     if (!state_bytes.empty()) bus.publish(state_bytes);

@@ -18,6 +18,7 @@
 #include "core/error.h"
 #include "core/precompute.h"
 #include "core/scene_builders.h"
+#include "protocol/peer.h"
 #include "protocol/shm_ring.h"
 #include "core/tracer.h"
 #include "protocol/zmq_link.h"
@@ -251,7 +252,7 @@ class Service {
         peer.candidate.reset();
       }
     } else if (auto* c = std::get_if<protocol::Credit>(&msg)) {
-      peer.credit = std::min<std::uint32_t>(peer.credit + c->frames, 8);
+      peer.credit = std::min<std::uint32_t>(peer.credit + c->frames, protocol::kMaxCredit);
     } else if (auto* e = std::get_if<protocol::ErrorMsg>(&msg)) {
       log_once("error:" + e->message, "peer reports: " + e->message);
     }
@@ -266,7 +267,7 @@ class Service {
   void keep_alive() {
     const auto now = Clock::now();
     if (ring_) ring_->heartbeat();
-    if (now - last_beat_ < std::chrono::milliseconds(250)) return;
+    if (now - last_beat_ < protocol::kHeartbeatInterval) return;
     last_beat_ = now;
     const auto beat = protocol::encode(protocol::Heartbeat{++beat_seq_, now_ns()});
     // Every second, the counters too: the interact node shows them.
@@ -276,7 +277,7 @@ class Service {
                                                bytes_sent_, 0, frames_computed_, last_compute_ms_});
     log_refusal_counts(std::chrono::seconds(10));
     for (auto it = peers_.begin(); it != peers_.end();) {
-      if (now - it->second.last_seen > std::chrono::seconds(3)) {
+      if (now - it->second.last_seen > protocol::kPeerSilence) {
         if (it->second.hello) log_ << "precompute_node: an interact node went silent; dropped it" << std::endl;
         it = peers_.erase(it);
         continue;

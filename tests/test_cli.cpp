@@ -81,6 +81,20 @@ TEST(Cli, CombinationsThatDoNothingAreRefused) {
   }
 }
 
+// A --connect that nobody answers is said once, and the frames are still rendered.
+TEST(Cli, ConnectWithNothingListeningSaysSoOnce) {
+  test::TempDir dir;
+  test::write_text(dir.file("s.json"), R"({"frames": [{"select": ["door"]}, {}, {}, {}, {}, {}, {}, {}, {}, {}]})");
+  const std::string endpoint = "tcp://127.0.0.1:" + std::to_string(test::free_port());
+  const auto r = node({"--headless", "--size", "24x12", "--script", dir.file("s.json"), "--min-frame-ms", "450",
+                       "--stats-only", "--connect", endpoint, "--out", dir.file("o")});
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  const std::string said = "no precompute node answers at " + endpoint;
+  const auto first = r.err.find(said);
+  ASSERT_NE(first, std::string::npos) << r.err;
+  EXPECT_EQ(r.err.find(said, first + 1), std::string::npos) << "said more than once: " << r.err;
+}
+
 TEST(Cli, ListObjectsPrintsOneObjectALine) {
   const auto r = node({"--scene", "demo", "--list-objects"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
