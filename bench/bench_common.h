@@ -4,11 +4,11 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
-#include <functional>
 #include <iostream>
 #include <string>
 #include <vector>
 
+#include "cli/cli.h"
 #include "core/error.h"
 
 namespace splitray::bench {
@@ -27,37 +27,20 @@ inline double median(std::vector<double> v) {
 struct Options {
   std::string scene = "demo";
   int width = 1280, height = 720, depth = 1, frames = 5;
-  bool help = false;
 };
 
-// Parses --scene, --size, --depth, --frames and --help; any other option goes to `extra`
-// (given the option and a function that takes its value), which returns false if it does
-// not know it. Throws splitray::Error.
-using Extra = std::function<bool(const std::string&, const std::function<std::string()>&)>;
-inline Options parse_options(int argc, char** argv, Options o, const Extra& extra = {}) {
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    const std::function<std::string()> next = [&]() -> std::string {
-      if (i + 1 >= argc) throw Error(a + " needs a value");
-      return argv[++i];
-    };
-    if (a == "--help" || a == "-h") {
-      o.help = true;
-    } else if (a == "--scene") {
-      o.scene = next();
-    } else if (a == "--size") {
-      const std::string s = next();
-      if (std::sscanf(s.c_str(), "%dx%d", &o.width, &o.height) != 2 || o.width <= 0 || o.height <= 0)
-        throw Error("--size expects WxH, got '" + s + "'");
-    } else if (a == "--depth") {
-      o.depth = std::stoi(next());
-    } else if (a == "--frames") {
-      o.frames = std::max(1, std::stoi(next()));
-    } else if (!extra || !extra(a, next)) {
-      throw Error("unknown option '" + a + "' (see --help)");
-    }
-  }
-  return o;
+// A benchmark's command line: `about` for its help, then --scene, --size, --depth and
+// --frames into `o` (their defaults as `o` has them); the benchmark declares its own
+// options on the app it gets, then calls parse().
+inline void add_common_options(CLI::App& app, Options& o) {
+  cli::configure(app);
+  app.add_option("--scene", o.scene, "scene file or a built-in scene (demo, stress, mirrors)")->type_name("PATH|NAME");
+  cli::add_size(app, o.width, o.height);
+  cli::add_depth(app, o.depth);
+  app.add_option("--frames", o.frames, "frames timed (the figures are their medians)")->type_name("N")->check(CLI::Range(1, 100000));
 }
+
+// False where --help was asked (then printed). Throws splitray::Error on a bad command line.
+inline bool parse(CLI::App& app, int argc, char** argv) { return cli::parse(app, argc, argv, std::cout); }
 
 }  // namespace splitray::bench

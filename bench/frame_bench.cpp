@@ -18,17 +18,15 @@
 
 namespace {
 
-const char* kUsage = R"(usage: frame_bench [--scene PATH|demo] [--object NAME] [--size WxH] [--depth D]
-                   [--frames N] [--r-triangles T] [--textured] [--split-only]
-The split path (precompute R once, then per frame: move O a little, trace O, update R's
-stored rays, composite) against a full trace of the same frame, and against the method's
-limit: the full tracer over just the pixels the split frame changed (O's, and R's whose
-stored rays O cuts), the same rays (limit_ms; efficiency = limit_ms / interact_ms).
-Prints one JSON object with medians over the frames. --r-triangles T uses the demo with its glass ball
-tessellated to about T triangles (a heavy R); --textured gives the demo's floor, body and
-door a checker texture (base colour and emission) and vertex colours; --split-only
-renders the split path alone (for a profiler: no full traces, no comparison). Defaults: demo, door, 1280x720, D=1, 10.
-)";
+const char* kAbout =
+    "The split path (precompute R once, then per frame: move O a little, trace O, update R's stored rays, "
+    "composite) against a full trace of the same frame, and against the method's limit: the full tracer "
+    "over just the pixels the split frame changed (O's, and R's whose stored rays O cuts), the same rays "
+    "(limit_ms; efficiency = limit_ms / interact_ms). Prints one JSON object with medians over the "
+    "frames. --r-triangles T uses the demo with its glass ball tessellated to about T triangles (a heavy "
+    "R); --textured gives the demo's floor, body and door a checker texture (base colour and emission) "
+    "and vertex colours; --split-only renders the split path alone (for a profiler: no full traces, no "
+    "comparison). Defaults: demo, door, 1280x720, D=1, 10.";
 
 // The full trace of just `pixels` (y * width + x), the same rays as a whole render's,
 // pixels in parallel in runs of a tile's size: the least a frame that changes them costs.
@@ -67,23 +65,19 @@ int main(int argc, char** argv) {
   int r_triangles = 0;
   bool textured = false, split_only = false;
   try {
-    const Options opt = parse_options(argc, argv, {.frames = 10}, [&](const std::string& a, const auto& next) {
-      if (a == "--object")
-        object = next();
-      else if (a == "--r-triangles")
-        r_triangles = std::stoi(next());
-      else if (a == "--textured")
-        textured = true;
-      else if (a == "--split-only")
-        split_only = true;
-      else
-        return false;
-      return true;
-    });
-    if (opt.help) {
-      std::cout << kUsage;
-      return 0;
-    }
+    Options opt{.frames = 10};
+    CLI::App app{kAbout, "frame_bench"};
+    add_common_options(app, opt);
+    app.add_option("--object", object, "O: an object or group of the scene")->type_name("NAME");
+    app.add_option("--r-triangles", r_triangles,
+                   "the demo with its glass ball tessellated to about T triangles (a heavy R; 0: off)")
+        ->type_name("T")
+        ->check(CLI::Range(0, 1 << 26));
+    app.add_flag("--textured", textured,
+                 "give the demo's floor, body and door a checker texture (base colour and emission), a normal map "
+                 "and vertex colours");
+    app.add_flag("--split-only", split_only, "render the split path alone (for a profiler: no full traces)");
+    if (!parse(app, argc, argv)) return 0;
     const std::string& scene_name = opt.scene;
     const int width = opt.width, height = opt.height, depth = opt.depth, frames = opt.frames;
 

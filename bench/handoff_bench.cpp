@@ -18,10 +18,9 @@
 
 namespace {
 
-const char* kUsage = R"(usage: handoff_bench [--scene PATH|demo] [--size WxH] [--depth D] [--frames N]
-Frame bytes per compression and the shared-memory hand-off time of one frame (median of
-N). Prints one JSON object. Defaults: demo, 1280x720, D=1, 10.
-)";
+const char* kAbout =
+    "Frame bytes per compression and the shared-memory hand-off time of one frame (median of N). Prints "
+    "one JSON object. Defaults: demo, 1280x720, D=1, 10.";
 
 }  // namespace
 
@@ -29,11 +28,10 @@ int main(int argc, char** argv) {
   using namespace splitray;
   using namespace splitray::bench;
   try {
-    const Options opt = parse_options(argc, argv, {.frames = 10});
-    if (opt.help) {
-      std::cout << kUsage;
-      return 0;
-    }
+    Options opt{.frames = 10};
+    CLI::App app{kAbout, "handoff_bench"};
+    add_common_options(app, opt);
+    if (!parse(app, argc, argv)) return 0;
     const SceneDesc desc = load_scene(opt.scene);
     Scene scene(desc);
     const auto g = precompute(scene, scene.camera(), opt.width, opt.height, opt.depth, scene.desc().resolve("door"));

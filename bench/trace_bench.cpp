@@ -13,10 +13,10 @@
 
 namespace {
 
-const char* kUsage = R"(usage: trace_bench [--scene PATH|demo] [--size WxH] [--depth D] [--frames N]
-Full-trace frame time (median over N frames) and rays/s, against the same rays traced
-bare by Embree (single-ray queries, as the tracer's). Prints one JSON object. Defaults: demo, 1280x720, D=1, 5 frames.
-)";
+const char* kAbout =
+    "Full-trace frame time (median over N frames) and rays/s, against the same rays traced bare by Embree "
+    "(single-ray queries, as the tracer's). Prints one JSON object. Defaults: demo, 1280x720, D=1, 5 "
+    "frames.";
 
 }  // namespace
 
@@ -24,11 +24,10 @@ int main(int argc, char** argv) {
   using namespace splitray;
   using namespace splitray::bench;
   try {
-    const Options opt = parse_options(argc, argv, {});
-    if (opt.help) {
-      std::cout << kUsage;
-      return 0;
-    }
+    Options opt;
+    CLI::App app{kAbout, "trace_bench"};
+    add_common_options(app, opt);
+    if (!parse(app, argc, argv)) return 0;
     const std::string& scene_name = opt.scene;
     const int width = opt.width, height = opt.height, depth = opt.depth, frames = opt.frames;
 

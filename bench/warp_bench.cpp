@@ -20,17 +20,14 @@
 
 namespace {
 
-const char* kUsage = R"(usage: warp_bench [--scene PATH|demo|mirrors] [--size WxH] [--depth D] [--frames N]
-                  [--object NAME] [--budget FRACTION]
-Warps the last exact frame to cameras turned 0.5, 1, 2, 5, 10, 30 and 90 degrees, moved
-1%, 5% and 25% of the scene's size, with the field of view widened 5 degrees, and along
-an orbit (0.5 degrees a frame about the target) from a source 1, 4 and 16 frames old;
-compares each with the full trace. Without --scene: the demo and the mirror scene.
---object names O (default: door in the demo, probe in the mirror scene); --budget is the
-fraction of the pixels a frame may re-trace as holes (default 0.03). Each case also gives
-the re-shaded warp, never refused, with the holes over the budget filled instead of
-traced coarsely: what a progressive trace of the holes would show first.
-)";
+const char* kAbout =
+    "Warps the last exact frame to cameras turned 0.5, 1, 2, 5, 10, 30 and 90 degrees, moved 1%, 5% and "
+    "25% of the scene's size, with the field of view widened 5 degrees, and along an orbit (0.5 degrees a "
+    "frame about the target) from a source 1, 4 and 16 frames old; compares each with the full trace. "
+    "Without --scene: the demo and the mirror scene. --object names O (default: door in the demo, probe "
+    "in the mirror scene); --budget is the fraction of the pixels a frame may re-trace as holes (default "
+    "0.03). Each case also gives the re-shaded warp, never refused, with the holes over the budget filled "
+    "instead of traced coarsely: what a progressive trace of the holes would show first.";
 
 constexpr float kOrbitStepDeg = 0.5f;
 
@@ -99,21 +96,15 @@ int main(int argc, char** argv) {
   std::string object;
   double budget = 0.03;
   try {
-    Options defaults;
-    defaults.scene.clear();
-    const Options opt = parse_options(argc, argv, defaults, [&](const std::string& a, const auto& next) {
-      if (a == "--object")
-        object = next();
-      else if (a == "--budget")
-        budget = std::stod(next());
-      else
-        return false;
-      return true;
-    });
-    if (opt.help) {
-      std::cout << kUsage;
-      return 0;
-    }
+    Options opt;
+    opt.scene.clear();  // both scenes
+    CLI::App app{kAbout, "warp_bench"};
+    add_common_options(app, opt);
+    app.add_option("--object", object, "O (default: door in the demo, probe in the mirror scene)")->type_name("NAME");
+    app.add_option("--budget", budget, "the fraction of a frame's pixels that holes may re-trace")
+        ->type_name("FRACTION")
+        ->check(CLI::Range(0.0, 1.0));
+    if (!parse(app, argc, argv)) return 0;
     const std::vector<std::string> scenes =
         opt.scene.empty() ? std::vector<std::string>{"demo", "mirrors"} : std::vector<std::string>{opt.scene};
     std::string blocks;
