@@ -11,8 +11,10 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "core/clock.h"
 #include "core/image.h"
 #include "protocol/messages.h"
+#include "protocol/peer.h"
 #include "core/scene_builders.h"
 #include "tests/test_util.h"
 #include "protocol/zmq_link.h"
@@ -146,9 +148,17 @@ bool handshake(protocol::DealerLink& link) {
 void expect_next_frame(protocol::DealerLink& link, std::uint64_t state_version, std::uint64_t hint_serial,
                        const std::vector<ObjectId>* selection = nullptr);
 
-// The next frame from the node; fails the test after a minute without one.
+// The next frame from the node; fails the test after a minute without one. It beats
+// meanwhile, as an interact node does: a precompute that takes longer than the silence
+// timeout (a loaded host, a sanitizer) must not make the node forget us.
 std::optional<protocol::FrameMsg> next_frame(protocol::DealerLink& link) {
+  std::uint64_t seq = 0;
+  auto last_beat = std::chrono::steady_clock::now();
   for (int i = 0; i < 3000; ++i) {
+    if (std::chrono::steady_clock::now() - last_beat > protocol::kHeartbeatInterval) {
+      last_beat = std::chrono::steady_clock::now();
+      link.send(protocol::encode(protocol::Heartbeat{++seq, now_ns()}));
+    }
     auto r = link.receive(std::chrono::milliseconds(20));
     if (!r) continue;
     auto m = protocol::decode(r->bytes, demo_limits());
