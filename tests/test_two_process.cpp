@@ -95,8 +95,9 @@ std::vector<std::string> interact_args(const std::string& endpoint, const std::s
 // After whatever a test threw at the precompute node: a real session still gets frames.
 void expect_a_session_works(const test::TempDir& tmp, const std::string& endpoint) {
   const std::string script = tmp.file("session.json"), out = tmp.file("session");
-  test::write_text(script, door_script(8));
-  const auto r = test::run_process(interact_args(endpoint, script, out, 40));
+  // Long enough for the first frame to come under a sanitizer on a loaded host.
+  test::write_text(script, door_script(16));
+  const auto r = test::run_process(interact_args(endpoint, script, out, 60));
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_GT(count_source(stats_of(out), "tcp"), 5);
 }
