@@ -1,159 +1,25 @@
+// The envelope: every message's encoding, the decode dispatch (a Frame's and a Pass's body go
+// to frame_codec.cpp), the small messages' checks and the decoder's limits.
 #include "protocol/messages.h"
 
 #include <algorithm>
-#include <array>
-#include <atomic>
-#include <bit>
 #include <cmath>
 #include <cstring>
-#include <functional>
-#include <limits>
 #include <sstream>
 
-#include <lz4.h>
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
-#include <zstd.h>
-
 #include "core/camera.h"
-#include "splitray_generated.h"
-#include "core/tiling.h"
+#include "protocol/codec_detail.h"
 
 namespace splitray::protocol {
 
-// Layers travel as the host's bytes; the wire is little-endian.
-static_assert(std::endian::native == std::endian::little, "the wire format is little-endian");
-static_assert(sizeof(glm::vec3) == 12 && sizeof(glm::mat4) == 64, "glm types must be packed");
+using namespace detail;
 
-namespace {
+namespace detail {
 
-namespace fb = flatbuffers;
-using Kind = DecodeError::Kind;
-
-[[noreturn]] void fail(Kind kind, const std::string& what) {
+void fail(Kind kind, const std::string& what) {
   throw DecodeError(kind, what);
 }
 
-// ---- The layers of a frame (gbuffer_layout.h's table) ----
-
-constexpr wire::Encoding encoding_of(Element e) {
-  switch (e) {
-    case Element::F32:
-    case Element::Beam:  // a beam is its 19 floats
-      return wire::Encoding::F32;
-    case Element::F32x3:
-      return wire::Encoding::F32x3;
-    case Element::U8:
-      return wire::Encoding::U8;
-    case Element::U16:
-      return wire::Encoding::U16;
-    case Element::U32:
-      return wire::Encoding::U32;
-  }
-  return wire::Encoding::F32;
-}
-
-constexpr std::size_t kBeamFloats = element_bytes(Element::Beam) / sizeof(float);
-
-template <class T>
-std::span<const std::uint8_t> as_bytes_of(std::span<const T> s) {
-  return {reinterpret_cast<const std::uint8_t*>(s.data()), s.size_bytes()};
-}
-
-// ---- Compression ----
-
-struct Packed {
-  wire::Compression compression = wire::Compression::None;
-  std::span<const std::uint8_t> raw;
-  Layer<std::uint8_t> packed;  // the compressed bytes, unless None
-
-  std::span<const std::uint8_t> bytes() const {
-    return compression == wire::Compression::None ? raw : std::span<const std::uint8_t>(packed);
-  }
-};
-
-// Compresses `p.raw`; leaves it uncompressed where the compressor cannot take it or it
-// would not shrink (random-looking floats), which also spares the receiver the work.
-void pack(Packed& p, Compression compression) {
-  const std::size_t n = p.raw.size();
-  if (compression == Compression::Lz4 && n > 0 && n <= static_cast<std::size_t>(LZ4_MAX_INPUT_SIZE)) {
-    const int bound = LZ4_compressBound(static_cast<int>(n));
-    p.packed.resize(static_cast<std::size_t>(bound));
-    const int size =
-        LZ4_compress_default(reinterpret_cast<const char*>(p.raw.data()),
-                             reinterpret_cast<char*>(p.packed.data()), static_cast<int>(n), bound);
-    if (size > 0 && static_cast<std::size_t>(size) < n) {
-      p.packed.resize(static_cast<std::size_t>(size));
-      p.compression = wire::Compression::Lz4;
-      return;
-    }
-  } else if (compression == Compression::Zstd && n > 0) {
-    const std::size_t bound = ZSTD_compressBound(n);
-    p.packed.resize(bound);
-    // Level 1: the fastest of the regular levels; a frame is waited for.
-    const std::size_t size = ZSTD_compress(p.packed.data(), bound, p.raw.data(), n, 1);
-    if (!ZSTD_isError(size) && size < n) {
-      p.packed.resize(size);
-      p.compression = wire::Compression::Zstd;
-      return;
-    }
-  }
-  p.packed = {};
-  p.compression = wire::Compression::None;
-}
-
-// Decompresses (or copies) a layer's data into exactly raw.size() bytes.
-void unpack(const char* name, wire::Compression compression, std::span<const std::uint8_t> data,
-            std::span<std::uint8_t> raw) {
-  const std::size_t n = raw.size();
-  std::uint8_t dummy;
-  std::uint8_t* out = n > 0 ? raw.data() : &dummy;  // the codecs want a real pointer
-  switch (compression) {
-    case wire::Compression::None:
-      if (data.size() != n)
-        fail(Kind::Inconsistent, std::string("layer '") + name + "' holds " + std::to_string(data.size()) +
-                                     " bytes, its raw_bytes says " + std::to_string(n));
-      if (n > 0) std::memcpy(out, data.data(), n);
-      return;
-    case wire::Compression::Lz4: {
-      if (n > static_cast<std::size_t>(LZ4_MAX_INPUT_SIZE) ||
-          data.size() > static_cast<std::size_t>(INT32_MAX))
-        fail(Kind::Oversized, std::string("layer '") + name + "' is too large for one lz4 block");
-      const int size =
-          LZ4_decompress_safe(reinterpret_cast<const char*>(data.data()), reinterpret_cast<char*>(out),
-                              static_cast<int>(data.size()), static_cast<int>(n));
-      if (size < 0) fail(Kind::Malformed, std::string("layer '") + name + "': corrupt lz4 data");
-      if (static_cast<std::size_t>(size) != n)
-        fail(Kind::Inconsistent, std::string("layer '") + name + "': lz4 data decompresses to " +
-                                     std::to_string(size) + " bytes, its raw_bytes says " +
-                                     std::to_string(n));
-      return;
-    }
-    case wire::Compression::Zstd: {
-      const unsigned long long content = ZSTD_getFrameContentSize(data.data(), data.size());
-      if (content == ZSTD_CONTENTSIZE_ERROR)
-        fail(Kind::Malformed, std::string("layer '") + name + "': not a zstd frame");
-      if (content == ZSTD_CONTENTSIZE_UNKNOWN)
-        fail(Kind::Malformed, std::string("layer '") + name + "': zstd frame without its content size");
-      if (content != n)
-        fail(Kind::Inconsistent, std::string("layer '") + name + "': zstd data decompresses to " +
-                                     std::to_string(content) + " bytes, its raw_bytes says " +
-                                     std::to_string(n));
-      // Capacity n: a stream that would write more (a second frame) fails here.
-      const std::size_t size = ZSTD_decompress(out, n, data.data(), data.size());
-      if (ZSTD_isError(size))
-        fail(Kind::Malformed,
-             std::string("layer '") + name + "': corrupt zstd data (" + ZSTD_getErrorName(size) + ")");
-      if (size != n)
-        fail(Kind::Inconsistent, std::string("layer '") + name + "': zstd data decompresses to " +
-                                     std::to_string(size) + " bytes, its raw_bytes says " +
-                                     std::to_string(n));
-      return;
-    }
-  }
-  fail(Kind::Malformed, std::string("layer '") + name + "': unknown compression " +
-                            std::to_string(static_cast<int>(compression)));
-}
 
 // ---- Encoding ----
 
@@ -163,6 +29,13 @@ wire::Vec3 to_wire(const glm::vec3& v) {
 glm::vec3 from_wire(const wire::Vec3& v) {
   return {v.x(), v.y(), v.z()};
 }
+std::vector<wire::Mat4> to_wire(const std::vector<glm::mat4>& in) {
+  std::vector<wire::Mat4> out;
+  out.reserve(in.size());
+  for (const glm::mat4& t : in) out.emplace_back(fb::span<const float, 16>(&t[0][0], 16));
+  return out;
+}
+
 wire::Camera to_wire(const Camera& c) {
   // A pinhole view's screen fields are zeros (the struct has them all the same).
   const Screen s = c.screen.value_or(Screen{glm::vec3(0.0f), glm::vec3(0.0f), glm::vec3(0.0f)});
@@ -170,65 +43,12 @@ wire::Camera to_wire(const Camera& c) {
           c.fov_deg,              c.screen.has_value(),     to_wire(s.lower_left),
           to_wire(s.lower_right), to_wire(s.upper_left)};
 }
-std::vector<wire::Mat4> to_wire(const std::vector<glm::mat4>& in) {
-  std::vector<wire::Mat4> out;
-  out.reserve(in.size());
-  for (const glm::mat4& t : in) out.emplace_back(fb::span<const float, 16>(&t[0][0], 16));
-  return out;
-}
 Camera from_wire(const wire::Camera& c) {
   Camera out{from_wire(c.eye()), from_wire(c.target()), from_wire(c.up()), c.fov_deg(), std::nullopt};
   if (c.off_axis())
     out.screen = Screen{from_wire(c.screen_lower_left()), from_wire(c.screen_lower_right()),
                         from_wire(c.screen_upper_left())};
   return out;
-}
-
-// Lets a frame's builder write into the vector that encode_frame returns: a fresh buffer
-// of a frame's size costs its page faults, as much as compressing it, so there is one.
-class VectorAllocator : public fb::Allocator {
- public:
-  VectorAllocator() = default;
-  // `spare`, an earlier message's buffer, serves the first allocation it is big enough
-  // for: its pages are already mapped (fresh ones cost more than the encoding).
-  explicit VectorAllocator(std::vector<std::uint8_t> spare) : spare_(std::move(spare)) {}
-  std::uint8_t* allocate(std::size_t size) override {
-    if (spare_.capacity() >= size) {
-      spare_.resize(std::max(spare_.size(), size));
-      return buffers_.emplace_back(std::move(spare_)).data();
-    }
-    return buffers_.emplace_back(size).data();
-  }
-  void deallocate(std::uint8_t* p, std::size_t) override {
-    std::erase_if(buffers_, [p](const std::vector<std::uint8_t>& b) { return b.data() == p; });
-  }
-  // The buffer holding [data, data + size), moved out with those bytes at its front.
-  std::vector<std::uint8_t> take(const std::uint8_t* data, std::size_t size) {
-    for (auto it = buffers_.begin(); it != buffers_.end(); ++it)
-      if (data >= it->data() && data + size <= it->data() + it->size()) {
-        std::vector<std::uint8_t> out = std::move(*it);
-        buffers_.erase(it);
-        std::memmove(out.data(), data, size);
-        out.resize(size);
-        return out;
-      }
-    return {data, data + size};
-  }
-
- private:
-  std::vector<std::vector<std::uint8_t>> buffers_;
-  std::vector<std::uint8_t> spare_;
-};
-
-template <class T>
-std::vector<std::uint8_t> finish(fb::FlatBufferBuilder& b, wire::Body type, fb::Offset<T> body,
-                                 VectorAllocator* allocator = nullptr) {
-  const auto root = wire::CreateMessage(b, type, body.Union());
-  wire::FinishMessageBuffer(b, root);
-  if (b.GetSize() >= FLATBUFFERS_MAX_BUFFER_SIZE) throw Error("message too large to encode");
-  const std::uint8_t* p = b.GetBufferPointer();
-  if (allocator) return allocator->take(p, b.GetSize());
-  return {p, p + b.GetSize()};
 }
 
 std::uint32_t to_uint(int v, const char* what) {
@@ -248,6 +68,25 @@ void check_size(std::uint32_t width, std::uint32_t height, const Limits& limits,
                               " exceeds " + std::to_string(limits.max_width) + "x" +
                               std::to_string(limits.max_height));
 }
+
+// A selection from the wire: sorted, unique, every id one of the scene's.
+std::vector<ObjectId> decode_selection(const fb::Vector<std::uint32_t>* in, const Limits& limits) {
+  std::vector<ObjectId> out;
+  if (!in) return out;
+  out.assign(in->begin(), in->end());
+  for (std::size_t i = 0; i < out.size(); ++i) {
+    if (out[i] >= limits.object_count)
+      fail(Kind::Inconsistent, "selected object " + std::to_string(out[i]) + " out of range (" +
+                                   std::to_string(limits.object_count) + " objects)");
+    if (i > 0 && out[i] <= out[i - 1])
+      fail(Kind::Inconsistent, "selection not sorted or with duplicates at object " + std::to_string(out[i]));
+  }
+  return out;
+}
+
+}  // namespace detail
+
+namespace {
 
 Hello decode_hello(const wire::Hello& h, const Limits& limits) {
   // The version first: the rest may mean something else in another version.
@@ -286,21 +125,6 @@ std::vector<glm::mat4> decode_transforms(const fb::Vector<const wire::Mat4*>* in
       if (!std::isfinite(dst[k]))
         fail(Kind::Inconsistent, "transform of object " + std::to_string(i) + " is NaN or infinite");
     }
-  }
-  return out;
-}
-
-// A selection from the wire: sorted, unique, every id one of the scene's.
-std::vector<ObjectId> decode_selection(const fb::Vector<std::uint32_t>* in, const Limits& limits) {
-  std::vector<ObjectId> out;
-  if (!in) return out;
-  out.assign(in->begin(), in->end());
-  for (std::size_t i = 0; i < out.size(); ++i) {
-    if (out[i] >= limits.object_count)
-      fail(Kind::Inconsistent, "selected object " + std::to_string(out[i]) + " out of range (" +
-                                   std::to_string(limits.object_count) + " objects)");
-    if (i > 0 && out[i] <= out[i - 1])
-      fail(Kind::Inconsistent, "selection not sorted or with duplicates at object " + std::to_string(out[i]));
   }
   return out;
 }
@@ -359,247 +183,6 @@ HintsMsg decode_hints(const wire::Hints& h, const Limits& limits) {
   }
   return out;
 }
-
-PassMsg decode_pass(const wire::Pass& p, const Limits& limits) {
-  check_size(p.width(), p.height(), limits, "pass");
-  const wire::Layer* layer = p.radiance();
-  if (!layer || !layer->name() || layer->name()->str() != "radiance" || layer->encoding() != wire::Encoding::F32x3)
-    fail(Kind::Inconsistent, "pass without its F32x3 layer 'radiance'");
-  const std::size_t pixels = std::size_t{p.width()} * p.height();
-  if (layer->raw_bytes() != pixels * sizeof(glm::vec3))
-    fail(Kind::Inconsistent, "pass layer 'radiance' of " + std::to_string(layer->raw_bytes()) + " bytes for " +
-                                 std::to_string(p.width()) + "x" + std::to_string(p.height()) + " pixels");
-  if (layer->raw_bytes() > limits.max_raw_bytes) fail(Kind::Oversized, "pass layer 'radiance' is too large");
-  PassMsg out{p.rest_serial(), p.view_id(), p.sample(), p.compute_ms(), p.sent_ns(),
-              Image(static_cast<int>(p.width()), static_cast<int>(p.height()))};
-  const std::span<const std::uint8_t> data =
-      layer->data() ? std::span<const std::uint8_t>(layer->data()->data(), layer->data()->size())
-                    : std::span<const std::uint8_t>();
-  unpack("radiance", layer->compression(), data,
-         {reinterpret_cast<std::uint8_t*>(out.radiance.pixels().data()), pixels * sizeof(glm::vec3)});
-  for (const glm::vec3& v : out.radiance.pixels())
-    if (!std::isfinite(v.x) || !std::isfinite(v.y) || !std::isfinite(v.z))
-      fail(Kind::Inconsistent, "pass radiance is NaN or infinite");
-  return out;
-}
-
-struct LayerIn {
-  const wire::Layer* layer = nullptr;
-  std::span<const std::uint8_t> data;
-  std::size_t raw = 0;
-  std::uint8_t* dst = nullptr;  // where to unpack it; null: read in place
-};
-
-// Points `span` at the layer's bytes in the message, or at `storage` sized for them.
-template <class T, class Storage>
-void place(LayerIn& in, std::span<const T>& span, Storage& storage, bool in_place) {
-  const std::size_t count = in.raw / sizeof(T);
-  if (in_place && in.layer->compression() == wire::Compression::None &&
-      reinterpret_cast<std::uintptr_t>(in.data.data()) % alignof(T) == 0) {
-    span = {reinterpret_cast<const T*>(in.data.data()), count};
-    return;
-  }
-  storage.resize(count);
-  in.dst = reinterpret_cast<std::uint8_t*>(storage.data());
-  span = storage;
-}
-
-FrameMsg decode_frame(const wire::Frame& f, const Limits& limits, std::shared_ptr<const void> keep_alive,
-                      std::shared_ptr<GBufferLayers> recycle) {
-  const std::string what = "frame of view " + std::to_string(f.view_id());
-  if (!f.camera()) fail(Kind::Malformed, what + " has no camera");
-  const Camera camera = from_wire(*f.camera());
-  if (const std::string p = camera_problem(camera); !p.empty())
-    fail(Kind::Inconsistent, what + "'s camera " + p);
-  check_size(f.width(), f.height(), limits, what);
-  if (f.depth() > static_cast<std::uint32_t>(kMaxDepth))
-    fail(Kind::Inconsistent,
-         what + ": depth " + std::to_string(f.depth()) + " exceeds " + std::to_string(kMaxDepth));
-  const int depth = static_cast<int>(f.depth());
-  if (f.light_count() > static_cast<std::uint32_t>(kMaxLights) || limits.light_count < 0 ||
-      f.light_count() != static_cast<std::uint32_t>(limits.light_count))
-    fail(Kind::Inconsistent, what + " for " + std::to_string(f.light_count()) + " lights, the scene has " +
-                                 std::to_string(limits.light_count));
-  const int width = static_cast<int>(f.width()), height = static_cast<int>(f.height());
-  const std::size_t pixels = static_cast<std::size_t>(width) * static_cast<std::size_t>(height);
-  // Every pixel has its primary node, and none has more than a full tree.
-  if (f.nodes() < pixels || f.nodes() > pixels * static_cast<std::size_t>(node_count(depth)))
-    fail(Kind::Inconsistent, what + ": " + std::to_string(f.nodes()) + " nodes for " + std::to_string(pixels) +
-                                 " pixels at depth " + std::to_string(depth));
-  const LayerShape shape{pixels, f.nodes(), tile_count(width, height), f.light_count()};
-
-  // Every layer exactly once, of its encoding and size.
-  std::array<LayerIn, kLayerCount> in;
-  if (!f.layers()) fail(Kind::Malformed, what + " has no layers");
-  for (const wire::Layer* layer : *f.layers()) {
-    if (!layer->name()) fail(Kind::Malformed, what + " has a layer without a name");
-    const std::string name = layer->name()->str();
-    int index = 0;
-    while (index < kLayerCount && name != kGBufferLayers[index].name) ++index;
-    if (index == kLayerCount) fail(Kind::Inconsistent, what + " has an unknown layer '" + name + "'");
-    if (in[index].layer) fail(Kind::Inconsistent, what + " has layer '" + name + "' twice");
-    const wire::Encoding encoding = encoding_of(kGBufferLayers[index].element);
-    if (layer->encoding() != encoding)
-      fail(Kind::Inconsistent, what + ": layer '" + name + "' has encoding " +
-                                   std::to_string(static_cast<int>(layer->encoding())) + ", expected " +
-                                   wire::EnumNameEncoding(encoding));
-    if (layer->compression() > wire::Compression::MAX)
-      fail(Kind::Malformed, what + ": layer '" + name + "' has unknown compression " +
-                                std::to_string(static_cast<int>(layer->compression())));
-    const std::size_t expected = shape.bytes(index);
-    if (layer->raw_bytes() != expected)
-      fail(Kind::Inconsistent, what + ": layer '" + name + "' has raw_bytes " +
-                                   std::to_string(layer->raw_bytes()) + ", expected " +
-                                   std::to_string(expected) + " for " + std::to_string(width) + "x" +
-                                   std::to_string(height) + " depth " + std::to_string(depth));
-    in[index].layer = layer;
-    if (layer->data()) in[index].data = {layer->data()->data(), layer->data()->size()};
-    in[index].raw = expected;
-    if (layer->compression() == wire::Compression::None && in[index].data.size() != expected)
-      fail(Kind::Inconsistent, what + ": layer '" + name + "' holds " +
-                                   std::to_string(in[index].data.size()) + " bytes, its raw_bytes says " +
-                                   std::to_string(expected));
-  }
-  std::size_t total = 0;
-  for (int i = 0; i < kLayerCount; ++i) {
-    if (!in[i].layer) fail(Kind::Inconsistent, what + " lacks layer '" + kGBufferLayers[i].name + "'");
-    total += in[i].raw;
-  }
-  if (total > limits.max_raw_bytes)
-    fail(Kind::Oversized, what + " takes " + std::to_string(total) + " bytes decompressed, at most " +
-                              std::to_string(limits.max_raw_bytes));
-
-  auto g = std::make_shared<GBuffer>();
-  g->state.camera = camera;
-  g->state.width = width;
-  g->state.height = height;
-  g->state.depth = depth;
-  g->tiles_x = tiles_along(width);
-  g->tiles_y = tiles_along(height);
-  g->layers = recycle ? std::move(recycle) : std::make_shared<GBufferLayers>();
-  const bool in_place = keep_alive != nullptr;
-  visit_layers(*g, *g->layers, [&](int layer, auto& view, auto& storage) { place(in[layer], view, storage, in_place); });
-  g->light_count = static_cast<int>(shape.lights);
-  bool any_in_place = false;
-  for (const LayerIn& l : in) any_in_place = any_in_place || !l.dst;
-  if (any_in_place) g->external = std::move(keep_alive);
-  bool any_owned = false;
-  for (const LayerIn& l : in) any_owned = any_owned || l.dst;
-  if (!any_owned) g->layers.reset();
-
-  // The big layers are independent: decompress them side by side.
-  tbb::parallel_for(0, static_cast<int>(kLayerCount), [&](int i) {
-    if (in[i].dst) unpack(kGBufferLayers[i].name, in[i].layer->compression(), in[i].data, {in[i].dst, in[i].raw});
-  });
-
-  // Every offset, object id and light bit a later reader will use, and the trees' shape
-  // that it walks: each tile's nodes between its start and the next tile's, exactly its
-  // pixels' trees, no node below a miss or the depth limit.
-  if (g->tile_start[0] != 0 || g->tile_start[shape.tiles] != shape.nodes)
-    fail(Kind::Inconsistent, what + ": the tile starts run from " + std::to_string(g->tile_start[0]) + " to " +
-                                 std::to_string(g->tile_start[shape.tiles]) + ", not 0 to " +
-                                 std::to_string(shape.nodes));
-  const std::uint32_t lights_mask = (1u << shape.lights) - 1u;
-  const std::size_t objects = std::min(limits.object_count, GBuffer::kMaxObjects);
-  std::atomic<std::size_t> bad{std::numeric_limits<std::size_t>::max()};
-  auto tile_problem = [&](std::size_t t) -> std::string {
-    const std::size_t begin = g->tile_start[t], end = g->tile_start[t + 1];
-    if (end < begin || end > shape.nodes) return "its node range " + std::to_string(begin) + ".." + std::to_string(end) + " is out of order";
-    const TileRect r = tile_rect(width, height, t);
-    if (end - begin < r.pixels()) return std::to_string(end - begin) + " nodes for " + std::to_string(r.pixels()) + " pixels";
-    int open[kMaxDepth + 1];  // children still to come, per level of the tree being read
-    std::size_t node = begin;
-    for (std::size_t px = 0; px < r.pixels(); ++px) {
-      int top = 0;
-      open[top++] = 1;
-      while (top > 0) {
-        if (open[top - 1] == 0) {
-          --top;
-          continue;
-        }
-        --open[top - 1];
-        if (node >= end) return "children past the tile's last node";
-        const std::uint16_t obj = g->object[node];
-        const std::uint8_t kids = g->children[node];
-        const int level = top - 1;
-        if (obj >= objects && obj != GBuffer::kMiss)
-          return "object " + std::to_string(obj) + " out of range (" + std::to_string(limits.object_count) + " objects)";
-        if (g->visible[node] & ~lights_mask)
-          return "light bits beyond the scene's " + std::to_string(shape.lights) + " lights";
-        if (kids > (kReflectedChild | kRefractedChild)) return "a children mask of " + std::to_string(kids);
-        if (kids && (obj == GBuffer::kMiss || level >= depth))
-          return "children below a miss or the depth limit";
-        ++node;
-        if (kids) open[top++] = std::popcount(kids);
-      }
-    }
-    if (node != end) return std::to_string(end - node) + " nodes that no pixel's tree holds";
-    return {};
-  };
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, shape.tiles, 16), [&](const tbb::blocked_range<std::size_t>& r) {
-    for (std::size_t t = r.begin(); t != r.end(); ++t)
-      if (!tile_problem(t).empty()) {
-        std::size_t seen = bad.load();
-        while (t < seen && !bad.compare_exchange_weak(seen, t)) {
-        }
-        return;
-      }
-  });
-  if (const std::size_t t = bad.load(); t != std::numeric_limits<std::size_t>::max())
-    fail(Kind::Inconsistent, what + ": tile " + std::to_string(t) + " has " + tile_problem(t));
-
-  const std::span<const float> tile_floats{reinterpret_cast<const float*>(g->tile_beams.data()),
-                                           g->tile_beams.size() * kBeamFloats};
-  for (float v : tile_floats)
-    if (std::isnan(v)) fail(Kind::Inconsistent, what + ": tile bounds hold NaN");
-
-  // A candidate names its selection; the frame of a view state leaves it to the receiver.
-  g->state.selection = decode_selection(f.selection(), limits);
-  if (f.hint_serial() == 0 && !g->state.selection.empty())
-    fail(Kind::Inconsistent, what + " names a selection but no hints");
-  if (f.hint_serial() != 0 && g->state.selection.empty())
-    fail(Kind::Inconsistent, what + ": a candidate frame without its selection");
-
-  FrameMsg out;
-  out.hint_serial = f.hint_serial();
-  out.state_version = f.state_version();
-  out.view_id = f.view_id();
-  out.compute_ms = f.compute_ms();
-  out.sent_ns = f.sent_ns();
-  out.gbuffer = std::move(g);
-  return out;
-}
-
-// ---- Scene hash ----
-
-struct Fnv1a {
-  std::uint64_t h = 0xcbf29ce484222325ull;
-
-  void bytes(const void* data, std::size_t n) {
-    const auto* p = static_cast<const std::uint8_t*>(data);
-    for (std::size_t i = 0; i < n; ++i) h = (h ^ p[i]) * 0x100000001b3ull;
-  }
-  void u32(std::uint32_t v) { bytes(&v, 4); }
-  void u64(std::uint64_t v) { bytes(&v, 8); }
-  void f32(float v) { u32(std::bit_cast<std::uint32_t>(v)); }
-  void vec3(const glm::vec3& v) { f32(v.x), f32(v.y), f32(v.z); }
-  void str(const std::string& s) {
-    u64(s.size());
-    bytes(s.data(), s.size());
-  }
-  void vec2s(const std::vector<glm::vec2>& v) {
-    u64(v.size());
-    for (const glm::vec2& e : v) f32(e.x), f32(e.y);
-  }
-  void vec3s(const std::vector<glm::vec3>& v) {
-    u64(v.size());
-    bytes(v.data(), v.size() * sizeof(glm::vec3));
-  }
-  void u32s(const std::vector<std::uint32_t>& v) {
-    u64(v.size());
-    bytes(v.data(), v.size() * sizeof(std::uint32_t));
-  }
-};
 
 }  // namespace
 
@@ -702,137 +285,6 @@ std::vector<std::uint8_t> encode(const HintsMsg& m) {
                 wire::CreateHintsDirect(b, m.serial, m.state_version, &transforms, &candidates));
 }
 
-std::vector<std::uint8_t> encode(const PassMsg& m, Compression compression) {
-  const Image& img = m.radiance;
-  Packed packed;
-  packed.raw = as_bytes_of(std::span<const glm::vec3>(img.pixels()));
-  pack(packed, compression);
-  fb::FlatBufferBuilder b(256 + packed.bytes().size());
-  const auto name = b.CreateString("radiance");
-  b.ForceVectorAlignment(packed.bytes().size(), 1, 16);
-  const auto data = b.CreateVector(packed.bytes().data(), packed.bytes().size());
-  const auto layer =
-      wire::CreateLayer(b, name, wire::Encoding::F32x3, packed.compression, packed.raw.size(), data);
-  const auto body = wire::CreatePass(b, m.rest_serial, m.view_id, m.sample, to_uint(img.width(), "pass width"),
-                                     to_uint(img.height(), "pass height"), m.compute_ms, m.sent_ns, layer);
-  return finish(b, wire::Body::Pass, body);
-}
-
-namespace {
-
-// A frame's layers, checked and compressed, ready to be laid out.
-struct PackedFrame {
-  std::array<Packed, kLayerCount> layers;
-  std::size_t bound = 1024;  // bytes the message takes at most
-};
-
-PackedFrame pack_frame(const GBuffer& g, Compression compression) {
-  const int width = g.width(), height = g.height(), depth = g.state.depth;
-  if (width <= 0 || height <= 0 || depth < 0 || depth > kMaxDepth || g.nodes() > std::numeric_limits<std::uint32_t>::max())
-    throw Error("cannot encode a G-buffer of size " + std::to_string(width) + "x" + std::to_string(height) +
-                " depth " + std::to_string(depth) + " with " + std::to_string(g.nodes()) + " nodes");
-  const std::size_t lights = static_cast<std::size_t>(std::max(0, g.light_count));
-  if (lights > static_cast<std::size_t>(kMaxLights) || !g.consistent())
-    throw Error("cannot encode an inconsistent G-buffer (layer or tile sizes do not match its size)");
-  PackedFrame out;
-  for (int i = 0; i < kLayerCount; ++i) out.layers[i].raw = g.layer_bytes(i);
-  tbb::parallel_for(0, static_cast<int>(kLayerCount), [&](int i) { pack(out.layers[i], compression); });
-  for (const Packed& p : out.layers) out.bound += p.bytes().size() + 64;
-  if (out.bound >= FLATBUFFERS_MAX_BUFFER_SIZE)
-    throw Error("frame too large for one message: " + std::to_string(out.bound) + " bytes");
-  return out;
-}
-
-// Lays the frame out in `b`. With `holes`, the layers' data is left unwritten and where
-// each layer's data lies is recorded instead.
-void build_frame(fb::FlatBufferBuilder& b, const GBuffer& g, const PackedFrame& packed,
-                 std::array<std::uint8_t*, kLayerCount>* holes, std::uint64_t state_version, std::uint32_t view_id,
-                 float compute_ms, std::uint64_t sent_ns, std::uint64_t hint_serial = 0) {
-  std::vector<fb::Offset<wire::Layer>> layers;
-  for (int i = 0; i < kLayerCount; ++i) {
-    const auto name = b.CreateString(kGBufferLayers[i].name);
-    const std::span<const std::uint8_t> bytes = packed.layers[i].bytes();
-    // Aligned so that the receiver can read an uncompressed layer in place.
-    b.ForceVectorAlignment(bytes.size(), 1, 16);
-    std::uint8_t* dst = nullptr;
-    const auto data = b.CreateUninitializedVector(bytes.size(), 1, &dst);
-    if (holes)
-      (*holes)[i] = dst;
-    else if (!bytes.empty())
-      std::memcpy(dst, bytes.data(), bytes.size());
-    layers.push_back(wire::CreateLayer(b, name, encoding_of(kGBufferLayers[i].element),
-                                       packed.layers[i].compression, packed.layers[i].raw.size(), data));
-  }
-  const wire::Camera camera = to_wire(g.state.camera);
-  const auto body = wire::CreateFrameDirect(
-      b, state_version, view_id, &camera, static_cast<std::uint32_t>(g.width()),
-      static_cast<std::uint32_t>(g.height()), static_cast<std::uint32_t>(g.state.depth),
-      static_cast<std::uint32_t>(g.nodes()), static_cast<std::uint32_t>(g.shape().lights), compute_ms, sent_ns,
-      &layers, hint_serial, hint_serial ? &g.state.selection : nullptr);
-  wire::FinishMessageBuffer(b, wire::CreateMessage(b, wire::Body::Frame, body.Union()));
-}
-
-// Memory that is never touched unless written: laying a frame out with its layers' data
-// left unwritten costs no page faults for the data.
-class UntouchedAllocator : public fb::Allocator {
- public:
-  std::uint8_t* allocate(std::size_t size) override { return new std::uint8_t[size]; }
-  void deallocate(std::uint8_t* p, std::size_t) override { delete[] p; }
-};
-
-}  // namespace
-
-std::vector<std::uint8_t> encode_frame(const GBuffer& g, std::uint64_t state_version, std::uint32_t view_id,
-                                       Compression compression, float compute_ms, std::uint64_t sent_ns,
-                                       std::vector<std::uint8_t> reuse, std::uint64_t hint_serial) {
-  PackedFrame packed = pack_frame(g, compression);
-  packed.bound += g.state.selection.size() * sizeof(ObjectId);
-  VectorAllocator allocator(std::move(reuse));  // outlives the builder, which returns its memory to it
-  fb::FlatBufferBuilder b(packed.bound, &allocator);
-  build_frame(b, g, packed, nullptr, state_version, view_id, compute_ms, sent_ns, hint_serial);
-  return allocator.take(b.GetBufferPointer(), b.GetSize());
-}
-
-std::size_t encode_frame_into(const GBuffer& g, std::uint64_t state_version, std::uint32_t view_id,
-                              Compression compression, float compute_ms, std::uint64_t sent_ns,
-                              const std::function<std::span<std::uint8_t>(std::size_t)>& place) {
-  const PackedFrame packed = pack_frame(g, compression);
-  // The message laid out without the layers' data (a few hundred bytes written), then
-  // copied into the slot piece by piece: the layout between the layers, and each layer
-  // straight from the G-buffer. One copy of the data, no builder's buffer in between.
-  UntouchedAllocator untouched;
-  fb::FlatBufferBuilder b(packed.bound, &untouched);
-  std::array<std::uint8_t*, kLayerCount> holes{};
-  build_frame(b, g, packed, &holes, state_version, view_id, compute_ms, sent_ns);
-  const std::uint8_t* const layout = b.GetBufferPointer();
-  const std::size_t size = b.GetSize();
-  const std::span<std::uint8_t> slot = place(size);
-  if (slot.size() < size)
-    throw Error("a slot of " + std::to_string(slot.size()) + " bytes for a frame of " + std::to_string(size));
-  std::array<int, kLayerCount> order;
-  for (int i = 0; i < kLayerCount; ++i) order[i] = i;
-  std::sort(order.begin(), order.end(), [&](int x, int y) { return holes[x] < holes[y]; });
-  std::size_t at = 0;  // offset in the message of the next byte of layout to copy
-  for (int i : order) {
-    const std::size_t hole = static_cast<std::size_t>(holes[i] - layout);
-    if (hole < at || hole + packed.layers[i].bytes().size() > size) throw Error("a frame's layers overlap in its layout");
-    std::memcpy(slot.data() + at, layout + at, hole - at);
-    at = hole + packed.layers[i].bytes().size();
-  }
-  std::memcpy(slot.data() + at, layout + at, size - at);
-  tbb::parallel_for(0, static_cast<int>(kLayerCount), [&](int i) {
-    const std::span<const std::uint8_t> bytes = packed.layers[i].bytes();
-    if (!bytes.empty()) std::memcpy(slot.data() + (holes[i] - layout), bytes.data(), bytes.size());
-  });
-  return size;
-}
-
-std::vector<std::uint8_t> encode(const FrameMsg& m, Compression compression) {
-  if (!m.gbuffer) throw Error("cannot encode a frame without a G-buffer");
-  return encode_frame(*m.gbuffer, m.state_version, m.view_id, compression, m.compute_ms, m.sent_ns, {},
-                      m.hint_serial);
-}
-
 Message decode(std::span<const std::uint8_t> bytes, const Limits& limits, std::shared_ptr<const void> keep_alive,
                std::shared_ptr<GBufferLayers> recycle) {
   if (bytes.size() > limits.max_message_bytes || bytes.size() >= FLATBUFFERS_MAX_BUFFER_SIZE)
@@ -896,100 +348,6 @@ Message decode(std::span<const std::uint8_t> bytes, const Limits& limits, std::s
   }
   fail(Kind::Malformed,
        std::string("message of type ") + wire::EnumNameBody(m->body_type()) + " without its body");
-}
-
-std::uint64_t scene_hash(const SceneDesc& s) {
-  Fnv1a h;
-  h.u64(s.objects.size());
-  for (const ObjectDesc& o : s.objects) {
-    h.str(o.name);
-    h.vec3s(o.mesh.positions);
-    h.vec3s(o.mesh.normals);
-    h.u32s(o.mesh.indices);
-    h.u32s(o.mesh.materials);
-    h.vec2s(o.mesh.uv0);
-    h.vec2s(o.mesh.uv1);
-    h.vec3s(o.mesh.colors);
-  }
-  h.u64(s.materials.size());
-  for (const Material& m : s.materials) {
-    h.str(m.name);
-    h.vec3(m.diffuse);
-    h.vec3(m.specular);
-    h.f32(m.shininess);
-    h.vec3(m.reflectance);
-    h.vec3(m.transmission);
-    h.f32(m.ior);
-    h.vec3(m.emission);
-    h.f32(m.metallic);
-    h.f32(m.normal_scale);
-    h.f32(m.clearcoat);
-    h.u32(static_cast<std::uint32_t>(m.alpha_mode));
-    h.f32(m.alpha), h.f32(m.alpha_cutoff);
-    h.u32(m.pbr ? 1u : 0u);
-    if (m.pbr) {
-      h.vec3(m.pbr->base);
-      h.f32(m.pbr->metallic), h.f32(m.pbr->roughness), h.f32(m.pbr->transmission);
-      h.vec3(m.pbr->specular_color), h.f32(m.pbr->specular);
-    }
-    for (const TextureRef* t : m.textures()) {
-      h.u32(static_cast<std::uint32_t>(t->image));
-      h.u32(static_cast<std::uint32_t>(t->texcoord));
-      h.u32(static_cast<std::uint32_t>(t->wrap_s) | static_cast<std::uint32_t>(t->wrap_t) << 8);
-      h.f32(t->offset.x), h.f32(t->offset.y), h.f32(t->scale.x), h.f32(t->scale.y), h.f32(t->rotation);
-    }
-  }
-  h.u64(s.lights.size());
-  for (const Light& l : s.lights) {
-    h.str(l.name);
-    h.u32(static_cast<std::uint32_t>(l.type));
-    // Only what the light's type uses: a point light's position (but a headlight's is the
-    // eye of the view rendered, not the scene's), a directional light's direction.
-    const bool point = l.type == Light::Type::Point;
-    h.vec3(point && !l.follows_eye ? l.position : glm::vec3(0.0f));
-    h.vec3(point ? glm::vec3(0.0f) : l.direction);
-    h.vec3(l.intensity);
-    h.u32((l.shadows ? 1u : 0u) | (l.follows_eye ? 2u : 0u) | (l.falls_off ? 0u : 4u));
-  }
-  h.u64(s.groups.size());
-  for (const Group& g : s.groups) {
-    h.str(g.name);
-    h.u32s(g.objects);
-  }
-  h.vec3(s.ambient);
-  h.vec3(s.background);
-  h.u32(s.sky ? 1u : 0u);
-  if (s.sky) {
-    h.vec3(s.sky->zenith);
-    h.vec3(s.sky->up);
-  }
-  // Textures: each one's colour space, size and texels (its mip levels follow from them).
-  h.u64(s.textures.size());
-  for (const auto& t : s.textures) {
-    h.u32(t->srgb ? 1u : 0u);
-    h.u32(static_cast<std::uint32_t>(t->levels[0].width));
-    h.u32(static_cast<std::uint32_t>(t->levels[0].height));
-    h.bytes(t->levels[0].rgba.data(), t->levels[0].rgba.size());
-  }
-  return h.h;
-}
-
-std::uint64_t message_hash(std::span<const std::uint8_t> bytes) {
-  Fnv1a h;
-  h.bytes(bytes.data(), bytes.size());
-  return h.h;
-}
-
-std::size_t frame_bytes(int width, int height, int depth, int lights) {
-  if (width <= 0 || height <= 0 || depth < 0 || depth > kMaxDepth || lights < 0) return 0;
-  // Sparse trees cost the rays traced, known once traced: before, the least a frame of
-  // this size takes, one node a pixel (its primary).
-  const std::size_t pixels = static_cast<std::size_t>(width) * static_cast<std::size_t>(height);
-  const LayerShape shape{pixels, pixels, tile_count(width, height), static_cast<std::size_t>(lights)};
-  // The frame's table and each layer's (name, sizes, alignment padding): well under these.
-  std::size_t bytes = 4096;
-  for (int layer = 0; layer < kLayerCount; ++layer) bytes += shape.bytes(layer) + 256;
-  return bytes;
 }
 
 Limits limits_for(const SceneDesc& scene) {
