@@ -1,6 +1,7 @@
 #include "core/image.h"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -185,6 +186,30 @@ void write_png(const std::string& path, const Image8& image) {
   png_write_end(png, nullptr);
   png_destroy_write_struct(&png, &info);
   write_file_atomically(path, bytes);
+}
+
+SrgbEncoder::SrgbEncoder() {
+  auto code_of = [](float v) { return to_srgb8(Image(1, 1, glm::vec3(v))).rgb[0]; };
+  // Non-negative floats order as their bit patterns do.
+  threshold_[0] = 0.0f;
+  for (int k = 1; k < 256; ++k) {
+    std::uint32_t lo = 0, hi = std::bit_cast<std::uint32_t>(1.0f);
+    while (lo < hi) {
+      const std::uint32_t mid = lo + (hi - lo) / 2;
+      if (code_of(std::bit_cast<float>(mid)) >= k)
+        hi = mid;
+      else
+        lo = mid + 1;
+    }
+    threshold_[k] = std::bit_cast<float>(lo);
+  }
+  // Each bucket starts at the code of its smallest value.
+  for (std::uint32_t i = 0; i < table_.size(); ++i) {
+    const float v = std::bit_cast<float>(i << 16);
+    int code = 0;
+    while (code < 255 && v >= threshold_[code + 1]) ++code;
+    table_[i] = static_cast<std::uint8_t>(code);
+  }
 }
 
 void write_png(const std::string& path, const Image& image) { write_png(path, to_srgb8(image)); }

@@ -2,6 +2,8 @@
 // Every file is written whole or not at all (atomic_file.h): a failure leaves no truncated one.
 #pragma once
 
+#include <array>
+#include <bit>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -74,6 +76,27 @@ struct Image8 {
   std::vector<std::uint8_t> rgb;
 };
 Image8 to_srgb8(const Image& image);
+
+// Linear to sRGB 8-bit, one channel value at a time, exactly as to_srgb8 rounds, but fast
+// enough for every frame a window shows: the smallest value of each code (found once by
+// bisection on to_srgb8 itself), and a table over a float's top 16 bits that starts the
+// search one code short at most.
+class SrgbEncoder {
+ public:
+  SrgbEncoder();
+
+  std::uint8_t operator()(float v) const {
+    if (!(v > 0.0f)) return 0;  // negative, zero, NaN
+    if (v >= 1.0f) return 255;
+    int code = table_[std::bit_cast<std::uint32_t>(v) >> 16];
+    while (code < 255 && v >= threshold_[code + 1]) ++code;
+    return static_cast<std::uint8_t>(code);
+  }
+
+ private:
+  std::array<float, 256> threshold_{};
+  std::array<std::uint8_t, (std::bit_cast<std::uint32_t>(1.0f) >> 16) + 1> table_{};
+};
 void write_png(const std::string& path, const Image& image);
 void write_png(const std::string& path, const Image8& image);
 Image8 read_png(const std::string& path);

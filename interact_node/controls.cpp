@@ -4,10 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
-#include <fstream>
 #include <glm/gtc/matrix_transform.hpp>
-#include <nlohmann/json.hpp>
-#include <sstream>
 
 #include "core/camera.h"
 #include "core/error.h"
@@ -297,55 +294,7 @@ void Controls::set_camera(const Camera& c) {
   log_.push_back(std::move(f));
 }
 
-// Names whose objects (SceneDesc::resolve) are exactly `ids`, each object once: an
-// object's own name where that resolves to it alone, else the group of that name when
-// it lies inside `ids` (an object that is also a node with children names its subtree).
-std::vector<std::string> Controls::names_of(const std::vector<ObjectId>& ids) const {
-  std::vector<std::string> names;
-  std::vector<ObjectId> covered;
-  auto in = [](const std::vector<ObjectId>& v, ObjectId id) {
-    return std::find(v.begin(), v.end(), id) != v.end();
-  };
-  for (ObjectId id : ids) {
-    if (in(covered, id)) continue;
-    const std::string& name = scene_.object(id).name;
-    const std::vector<ObjectId> set = scene_.desc().resolve(name);
-    for (ObjectId m : set)
-      if (!in(ids, m) || in(covered, m))
-        throw Error("--state-out: '" + name + "' names a group, so it cannot be named alone in a script");
-    names.push_back(name);
-    covered.insert(covered.end(), set.begin(), set.end());
-  }
-  return names;
-}
-
-std::string Controls::log_json() const {
-  using nlohmann::json;
-  // Floats go out as doubles with round-trip precision, so a replay is bit-exact.
-  auto vec = [](const glm::vec3& v) { return json::array({v.x, v.y, v.z}); };
-  json frames = json::array();
-  for (const ScriptFrame& f : log_) {
-    if (f.camera)
-      frames.push_back({{"camera",
-                         {{"eye", vec(f.camera->eye)},
-                          {"target", vec(f.camera->target)},
-                          {"up", vec(f.camera->up)},
-                          {"fov_deg", f.camera->fov_deg}}}});
-    if (f.select) frames.push_back({{"select", names_of(*f.select)}});
-    // A script moves one name a frame; moving objects one by one gives the same
-    // transforms as moving them together.
-    if (f.translate)
-      for (const std::string& name : names_of(f.translate->objects))
-        frames.push_back({{"translate", {{"object", name}, {"by", vec(f.translate->by)}}}});
-    if (f.rotate)
-      for (const std::string& name : names_of(f.rotate->objects)) {
-        json r = {{"object", name}, {"axis", vec(f.rotate->axis)}, {"deg", f.rotate->deg}};
-        if (f.rotate->pivot) r["pivot"] = vec(*f.rotate->pivot);
-        frames.push_back({{"rotate", r}});
-      }
-  }
-  return json{{"frames", frames}}.dump(1) + "\n";
-}
+std::string Controls::log_json() const { return script_json(log_, scene_.desc()); }
 
 std::vector<std::uint8_t> Controls::selection_mask() const {
   std::vector<std::uint8_t> mask(static_cast<std::size_t>(width_) * height_, 0);
@@ -383,126 +332,5 @@ std::vector<std::uint8_t> Controls::selection_mask() const {
   return mask;
 }
 
-namespace {
-
-using nlohmann::json;
-
-struct Where {
-  std::string where;
-  [[noreturn]] void fail(const std::string& what) const { throw Error(where + ": " + what); }
-};
-
-glm::vec2 vec2_of(const Where& w, const json& j, const char* key) {
-  if (!j.is_array() || j.size() != 2 || !j[0].is_number() || !j[1].is_number())
-    w.fail(std::string("'") + key + "' must be [x, y]");
-  return {j[0].get<float>(), j[1].get<float>()};
-}
-
-MouseButton button_of(const Where& w, const json& e) {
-  if (!e.contains("button")) return MouseButton::Left;
-  const std::string b = e["button"].is_string() ? e["button"].get<std::string>() : "";
-  if (b == "left") return MouseButton::Left;
-  if (b == "right") return MouseButton::Right;
-  if (b == "middle") return MouseButton::Middle;
-  w.fail("'button' must be left, right or middle");
-}
-
-Modifiers mods_of(const json& e) {
-  Modifiers m;
-  m.shift = e.value("shift", false);
-  m.ctrl = e.value("ctrl", false);
-  m.alt = e.value("alt", false);
-  return m;
-}
-
-}  // namespace
-
-std::vector<std::optional<InputEvent>> parse_input_script(const std::string& text, const std::string& where) {
-  json root;
-  try {
-    root = json::parse(text);
-  } catch (const json::exception& e) {
-    throw Error(where + ": not valid JSON: " + one_line(e.what()));
-  }
-  if (!root.is_object() || !root.contains("events") || !root["events"].is_array())
-    throw Error(where + ": expected an object {\"events\": [...]}");
-  std::vector<std::optional<InputEvent>> out;
-  for (std::size_t i = 0; i < root["events"].size(); ++i) {
-    const json& e = root["events"][i];
-    const Where w{where + ": event " + std::to_string(i)};
-    if (!e.is_object() || e.size() == 0) w.fail("an event must be an object");
-    InputEvent ev;
-    if (e.contains("click")) {
-      ev.pos = vec2_of(w, e["click"], "click");
-      ev.button = button_of(w, e);
-      ev.mods = mods_of(e);
-      ev.kind = InputEvent::Kind::Move;
-      out.push_back(ev);
-      ev.kind = InputEvent::Kind::Press;
-      out.push_back(ev);
-      ev.kind = InputEvent::Kind::Release;
-      out.push_back(ev);
-    } else if (e.contains("drag")) {
-      const json& d = e["drag"];
-      if (!d.is_object()) w.fail("'drag' must be an object");
-      const glm::vec2 from = vec2_of(w, d.contains("from") ? d["from"] : json(), "from");
-      const glm::vec2 to = vec2_of(w, d.contains("to") ? d["to"] : json(), "to");
-      const int steps = d.value("steps", 4);
-      if (steps < 1 || steps > 1000) w.fail("'steps' must be in 1..1000");
-      ev.button = button_of(w, d);
-      ev.mods = mods_of(d);
-      ev.pos = from;
-      ev.kind = InputEvent::Kind::Move;
-      out.push_back(ev);
-      ev.kind = InputEvent::Kind::Press;
-      out.push_back(ev);
-      ev.kind = InputEvent::Kind::Move;
-      for (int s = 1; s <= steps; ++s) {
-        // Whole pixels, as a real pointer reports them.
-        ev.pos = glm::round(from + (to - from) * (static_cast<float>(s) / static_cast<float>(steps)));
-        out.push_back(ev);
-      }
-      ev.kind = InputEvent::Kind::Release;
-      out.push_back(ev);
-    } else if (e.contains("move")) {
-      ev.pos = vec2_of(w, e["move"], "move");
-      ev.kind = InputEvent::Kind::Move;
-      out.push_back(ev);
-    } else if (e.contains("scroll")) {
-      const json& s = e["scroll"];
-      if (!s.is_object() || !s.contains("dy") || !s["dy"].is_number())
-        w.fail("'scroll' needs {\"at\", \"dy\"}");
-      ev.kind = InputEvent::Kind::Scroll;
-      ev.pos = vec2_of(w, s.contains("at") ? s["at"] : json(), "at");
-      ev.scroll = s["dy"].get<float>();
-      out.push_back(ev);
-    } else if (e.contains("key")) {
-      const std::string k = e["key"].is_string() ? e["key"].get<std::string>() : "";
-      ev.kind = InputEvent::Kind::Key;
-      if (k == "escape")
-        ev.key = kEscape;
-      else if (k.size() == 1 && std::isalpha(static_cast<unsigned char>(k[0])))
-        ev.key = static_cast<char>(std::tolower(static_cast<unsigned char>(k[0])));
-      else
-        w.fail("'key' must be one letter or \"escape\"");
-      out.push_back(ev);
-    } else if (e.contains("wait")) {
-      if (!e["wait"].is_number_integer() || e["wait"].get<int>() < 0 || e["wait"].get<int>() > 100000)
-        w.fail("'wait' must be a number of frames");
-      for (int n = e["wait"].get<int>(); n > 0; --n) out.emplace_back(std::nullopt);
-    } else {
-      w.fail("unknown event (click, move, drag, scroll, key or wait)");
-    }
-  }
-  return out;
-}
-
-std::vector<std::optional<InputEvent>> load_input_script(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  if (!f) throw Error(path + ": cannot open the input script");
-  std::stringstream text;
-  text << f.rdbuf();
-  return parse_input_script(text.str(), path);
-}
-
 }  // namespace splitray
+

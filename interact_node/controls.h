@@ -57,6 +57,7 @@ class Controls {
   // Every Session call made so far, as script frames with names: replaying them with
   // --headless --script reaches the same state, transform for transform.
   const std::vector<ScriptFrame>& log() const { return log_; }
+  // The log as a script's text (script_json), what --state-out writes.
   std::string log_json() const;
 
   // The selected objects' ids seen by the primary rays, one byte a pixel (1 where a
@@ -92,7 +93,6 @@ class Controls {
   void translate(const glm::vec3& by);
   void rotate(const glm::vec3& axis, float deg, const glm::vec3& pivot);
   void set_camera(const Camera& c);
-  std::vector<std::string> names_of(const std::vector<ObjectId>& ids) const;
 
   const Scene& scene_;
   Session* session_;
@@ -105,17 +105,5 @@ class Controls {
   std::optional<std::vector<ObjectId>> click_set_;  // pressed on a selected object: its set
   std::vector<ScriptFrame> log_;
 };
-
-// An input script (--input-script): {"events": [EVENT, ...]}, each one of
-//   {"click": [x, y], "shift": true?, "button": "left"|"right"|"middle"?}
-//   {"drag": {"from": [x, y], "to": [x, y], "steps": N?, "button": ..., "ctrl": .., "alt": ..}}
-//   {"move": [x, y]}   (the pointer, no button: hovering)
-//   {"scroll": {"at": [x, y], "dy": notches}}
-//   {"key": "p"}  ("escape" for Esc)
-//   {"wait": N}   (N frames without input)
-// in window pixels. Each entry becomes one or more InputEvents; the window applies one
-// a frame, through the same Controls::handle as its mouse and keyboard. Errors name the file.
-std::vector<std::optional<InputEvent>> load_input_script(const std::string& path);
-std::vector<std::optional<InputEvent>> parse_input_script(const std::string& text, const std::string& where);
 
 }  // namespace splitray

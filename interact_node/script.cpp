@@ -1,5 +1,6 @@
 #include "interact_node/script.h"
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <functional>
@@ -122,6 +123,28 @@ ScriptFrame frame_of(const json& f, const Context& c, const SceneDesc& scene, Ca
 // Thrown from the parser's callback when the caller asks to stop early.
 struct StopParsing {};
 
+// Names whose objects (SceneDesc::resolve) are exactly `ids`, each object once: an
+// object's own name where that resolves to it alone, else the group of that name when
+// it lies inside `ids` (an object that is also a node with children names its subtree).
+std::vector<std::string> names_of(const std::vector<ObjectId>& ids, const SceneDesc& scene) {
+  std::vector<std::string> names;
+  std::vector<ObjectId> covered;
+  auto in = [](const std::vector<ObjectId>& v, ObjectId id) {
+    return std::find(v.begin(), v.end(), id) != v.end();
+  };
+  for (ObjectId id : ids) {
+    if (in(covered, id)) continue;
+    const std::string& name = scene.objects[id].name;
+    const std::vector<ObjectId> set = scene.resolve(name);
+    for (ObjectId m : set)
+      if (!in(ids, m) || in(covered, m))
+        throw Error("--state-out: '" + name + "' names a group, so it cannot be named alone in a script");
+    names.push_back(name);
+    covered.insert(covered.end(), set.begin(), set.end());
+  }
+  return names;
+}
+
 }  // namespace
 
 std::size_t for_each_script_frame(const std::string& text, const std::string& where, const SceneDesc& scene,
@@ -183,6 +206,33 @@ std::string read_script(const std::string& path) {
 
 std::vector<ScriptFrame> load_script(const std::string& path, const SceneDesc& scene, const Camera& start) {
   return parse_script(read_script(path), path, scene, start);
+}
+
+std::string script_json(const std::vector<ScriptFrame>& log, const SceneDesc& scene) {
+  // Floats go out as doubles with round-trip precision, so a replay is bit-exact.
+  auto vec = [](const glm::vec3& v) { return json::array({v.x, v.y, v.z}); };
+  json frames = json::array();
+  for (const ScriptFrame& f : log) {
+    if (f.camera)
+      frames.push_back({{"camera",
+                         {{"eye", vec(f.camera->eye)},
+                          {"target", vec(f.camera->target)},
+                          {"up", vec(f.camera->up)},
+                          {"fov_deg", f.camera->fov_deg}}}});
+    if (f.select) frames.push_back({{"select", names_of(*f.select, scene)}});
+    // A script moves one name a frame; moving objects one by one gives the same
+    // transforms as moving them together.
+    if (f.translate)
+      for (const std::string& name : names_of(f.translate->objects, scene))
+        frames.push_back({{"translate", {{"object", name}, {"by", vec(f.translate->by)}}}});
+    if (f.rotate)
+      for (const std::string& name : names_of(f.rotate->objects, scene)) {
+        json r = {{"object", name}, {"axis", vec(f.rotate->axis)}, {"deg", f.rotate->deg}};
+        if (f.rotate->pivot) r["pivot"] = vec(*f.rotate->pivot);
+        frames.push_back({{"rotate", r}});
+      }
+  }
+  return json{{"frames", frames}}.dump(1) + "\n";
 }
 
 }  // namespace splitray

@@ -64,4 +64,10 @@ std::vector<ScriptFrame> load_script(const std::string& path, const SceneDesc& s
 std::vector<ScriptFrame> parse_script(const std::string& text, const std::string& where, const SceneDesc& scene,
                                       const Camera& start);
 
+// The text of a script that replays `log` (what --state-out writes), objects by name:
+// each object once, a group's name where the objects are all of that group. Floats keep
+// their round-trip precision, so a replay is bit-exact. Error if an object cannot be
+// named alone (its name is a group's).
+std::string script_json(const std::vector<ScriptFrame>& log, const SceneDesc& scene);
+
 }  // namespace splitray

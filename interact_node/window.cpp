@@ -1,8 +1,6 @@
 #include "interact_node/window.h"
 
 #include <algorithm>
-#include <array>
-#include <bit>
 #include <chrono>
 #include <cstdio>
 #include <deque>
@@ -17,10 +15,11 @@
 #include <backends/imgui_impl_glfw.h>
 #include <backends/imgui_impl_opengl2.h>
 #include <imgui.h>
-#include <tbb/parallel_for.h>
 
 #include "core/atomic_file.h"
 #include "interact_node/controls.h"
+#include "interact_node/display.h"
+#include "interact_node/input_script.h"
 #include "core/error.h"
 #include "core/gbuffer.h"
 #include "core/image.h"
@@ -100,185 +99,6 @@ void on_key(GLFWwindow* w, int key, int, int action, int mods) {
   // Held keys repeat for flying; the others act once per press.
   if (action == GLFW_REPEAT && std::string("wasdqe").find(e.key) == std::string::npos) return;
   input_of(w).queue.push_back(e);
-}
-
-// Linear to sRGB 8-bit, exactly as to_srgb8 rounds, but fast enough for every frame:
-// the smallest value of each code (found once by bisection on to_srgb8 itself), and a
-// table over a float's top 16 bits that starts the search one code short at most.
-class SrgbEncoder {
- public:
-  SrgbEncoder() {
-    auto code_of = [](float v) { return to_srgb8(Image(1, 1, glm::vec3(v))).rgb[0]; };
-    // Non-negative floats order as their bit patterns do.
-    threshold_[0] = 0.0f;
-    for (int k = 1; k < 256; ++k) {
-      std::uint32_t lo = 0, hi = std::bit_cast<std::uint32_t>(1.0f);
-      while (lo < hi) {
-        const std::uint32_t mid = lo + (hi - lo) / 2;
-        if (code_of(std::bit_cast<float>(mid)) >= k)
-          hi = mid;
-        else
-          lo = mid + 1;
-      }
-      threshold_[k] = std::bit_cast<float>(lo);
-    }
-    for (std::uint32_t i = 0; i < table_.size(); ++i) {
-      const float v = std::bit_cast<float>(i << 16);  // the bucket's smallest value
-      table_[i] = static_cast<std::uint8_t>(slow(v));
-    }
-  }
-
-  std::uint8_t operator()(float v) const {
-    if (!(v > 0.0f)) return 0;  // negative, zero, NaN
-    if (v >= 1.0f) return 255;
-    int code = table_[std::bit_cast<std::uint32_t>(v) >> 16];
-    while (code < 255 && v >= threshold_[code + 1]) ++code;
-    return static_cast<std::uint8_t>(code);
-  }
-
- private:
-  int slow(float v) const {
-    int code = 0;
-    while (code < 255 && v >= threshold_[code + 1]) ++code;
-    return code;
-  }
-  std::array<float, 256> threshold_{};
-  std::array<std::uint8_t, (std::bit_cast<std::uint32_t>(1.0f) >> 16) + 1> table_{};
-};
-
-// The frame as the screen shows it: sRGB texture, the highlight on top (outline and a
-// light tint of the selection's pixels, only over their bounding box), both drawn one
-// texel per pixel.
-class Display {
- public:
-  Display() {
-    glGenTextures(2, tex_);
-    for (GLuint t : tex_) {
-      glBindTexture(GL_TEXTURE_2D, t);
-      glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
-      glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
-      glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
-      glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
-    }
-  }
-  ~Display() { glDeleteTextures(2, tex_); }
-
-  void set_image(const Image& image) {
-    width_ = image.width();
-    height_ = image.height();
-    rgba_.resize(static_cast<std::size_t>(width_) * height_ * 4);
-    const glm::vec3* src = image.pixels().data();
-    tbb::parallel_for(0, height_, [&](int y) {
-      for (int x = 0; x < width_; ++x) {
-        const std::size_t i = static_cast<std::size_t>(y) * width_ + x;
-        rgba_[i * 4 + 0] = encode_(src[i].x);
-        rgba_[i * 4 + 1] = encode_(src[i].y);
-        rgba_[i * 4 + 2] = encode_(src[i].z);
-        rgba_[i * 4 + 3] = 255;
-      }
-    });
-    upload(tex_[0], width_, height_, rgba_.data(), image_size_);
-  }
-
-  void set_highlight(const std::vector<std::uint8_t>& mask, int width, int height) {
-    int x0 = width, y0 = height, x1 = -1, y1 = -1;
-    for (int y = 0; y < height; ++y)
-      for (int x = 0; x < width; ++x)
-        if (mask[static_cast<std::size_t>(y) * width + x]) {
-          x0 = std::min(x0, x), x1 = std::max(x1, x), y0 = std::min(y0, y), y1 = std::max(y1, y);
-        }
-    has_highlight_ = x1 >= 0;
-    if (!has_highlight_) return;
-    box_ = {x0, y0, x1 + 1, y1 + 1};
-    const int bw = box_[2] - box_[0], bh = box_[3] - box_[1];
-    std::vector<std::uint8_t> rgba(static_cast<std::size_t>(bw) * bh * 4, 0);
-    auto at = [&](int x, int y) {
-      return x >= 0 && y >= 0 && x < width && y < height && mask[static_cast<std::size_t>(y) * width + x];
-    };
-    for (int y = y0; y <= y1; ++y)
-      for (int x = x0; x <= x1; ++x) {
-        if (!at(x, y)) continue;
-        const bool edge = !at(x - 1, y) || !at(x + 1, y) || !at(x, y - 1) || !at(x, y + 1);
-        std::uint8_t* p = &rgba[(static_cast<std::size_t>(y - y0) * bw + (x - x0)) * 4];
-        p[0] = 255;
-        p[1] = 150;
-        p[2] = 20;
-        p[3] = edge ? 255 : 50;
-      }
-    upload(tex_[1], bw, bh, rgba.data(), highlight_size_);
-  }
-
-  void draw(int fb_width, int fb_height) const {
-    glViewport(0, 0, fb_width, fb_height);
-    glClearColor(0.0f, 0.0f, 0.0f, 1.0f);
-    glClear(GL_COLOR_BUFFER_BIT);
-    glMatrixMode(GL_PROJECTION);
-    glLoadIdentity();
-    glOrtho(0.0, fb_width, fb_height, 0.0, -1.0, 1.0);  // pixels, y down as the image's rows
-    glMatrixMode(GL_MODELVIEW);
-    glLoadIdentity();
-    glEnable(GL_TEXTURE_2D);
-    glTexEnvi(GL_TEXTURE_ENV, GL_TEXTURE_ENV_MODE, GL_REPLACE);
-    glDisable(GL_BLEND);
-    quad(tex_[0], 0, 0, static_cast<float>(width_), static_cast<float>(height_));
-    if (has_highlight_) {
-      glEnable(GL_BLEND);
-      glBlendFunc(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA);
-      quad(tex_[1], static_cast<float>(box_[0]), static_cast<float>(box_[1]), static_cast<float>(box_[2]),
-           static_cast<float>(box_[3]));
-      glDisable(GL_BLEND);
-    }
-    glDisable(GL_TEXTURE_2D);
-  }
-
-  void clear_highlight() { has_highlight_ = false; }
-
- private:
-  // RGBA: the format the GL takes without converting. Reallocates only on a new size.
-  static void upload(GLuint tex, int w, int h, const void* data, glm::ivec2& size) {
-    glBindTexture(GL_TEXTURE_2D, tex);
-    glPixelStorei(GL_UNPACK_ALIGNMENT, 4);
-    if (size != glm::ivec2(w, h)) {
-      glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA8, w, h, 0, GL_RGBA, GL_UNSIGNED_BYTE, data);
-      size = {w, h};
-    } else {
-      glTexSubImage2D(GL_TEXTURE_2D, 0, 0, 0, w, h, GL_RGBA, GL_UNSIGNED_BYTE, data);
-    }
-  }
-  static void quad(GLuint tex, float x0, float y0, float x1, float y1) {
-    glBindTexture(GL_TEXTURE_2D, tex);
-    glBegin(GL_QUADS);
-    glTexCoord2f(0, 0), glVertex2f(x0, y0);
-    glTexCoord2f(1, 0), glVertex2f(x1, y0);
-    glTexCoord2f(1, 1), glVertex2f(x1, y1);
-    glTexCoord2f(0, 1), glVertex2f(x0, y1);
-    glEnd();
-  }
-
-  SrgbEncoder encode_;
-  std::vector<std::uint8_t> rgba_;
-  GLuint tex_[2] = {0, 0};
-  int width_ = 0, height_ = 0;
-  glm::ivec2 image_size_{0}, highlight_size_{0};
-  std::array<int, 4> box_{};
-  bool has_highlight_ = false;
-};
-
-// The back buffer, rows top to bottom.
-Image8 read_back(int width, int height) {
-  Image8 img;
-  img.width = width;
-  img.height = height;
-  img.rgb.resize(static_cast<std::size_t>(width) * height * 3);
-  std::vector<std::uint8_t> rows(img.rgb.size());
-  glReadBuffer(GL_BACK);
-  glPixelStorei(GL_PACK_ALIGNMENT, 1);
-  glReadPixels(0, 0, width, height, GL_RGB, GL_UNSIGNED_BYTE, rows.data());
-  const std::size_t row = static_cast<std::size_t>(width) * 3;
-  for (int y = 0; y < height; ++y)
-    std::copy_n(rows.data() + (height - 1 - y) * row, row,
-                img.rgb.data() + static_cast<std::size_t>(y) * row);
-  return img;
 }
 
 // Events a second, counted over the last second (or since the start, if sooner).
@@ -439,53 +259,23 @@ int run_window(const InteractOptions& o, Scene& scene, RemoteSource* remote, std
   // The image, the highlight and the text, into the back buffer.
   auto draw = [&](std::chrono::steady_clock::time_point now) {
     display->draw(fb_w, fb_h);
-    if (o.overlay) {
-      ImGui_ImplOpenGL2_NewFrame();
-      ImGui_ImplGlfw_NewFrame();
-      ImGui::NewFrame();
-      ImGui::SetNextWindowPos(ImVec2(8, 8));
-      ImGui::SetNextWindowBgAlpha(0.55f);
-      const ImGuiWindowFlags flags = ImGuiWindowFlags_NoDecoration | ImGuiWindowFlags_NoInputs |
-                                     ImGuiWindowFlags_AlwaysAutoResize | ImGuiWindowFlags_NoSavedSettings |
-                                     ImGuiWindowFlags_NoFocusOnAppearing | ImGuiWindowFlags_NoNav;
-      ImGui::Begin("stats", nullptr, flags);
-      ImGui::Text("interaction %.1f Hz, %d x %d", render_rate.hz(now), fb_w, fb_h);
-      // The frame's mode and where R came from; a full frame in split mode means R for
-      // this state has not arrived yet (or the frame had to be traced here).
-      const char* mode = mode_name(last.mode);
-      if (last.source == "self")
-        ImGui::Text("mode %s, R: self", mode);
-      else
-        ImGui::Text("mode %s, R: %s%s, age %.0f ms", mode, last.source.c_str(),
-                    last.candidate ? " (candidate)" : "", last.frame_age_ms);
-      if (last.mode == RenderMode::Split)
-        ImGui::Text("update %.1f ms, O covers %.1f%%", last.update_ms, 100.0 * last.o_coverage);
-      else if (last.mode == RenderMode::Full)
-        ImGui::Text("full trace %.1f ms", last.full_ms);
-      else if (last.mode == RenderMode::Refined)
-        ImGui::Text("%s %d/%d spp", last.refined_fully ? "refined" : "refining", last.spp, o.max_spp);
-      else
-        ImGui::Text("warp %.1f ms", last.warp_ms);
-      ImGui::Text("lights: %s, depth %d", scene.desc().lighting.c_str(), o.depth);
-      if (!o.full_mode && o.connect.empty())
-        ImGui::Text("precompute %.1f ms, %.1f /s", last_precompute_ms, precompute_rate.hz(now));
-      std::string names;
-      for (ObjectId id : session->selection()) names += (names.empty() ? "" : ", ") + scene.object(id).name;
-      ImGui::Text("selection: %s", names.empty() ? "none" : names.c_str());
-      ImGui::Text("link: %s", link_of(o).c_str());
-      ImGui::TextDisabled("h: controls");
-      const float below = ImGui::GetWindowPos().y + ImGui::GetWindowSize().y + 8.0f;
-      ImGui::End();
-      if (show_help) {
-        ImGui::SetNextWindowPos(ImVec2(8, below), ImGuiCond_Always);
-        ImGui::SetNextWindowBgAlpha(0.7f);
-        ImGui::Begin("controls", nullptr, flags);
-        ImGui::TextUnformatted(window_controls_help());
-        ImGui::End();
-      }
-      ImGui::Render();
-      ImGui_ImplOpenGL2_RenderDrawData(ImGui::GetDrawData());
-    }
+    if (!o.overlay) return;
+    OverlayText t;
+    t.interaction_hz = render_rate.hz(now);
+    t.width = fb_w;
+    t.height = fb_h;
+    t.last = last;
+    t.max_spp = o.max_spp;
+    t.lighting = scene.desc().lighting;
+    t.depth = o.depth;
+    t.show_precompute = !o.full_mode && o.connect.empty();
+    t.precompute_ms = last_precompute_ms;
+    t.precompute_hz = precompute_rate.hz(now);
+    for (ObjectId id : session->selection())
+      t.selection += (t.selection.empty() ? "" : ", ") + scene.object(id).name;
+    t.link = link_of(o);
+    t.show_help = show_help;
+    draw_overlay(t);
   };
 
   while (!quit) {

@@ -10,6 +10,7 @@
 
 #include "core/camera.h"
 #include "interact_node/controls.h"
+#include "interact_node/input_script.h"
 #include "core/error.h"
 #include "core/image.h"
 #include "core/scene.h"
