@@ -1,6 +1,8 @@
 #include "core/camera.h"
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "core/error.h"
 
@@ -83,6 +85,21 @@ CameraRays::CameraRays(const Camera& c, int width, int height) : width_(width), 
   to_y_ = dv_ * (distance / glm::dot(dv_, dv_));
   offset_x_ = glm::dot(corner_, du_) / glm::dot(du_, du_);
   offset_y_ = glm::dot(corner_, dv_) / glm::dot(dv_, dv_);
+}
+
+PixelRect screen_rect(const CameraRays& rays, const Bounds& box) {
+  if (box.empty()) return {};
+  const int w = rays.width(), h = rays.height();
+  constexpr float kInf = std::numeric_limits<float>::infinity();
+  float lo_x = kInf, lo_y = kInf, hi_x = -kInf, hi_y = -kInf;
+  for (int i = 0; i < 8; ++i) {
+    const glm::vec3 s = rays.project({(i & 1) ? box.hi.x : box.lo.x, (i & 2) ? box.hi.y : box.lo.y,
+                                      (i & 4) ? box.hi.z : box.lo.z});
+    if (s.z <= 0.0f) return {0, 0, w, h};
+    lo_x = std::min(lo_x, s.x), hi_x = std::max(hi_x, s.x), lo_y = std::min(lo_y, s.y), hi_y = std::max(hi_y, s.y);
+  }
+  return {std::max(0, static_cast<int>(std::floor(lo_x)) - 1), std::max(0, static_cast<int>(std::floor(lo_y)) - 1),
+          std::min(w, static_cast<int>(std::ceil(hi_x)) + 2), std::min(h, static_cast<int>(std::ceil(hi_y)) + 2)};
 }
 
 }  // namespace splitray

@@ -65,4 +65,18 @@ class CameraRays {
   float pixel_spread_;  // a pixel's width over its distance, at the image's centre
 };
 
+// A rectangle of pixels, [x0, x1) x [y0, y1); empty where x0 >= x1 or y0 >= y1.
+struct PixelRect {
+  int x0 = 0, y0 = 0, x1 = 0, y1 = 0;
+
+  bool empty() const { return x0 >= x1 || y0 >= y1; }
+  bool contains(int x, int y) const { return x >= x0 && x < x1 && y >= y0 && y < y1; }
+};
+
+// The pixels of `rays`' image whose primary rays may meet `box` (O's rectangle on the
+// screen, for the split update, the warp and the window's highlight): the box's eight
+// corners projected, one pixel more on every side, clipped to the image; the whole image
+// where the box reaches behind the eye; nothing for an empty box.
+PixelRect screen_rect(const CameraRays& rays, const Bounds& box);
+
 }  // namespace splitray

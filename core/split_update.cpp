@@ -213,27 +213,7 @@ UpdateStats SplitFrame::update() {
 
   const CameraRays rays(st.camera, st.width, st.height);
   // O's rectangle on screen; all of it if O reaches behind the eye.
-  int rx0 = 0, ry0 = 0, rx1 = -1, ry1 = -1;
-  if (!o_box.empty()) {
-    bool behind = false;
-    float lo_x = kInf, lo_y = kInf, hi_x = -kInf, hi_y = -kInf;
-    for (int i = 0; i < 8; ++i) {
-      const glm::vec3 c{(i & 1) ? o_box.hi.x : o_box.lo.x, (i & 2) ? o_box.hi.y : o_box.lo.y,
-                        (i & 4) ? o_box.hi.z : o_box.lo.z};
-      const glm::vec3 s = rays.project(c);
-      if (s.z <= 0.0f) behind = true;
-      lo_x = std::min(lo_x, s.x), hi_x = std::max(hi_x, s.x);
-      lo_y = std::min(lo_y, s.y), hi_y = std::max(hi_y, s.y);
-    }
-    if (behind) {
-      rx1 = st.width - 1, ry1 = st.height - 1;
-    } else {
-      rx0 = std::max(0, static_cast<int>(std::floor(lo_x)) - 1);
-      ry0 = std::max(0, static_cast<int>(std::floor(lo_y)) - 1);
-      rx1 = std::min(st.width - 1, static_cast<int>(std::ceil(hi_x)) + 1);
-      ry1 = std::min(st.height - 1, static_cast<int>(std::ceil(hi_y)) + 1);
-    }
-  }
+  const PixelRect o_rect = screen_rect(rays, o_box);
 
   const Tracer full(scene_, st.depth);
   tbb::enumerable_thread_specific<UpdateStats> local;
@@ -247,7 +227,7 @@ UpdateStats SplitFrame::update() {
     dirty_[tile].clear();
     if (o_box.empty()) return;
 
-    const bool in_rect = x0 <= rx1 && x1 - 1 >= rx0 && y0 <= ry1 && y1 - 1 >= ry0;
+    const bool in_rect = x0 < o_rect.x1 && x1 > o_rect.x0 && y0 < o_rect.y1 && y1 > o_rect.y0;
     const TileReach reach = tile_reach(g, tile, o_box);
     const bool rays_may_change = reach.any();
     if (!in_rect && !rays_may_change) return;
@@ -260,7 +240,7 @@ UpdateStats SplitFrame::update() {
       const Ray ray = rays.primary(x, y);
       const float t_r = g.primary_t[p];
       std::optional<Hit> o_hit;
-      if (x >= rx0 && x <= rx1 && y >= ry0 && y <= ry1 && ray_may_hit(ray.org, ray.dir, ray.tnear, t_r, o_box)) {
+      if (o_rect.contains(x, y) && ray_may_hit(ray.org, ray.dir, ray.tnear, t_r, o_box)) {
         ++stats.o_tests.primary;
         o_hit = intersect(o_set_->handle(), ray);
         if (o_hit && o_hit->t < t_r) {

@@ -237,25 +237,11 @@ WarpStats Warper::warp(const GBuffer& g, const Image& source, std::span<const Pi
   o_box = expanded(o_box, kCullEpsilons * scene_.epsilon());
   if (!o_box.empty()) {
     // O's rectangle on the new screen; all of it if O reaches behind the eye.
-    int rx0 = 0, ry0 = 0, rx1 = w - 1, ry1 = h - 1;
-    float lo_x = kInf, lo_y = kInf, hi_x = -kInf, hi_y = -kInf;
-    bool behind = false;
-    for (int i = 0; i < 8; ++i) {
-      const glm::vec3 s = to.project({(i & 1) ? o_box.hi.x : o_box.lo.x, (i & 2) ? o_box.hi.y : o_box.lo.y,
-                                      (i & 4) ? o_box.hi.z : o_box.lo.z});
-      behind = behind || s.z <= 0.0f;
-      lo_x = std::min(lo_x, s.x), hi_x = std::max(hi_x, s.x), lo_y = std::min(lo_y, s.y), hi_y = std::max(hi_y, s.y);
-    }
-    if (!behind) {
-      rx0 = std::max(0, static_cast<int>(std::floor(lo_x)) - 1);
-      ry0 = std::max(0, static_cast<int>(std::floor(lo_y)) - 1);
-      rx1 = std::min(w - 1, static_cast<int>(std::ceil(hi_x)) + 1);
-      ry1 = std::min(h - 1, static_cast<int>(std::ceil(hi_y)) + 1);
-    }
-    tbb::parallel_for(tbb::blocked_range<int>(ry0, std::max(ry0, ry1 + 1), 4), [&](const tbb::blocked_range<int>& rows) {
+    const PixelRect r = screen_rect(to, o_box);
+    tbb::parallel_for(tbb::blocked_range<int>(r.y0, std::max(r.y0, r.y1), 4), [&](const tbb::blocked_range<int>& rows) {
       WarpStats& st = local.local();
       for (int y = rows.begin(); y != rows.end(); ++y)
-        for (int x = rx0; x <= rx1; ++x) {
+        for (int x = r.x0; x < r.x1; ++x) {
           const std::size_t q = static_cast<std::size_t>(y) * w + x;
           const Ray ray = to.primary(x, y);
           if (!ray_may_hit(ray.org, ray.dir, ray.tnear, kInf, o_box)) continue;

@@ -304,27 +304,12 @@ std::vector<std::uint8_t> Controls::selection_mask() const {
   // Only the pixels inside the selection's projected bounds can see it.
   Bounds b;
   for (ObjectId id : sel) b.add(scene_.world_bounds(id));
-  int x0 = 0, y0 = 0, x1 = width_, y1 = height_;
-  bool in_front = true;
-  glm::vec2 lo(std::numeric_limits<float>::infinity()), hi(-std::numeric_limits<float>::infinity());
-  for (int i = 0; i < 8; ++i) {
-    const glm::vec3 corner((i & 1) ? b.hi.x : b.lo.x, (i & 2) ? b.hi.y : b.lo.y, (i & 4) ? b.hi.z : b.lo.z);
-    const glm::vec3 p = rays.project(corner);
-    if (p.z <= 0.0f) in_front = false;
-    lo = glm::min(lo, glm::vec2(p));
-    hi = glm::max(hi, glm::vec2(p));
-  }
-  if (in_front) {
-    x0 = std::clamp(static_cast<int>(std::floor(lo.x)) - 1, 0, width_);
-    y0 = std::clamp(static_cast<int>(std::floor(lo.y)) - 1, 0, height_);
-    x1 = std::clamp(static_cast<int>(std::ceil(hi.x)) + 1, 0, width_);
-    y1 = std::clamp(static_cast<int>(std::ceil(hi.y)) + 1, 0, height_);
-  }
-  if (x0 >= x1 || y0 >= y1) return mask;
+  const PixelRect r = screen_rect(rays, b);
+  if (r.empty()) return mask;
   std::vector<bool> is_selected(scene_.object_count(), false);
   for (ObjectId id : sel) is_selected[id] = true;
-  tbb::parallel_for(y0, y1, [&](int y) {
-    for (int x = x0; x < x1; ++x) {
+  tbb::parallel_for(r.y0, r.y1, [&](int y) {
+    for (int x = r.x0; x < r.x1; ++x) {
       const auto h = intersect(scene_.all().handle(), rays.primary(x, y));
       if (h && is_selected[h->object]) mask[static_cast<std::size_t>(y) * width_ + x] = 1;
     }

@@ -1,10 +1,12 @@
 // The camera's rays against independent constructions: the pinhole against its textbook
 // formula, an off-axis view against the screen point each pixel must look through.
 #include <cmath>
+#include <limits>
 
 #include <gtest/gtest.h>
 
 #include "core/camera.h"
+#include "core/culling.h"
 #include "core/error.h"
 
 namespace splitray {
@@ -71,6 +73,39 @@ TEST(Camera, RefusesScreensThatCannotBeViews) {
   EXPECT_NE(problem({{-1, -1, 0}, {1, -1, 0}, {-1, 1, 0}}, {3, 3, 0}).find("plane"), std::string::npos);
   EXPECT_NE(problem({{NAN, -1, 0}, {1, -1, 0}, {-1, 1, 0}}).find("NaN"), std::string::npos);
   EXPECT_THROW(CameraRays(Camera{.eye = {0, 0, 0}, .screen = Screen{{-1, -1, 0}, {1, -1, 0}, {-1, 1, 0}}}, 4, 4), Error);
+}
+
+// O's rectangle on the screen: every pixel whose primary ray meets the box lies inside
+// it (against the slab test, pixel by pixel), and it stays within the image.
+TEST(Camera, ScreenRectHoldsEveryPixelThatSeesTheBox) {
+  const Camera c{.eye = {0, 0, 5}, .target = {0, 0, 0}, .up = {0, 1, 0}, .fov_deg = 50};
+  const CameraRays rays(c, kW, kH);
+  for (const Bounds& box : {Bounds{{-0.5f, -0.3f, -0.2f}, {0.4f, 0.6f, 0.3f}},
+                            Bounds{{1.5f, -2.0f, -1.0f}, {4.0f, -1.0f, 0.0f}}}) {  // the second runs off the image
+    const PixelRect r = screen_rect(rays, box);
+    EXPECT_GE(r.x0, 0);
+    EXPECT_GE(r.y0, 0);
+    EXPECT_LE(r.x1, kW);
+    EXPECT_LE(r.y1, kH);
+    EXPECT_FALSE(r.empty());
+    EXPECT_LT(r.x1 - r.x0, kW);
+    int seen = 0;
+    for (int y = 0; y < kH; ++y)
+      for (int x = 0; x < kW; ++x) {
+        const Ray ray = rays.primary(x, y);
+        if (!ray_may_hit(ray.org, ray.dir, ray.tnear, std::numeric_limits<float>::infinity(), box)) continue;
+        ++seen;
+        EXPECT_TRUE(r.contains(x, y)) << x << "," << y;
+      }
+    EXPECT_GT(seen, 0);
+  }
+  // A box reaching behind the eye may cover any pixel; an empty one none.
+  const PixelRect all = screen_rect(rays, Bounds{{-1, -1, 4}, {1, 1, 6}});
+  EXPECT_EQ(all.x0, 0);
+  EXPECT_EQ(all.y0, 0);
+  EXPECT_EQ(all.x1, kW);
+  EXPECT_EQ(all.y1, kH);
+  EXPECT_TRUE(screen_rect(rays, Bounds{}).empty());
 }
 
 }  // namespace
