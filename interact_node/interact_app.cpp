@@ -23,6 +23,7 @@
 #include "interact_node/script_report.h"
 #include "interact_node/remote.h"
 #include "interact_node/session.h"
+#include "interact_node/setup.h"
 #include "interact_node/stop_signal.h"
 #include "interact_node/wall_app.h"
 #include "interact_node/window.h"
@@ -185,9 +186,8 @@ void check_output_names(const InteractOptions& o) {
 // them. SIGINT or SIGTERM stops it at the next frame boundary with what was done written.
 void run_script(const InteractOptions& o, const std::string& script, std::size_t planned, const Scene& scene,
                 Session& session, RemoteSource* remote) {
+  make_output_folder(o.out);
   std::error_code ec;
-  std::filesystem::create_directories(o.out, ec);
-  if (!std::filesystem::is_directory(o.out)) throw Error(o.out + ": cannot create the output folder");
   // A stats.json in the folder is this run's or none: an earlier run's would describe frames
   // that this one may be replacing.
   const std::string stats_path = (std::filesystem::path(o.out) / "stats.json").string();
@@ -292,13 +292,8 @@ int run_interact(const InteractOptions& o, std::ostream& out) {
   const std::unique_ptr<RemoteSource> remote = connect_remote(o, scene, std::cerr);
   if (!o.headless) return run_window(o, scene, remote.get(), out);
   if (o.script.empty()) return render_still(o, scene, remote.get(), out);
-  Session session(scene, o.width, o.height, o.depth, o.full_mode ? RenderMode::Full : RenderMode::Split, remote.get());
-  session.set_frames_per_precompute(o.frames_per_precompute);
-  session.set_warp_budget(o.warp_budget);
-  session.set_max_spp(o.max_spp);
-  session.set_exposure(o.exposure);
-
-  run_script(o, script, planned, scene, session, remote.get());
+  const std::unique_ptr<Session> session = make_session(o, scene, o.width, o.height, remote.get());
+  run_script(o, script, planned, scene, *session, remote.get());
   return 0;
 }
 

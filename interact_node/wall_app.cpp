@@ -20,6 +20,7 @@
 #include "interact_node/remote.h"
 #include "interact_node/script.h"
 #include "interact_node/session.h"
+#include "interact_node/setup.h"
 #include "interact_node/stop_signal.h"
 #include "interact_node/tracker.h"
 #include "interact_node/wall.h"
@@ -144,11 +145,7 @@ int run_wall_view(const InteractOptions& o, Scene& scene, std::ostream& log) {
   if (!o.curve_bus.empty()) curve = protocol::load_curve_client(o.curve_keys, o.curve_bus);
   protocol::SubscribeLink bus(o.subscribe, curve ? &*curve : nullptr);
   const protocol::Limits limits = protocol::limits_for(scene.desc());
-  std::error_code ec;
-  if (!o.out.empty()) {
-    std::filesystem::create_directories(o.out, ec);
-    if (!std::filesystem::is_directory(o.out)) throw Error(o.out + ": cannot create the output folder");
-  }
+  if (!o.out.empty()) make_output_folder(o.out);
 
   bool owner_known = false;          // its hello has been accepted
   std::uint64_t version = 0, hash = 0;  // the state in use

@@ -25,6 +25,7 @@
 #include "core/image.h"
 #include "interact_node/remote.h"
 #include "interact_node/session.h"
+#include "interact_node/setup.h"
 
 namespace splitray {
 
@@ -144,11 +145,7 @@ int run_window(const InteractOptions& o, Scene& scene, RemoteSource* remote, std
   if (!o.input_script.empty()) script = load_input_script(o.input_script);
   const std::filesystem::path save_dir =
       o.out.empty() ? std::filesystem::path(".") : std::filesystem::path(o.out);
-  if (!o.out.empty()) {
-    std::error_code ec;
-    std::filesystem::create_directories(save_dir, ec);
-    if (!std::filesystem::is_directory(save_dir)) throw Error(o.out + ": cannot create the output folder");
-  }
+  if (!o.out.empty()) make_output_folder(o.out);
 
   glfwSetErrorCallback(on_glfw_error);
   if (!glfwInit()) throw Error("cannot open a window: " + glfw_error);
@@ -184,21 +181,12 @@ int run_window(const InteractOptions& o, Scene& scene, RemoteSource* remote, std
   };
   auto imgui_down = std::make_unique<ImGuiDown>();
 
-  const RenderMode mode = o.full_mode ? RenderMode::Full : RenderMode::Split;
   int fb_w = 0, fb_h = 0;
   glfwGetFramebufferSize(window, &fb_w, &fb_h);
   fb_w = std::max(fb_w, 1);
   fb_h = std::max(fb_h, 1);
   // The render size is the framebuffer's: one traced pixel per screen pixel.
-  auto make_session = [&](int w, int h) {
-    auto s = std::make_unique<Session>(scene, w, h, o.depth, mode, remote);
-    s->set_frames_per_precompute(o.frames_per_precompute);
-    s->set_warp_budget(o.warp_budget);
-    s->set_max_spp(o.max_spp);
-    s->set_exposure(o.exposure);
-    return s;
-  };
-  auto session = make_session(fb_w, fb_h);
+  auto session = make_session(o, scene, fb_w, fb_h, remote);
   Controls controls(scene, *session, fb_w, fb_h);
   auto display = std::make_unique<Display>();
   bool show_help = false;
@@ -303,7 +291,7 @@ int run_window(const InteractOptions& o, Scene& scene, RemoteSource* remote, std
     }
     if (w != fb_w || h != fb_h) {
       // A new size is a new view state: a new Session that carries the camera and O.
-      auto next = make_session(w, h);
+      auto next = make_session(o, scene, w, h, remote);
       next->set_camera(session->camera());
       next->select(session->selection());
       session = std::move(next);

@@ -1,0 +1,23 @@
+// What interact_node's front ends (the headless run, the window) set up the same way
+// from the command line: the Session's settings, and the folder that outputs go in.
+#pragma once
+
+#include <memory>
+#include <string>
+
+#include "core/scene.h"
+#include "interact_node/options.h"
+#include "interact_node/session.h"
+
+namespace splitray {
+
+// A Session of `width` x `height` pixels set up as the options ask: split or full
+// (--mode), --depth, --frames-per-precompute, --warp-budget, --max-spp and --exposure.
+std::unique_ptr<Session> make_session(const InteractOptions& options, Scene& scene, int width, int height,
+                                      RemoteSource* remote);
+
+// Creates the folder `dir` (with its parents) unless it exists; Error naming it if it
+// cannot be made a folder.
+void make_output_folder(const std::string& dir);
+
+}  // namespace splitray
