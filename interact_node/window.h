@@ -1,6 +1,6 @@
 // interact_node's window: the headless loop (Session::render, every state change through
-// the Session) plus input (Controls) and display (an OpenGL texture, the selection's
-// highlight and a text overlay on top).
+// the Session) plus input (GLFW's events into Controls) and display (display.h: an
+// OpenGL texture, the selection's highlight and a text overlay on top).
 #pragma once
 
 #include <iosfwd>
