@@ -174,7 +174,9 @@ void expect_next_frame(protocol::DealerLink& link, std::uint64_t state_version, 
   ASSERT_TRUE(f);
   EXPECT_EQ(f->state_version, state_version);
   EXPECT_EQ(f->hint_serial, hint_serial);
-  if (selection) EXPECT_EQ(f->gbuffer->state.selection, *selection);
+  if (selection) {
+    EXPECT_EQ(f->gbuffer->state.selection, *selection);
+  }
 }
 
 TEST(Speculative, CandidatesNeverDelayARequestedState) {
