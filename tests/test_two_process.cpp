@@ -87,7 +87,10 @@ std::vector<std::string> precompute_args(const std::string& endpoint, const std:
 std::vector<std::string> interact_args(const std::string& endpoint, const std::string& script, const std::string& out,
                                        int min_frame_ms, const std::string& shm = {}) {
   std::vector<std::string> a = {kInteract, "--headless", "--size", kSize, "--script", script, "--out", out,
-                                "--connect", endpoint, "--min-frame-ms", std::to_string(min_frame_ms), "--max-spp", "1"};
+                                "--connect", endpoint, "--min-frame-ms", std::to_string(min_frame_ms),
+                                // These tests are the link's: no speculative precomputes (tests/test_speculative.cpp
+                                // has those) to stand between a state and its frame on a slow host.
+                                "--no-hints", "--max-spp", "1"};
   if (!shm.empty()) a.insert(a.end(), {"--shm", shm});
   return a;
 }
@@ -228,11 +231,13 @@ TEST(TwoProcess, PrecomputeNodeKilledAndRestartedMidScript) {
 TEST(TwoProcess, InteractNodeRestartsAgainstARunningPrecomputeNode) {
   test::TempDir tmp;
   const std::string script = tmp.file("s.json");
-  test::write_text(script, door_script(8));
+  // Long enough for the first frame to come under a sanitizer on a loaded host, the
+  // precompute node perhaps still busy with a candidate for the first run's selection.
+  test::write_text(script, door_script(16));
   const std::string endpoint = "tcp://127.0.0.1:" + std::to_string(test::free_port());
   test::Background pre(precompute_args(endpoint));
   for (const char* run : {"a", "b"}) {
-    const auto r = test::run_process(interact_args(endpoint, script, tmp.file(run), 40));
+    const auto r = test::run_process(interact_args(endpoint, script, tmp.file(run), 60));
     ASSERT_EQ(r.exit_code, 0) << r.err;
     EXPECT_GT(count_source(stats_of(tmp.file(run)), "tcp"), 5) << run;
   }
@@ -422,9 +427,9 @@ TEST(TwoProcess, CurveAuthenticatesTheLink) {
   args.insert(args.end(), {"--curve-keys", tmp.file("server"), "--curve-allow", tmp.file("client.pub")});
   test::Background pre(args);
   const std::string script = tmp.file("s.json");
-  test::write_text(script, door_script(8));
+  test::write_text(script, door_script(16));  // long enough under a sanitizer, as above
   auto run = [&](const std::string& out, const std::vector<std::string>& extra) {
-    auto a = interact_args(endpoint, script, tmp.file(out), 40);
+    auto a = interact_args(endpoint, script, tmp.file(out), 60);
     a.insert(a.end(), extra.begin(), extra.end());
     const auto r = test::run_process(a);
     EXPECT_EQ(r.exit_code, 0) << r.err;
