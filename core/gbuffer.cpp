@@ -28,6 +28,31 @@ void Beam::add(const glm::vec3& org, const glm::vec3& direction, float t) {
   }
 }
 
+void Beam::add_segment(const glm::vec3& org, const glm::vec3& direction, float smax, float position_margin,
+                       float dir_margin) {
+  const glm::vec3 lo_dir = direction - dir_margin, hi_dir = direction + dir_margin;
+  origin.add(org - position_margin);
+  origin.add(org + position_margin);
+  dir.add(lo_dir);
+  dir.add(hi_dir);
+  tmax = std::max(tmax, smax);
+  if (std::isfinite(smax)) {
+    // The box that segment_may_hit tests first: the segment's, grown by the margins.
+    const glm::vec3 end = org + smax * direction;
+    const float grow = position_margin + smax * dir_margin;
+    box.add(glm::min(org, end) - grow);
+    box.add(glm::max(org, end) + grow);
+    return;
+  }
+  // Without end: unbounded along every axis that some direction of the widened set moves on.
+  box.add(org - position_margin);
+  box.add(org + position_margin);
+  for (int i = 0; i < 3; ++i) {
+    if (hi_dir[i] > 0.0f) box.hi[i] = std::numeric_limits<float>::infinity();
+    if (lo_dir[i] < 0.0f) box.lo[i] = -std::numeric_limits<float>::infinity();
+  }
+}
+
 void Beam::widen(float position_margin, float dir_margin) {
   if (empty()) return;
   origin = expanded(origin, position_margin);

@@ -103,6 +103,11 @@ struct Beam {
   float tmax = 0.0f;
 
   void add(const glm::vec3& org, const glm::vec3& direction, float t);
+  // Grows the beam to hold what segment_may_hit(org, direction, smax, position_margin,
+  // dir_margin, target) may meet (core/culling.h): a beam of several such segments may
+  // hit every target that one of them may.
+  void add_segment(const glm::vec3& org, const glm::vec3& direction, float smax, float position_margin,
+                   float dir_margin);
   // Grows origins and box by position_margin, directions by dir_margin.
   void widen(float position_margin, float dir_margin);
   bool empty() const { return origin.empty(); }

@@ -35,32 +35,36 @@ void count_kind(RayCounts& c, int node) {
     ++c.refracted;
 }
 
-// Which of a tile's stored rays O may meet, by its tile beams: the reflected and
-// refracted segments, and the shadow rays to each light.
-struct TileReach {
+// Which of a pixel's stored rays O may meet: the reflected and refracted segments, and the
+// shadow rays to each light. First from the tile's beams, then from the block's.
+struct Reach {
   bool segments = false;
   LightMask shadows = 0;
   bool any() const { return segments || shadows != 0; }
 };
 
-TileReach tile_reach(const GBuffer& g, std::size_t tile, const Bounds& o_box) {
-  const std::span<const Beam> beams = g.tile(tile);
-  TileReach r;
-  r.segments = beams[0].may_hit(o_box);
+Reach beams_reach(std::span<const Beam> beams, const Bounds& o_box, const Reach& within) {
+  Reach r;
+  r.segments = within.segments && beams[0].may_hit(o_box);
   for (std::size_t l = 1; l < beams.size(); ++l)
-    if (beams[l].may_hit(o_box)) r.shadows |= LightMask{1} << (l - 1);
+    if (((within.shadows >> (l - 1)) & 1u) && beams[l].may_hit(o_box)) r.shadows |= LightMask{1} << (l - 1);
   return r;
 }
 
-// May O change anything of a pixel's stored tree, besides its primary ray? Walks the tree
-// with the approximate segments, every test widened by the cull margins (as a Beam of the
-// one segment would be, segment_may_hit); only the kinds of ray that `reach` allows.
-bool tree_may_change(const Scene& scene, const GBuffer& g, const TreeAt& at, const Ray& primary,
-                     const Bounds& target, const TileReach& reach) {
+constexpr Reach kReachAll{true, ~LightMask{0}};
+
+// Calls f(beam, org, dir, smax, position_margin, dir_margin) for each approximate stored
+// ray of a pixel's tree that O could change, of the kinds `reach` allows, widened by the
+// cull margins (beam 0: a reflected or refracted segment; 1 + l: a shadow ray to light
+// l); stops and returns true as soon as f does. The one description of a stored tree's
+// rays for culling: the per-pixel test and the blocks' bounds both walk it.
+template <class F>
+bool for_each_stored_ray(const Scene& scene, const GBuffer& g, const TreeAt& at, const Ray& primary, const Reach& reach,
+                         F&& f) {
   if (g.object[at.first] == GBuffer::kMiss) return false;
   const float eps = kCullEpsilons * scene.epsilon();
   const auto& lights = scene.lights();
-  auto shadows_may_change = [&](std::size_t node, const glm::vec3& pos, float path) {
+  auto shadows = [&](std::size_t node, const glm::vec3& pos, float path) {
     const LightMask visible = g.visible[node] & scene.shadowed_lights() & reach.shadows;
     for (int l = 0; visible >> l; ++l) {
       if (!((visible >> l) & 1u)) continue;
@@ -70,7 +74,7 @@ bool tree_may_change(const Scene& scene, const GBuffer& g, const TreeAt& at, con
       const Light& light = lights[l];
       const bool point = light.type == Light::Type::Point;
       const glm::vec3 dir = point ? light.position - pos : -glm::normalize(light.direction);
-      if (segment_may_hit(pos, dir, point ? 1.0f : kInf, m, point ? m : 1e-6f, target)) return true;
+      if (f(1 + l, pos, dir, point ? 1.0f : kInf, m, point ? m : 1e-6f)) return true;
     }
     return false;
   };
@@ -82,9 +86,11 @@ bool tree_may_change(const Scene& scene, const GBuffer& g, const TreeAt& at, con
   };
   Open open[kMaxDepth + 1];
   int top = 0;
+  // The primary's hit is exact (its t is stored as a float, its ray rebuilt bit for bit), so
+  // only the approximate segments after it add to a position's uncertainty (`path`).
   const float t0 = g.primary_t[at.pixel];
-  open[top++] = {primary.org + t0 * primary.dir, t0, std::popcount(g.children[at.first])};
-  if (shadows_may_change(at.first, open[0].pos, t0)) return true;
+  open[top++] = {primary.org + t0 * primary.dir, 0.0f, std::popcount(g.children[at.first])};
+  if (shadows(at.first, open[0].pos, 0.0f)) return true;
   for (std::size_t node = at.first + 1; top > 0;) {
     if (open[top - 1].pending == 0) {
       --top;
@@ -96,16 +102,52 @@ bool tree_may_change(const Scene& scene, const GBuffer& g, const TreeAt& at, con
     const glm::vec3 dir = decode_oct(g.dir_oct[node - at.shift]);
     const float t = obj == GBuffer::kMiss ? kInf : decode_half(g.t_half[node - at.shift]);
     const float length = parent.path + (std::isinf(t) ? 0.0f : t);
-    if (reach.segments && segment_may_hit(parent.pos, dir, t, kCullMargin * length + eps, kDirMargin, target))
-      return true;
+    if (reach.segments && f(0, parent.pos, dir, t, kCullMargin * length + eps, kDirMargin)) return true;
     if (obj != GBuffer::kMiss) {
       const glm::vec3 pos = parent.pos + t * dir;
-      if (shadows_may_change(node, pos, length)) return true;
+      if (shadows(node, pos, length)) return true;
       if (g.children[node]) open[top++] = {pos, length, std::popcount(g.children[node])};
     }
     ++node;
   }
   return false;
+}
+
+// May O change anything of a pixel's stored tree, besides its primary ray? Every stored
+// ray tested as a Beam of the one segment with its margins would be (segment_may_hit).
+bool tree_may_change(const Scene& scene, const GBuffer& g, const TreeAt& at, const Ray& primary,
+                     const Bounds& target, const Reach& reach) {
+  return for_each_stored_ray(scene, g, at, primary, reach,
+                             [&](int, const glm::vec3& org, const glm::vec3& dir, float smax, float pm, float dm) {
+                               return segment_may_hit(org, dir, smax, pm, dm, target);
+                             });
+}
+
+// A tile's pixels in blocks of 4x4: the bounds of a block's stored rays are far tighter
+// than its tile's (one reflection's directions, one patch of surface under the sun), so
+// most pixels of a tile that O's bounds touch are passed over without a test.
+constexpr int kBlockSize = 4;
+constexpr int kBlocksAlong = kTileSize / kBlockSize;
+constexpr int kBlocksPerTile = kBlocksAlong * kBlocksAlong;
+static_assert(kTileSize % kBlockSize == 0);
+constexpr int block_of(int dx, int dy) { return dy / kBlockSize * kBlocksAlong + dx / kBlockSize; }
+
+void build_blocks(const Scene& scene, const GBuffer& g, const CameraRays& rays, std::size_t tile,
+                  SplitFrame::TileBlocks& out) {
+  const TileRect r = tile_rect(g.width(), g.height(), tile);
+  const int per_block = g.beams_per_tile();
+  out.first.clear();
+  out.beams.assign(static_cast<std::size_t>(kBlocksPerTile * per_block), Beam{});
+  g.for_each_tree(tile, [&](const TreeAt& at) {
+    out.first.push_back(static_cast<std::uint32_t>(at.first));
+    Beam* block = &out.beams[static_cast<std::size_t>(block_of(at.x - r.x0, at.y - r.y0) * per_block)];
+    for_each_stored_ray(scene, g, at, rays.primary(at.x, at.y), kReachAll,
+                        [&](int beam, const glm::vec3& org, const glm::vec3& dir, float smax, float pm, float dm) {
+                          block[beam].add_segment(org, dir, smax, pm, dm);
+                          return false;
+                        });
+  });
+  out.built = true;
 }
 
 // Rebuilds one pixel's tree exactly: R's hits from their objects alone, every segment and
@@ -194,6 +236,8 @@ void SplitFrame::reset(std::shared_ptr<const GBuffer> gbuffer) {
   classes_.assign(g_->pixels(), PixelClass::Reused);
   dirty_.resize(g_->tiles());
   for (auto& d : dirty_) d.clear();
+  blocks_.resize(g_->tiles());
+  for (auto& b : blocks_) b.built = false;
 }
 
 SplitFrame::~SplitFrame() {
@@ -228,41 +272,60 @@ UpdateStats SplitFrame::update() {
     if (o_box.empty()) return;
 
     const bool in_rect = x0 < o_rect.x1 && x1 > o_rect.x0 && y0 < o_rect.y1 && y1 > o_rect.y0;
-    const TileReach reach = tile_reach(g, tile, o_box);
-    const bool rays_may_change = reach.any();
-    if (!in_rect && !rays_may_change) return;
+    const Reach reach = beams_reach(g.tile(tile), o_box, kReachAll);
+    if (!in_rect && !reach.any()) return;
     ++stats.tiles_tested;
 
+    // Which of each block's stored rays O may meet; none where the tile's cannot.
+    Reach block_reach[kBlocksPerTile] = {};
+    const std::uint32_t* first = nullptr;  // each pixel's first node, in tile order
+    if (reach.any()) {
+      TileBlocks& blocks = blocks_[tile];
+      if (!blocks.built) build_blocks(scene_, g, rays, tile, blocks);
+      const std::span<const Beam> beams = blocks.beams;
+      const std::size_t per_block = static_cast<std::size_t>(g.beams_per_tile());
+      for (int b = 0; b < kBlocksPerTile; ++b)
+        block_reach[b] = beams_reach(beams.subspan(b * per_block, per_block), o_box, reach);
+      first = blocks.first.data();
+    }
+
     Evaluator ev{scene_, g, *o_set_, full, o_box, stats};
-    g.for_each_tree(tile, [&](const TreeAt& at) {
-      const int x = at.x, y = at.y;
-      const std::size_t p = at.pixel;
-      const Ray ray = rays.primary(x, y);
-      const float t_r = g.primary_t[p];
-      std::optional<Hit> o_hit;
-      if (o_rect.contains(x, y) && ray_may_hit(ray.org, ray.dir, ray.tnear, t_r, o_box)) {
-        ++stats.o_tests.primary;
-        o_hit = intersect(o_set_->handle(), ray);
-        if (o_hit && o_hit->t < t_r) {
-          NoVisit none;
-          frame_.pixels()[p] = full.shade_node(ray, o_hit, 0, 0, stats.retraced, none);
-          classes_[p] = PixelClass::Object;
-          dirty_[tile].push_back(static_cast<std::uint32_t>(p));
-          ++stats.o_pixels;
-          return;
+    const TileRect r = tile_rect(st.width, st.height, tile);
+    std::size_t i = 0;  // the pixel's place in the tile
+    for (int y = y0; y < y1; ++y)
+      for (int x = x0; x < x1; ++x, ++i) {
+        const Reach& may = block_reach[block_of(x - x0, y - y0)];
+        const bool in_o_rect = o_rect.contains(x, y);
+        if (!in_o_rect && !may.any()) continue;
+        const std::size_t p = static_cast<std::size_t>(y) * st.width + x;
+        const Ray ray = rays.primary(x, y);
+        const float t_r = g.primary_t[p];
+        std::optional<Hit> o_hit;
+        if (in_o_rect && ray_may_hit(ray.org, ray.dir, ray.tnear, t_r, o_box)) {
+          ++stats.o_tests.primary;
+          o_hit = intersect(o_set_->handle(), ray);
+          if (o_hit && o_hit->t < t_r) {
+            NoVisit none;
+            frame_.pixels()[p] = full.shade_node(ray, o_hit, 0, 0, stats.retraced, none);
+            classes_[p] = PixelClass::Object;
+            dirty_[tile].push_back(static_cast<std::uint32_t>(p));
+            ++stats.o_pixels;
+            continue;
+          }
         }
+        if (!may.any()) continue;
+        const TreeAt at{x, y, p, first[i], r.first_pixel + i + 1};
+        if (!tree_may_change(scene_, g, at, ray, o_box, may)) continue;
+        ++stats.tested_pixels;
+        ev.changed = false;
+        std::size_t next = 0;
+        const glm::vec3 value = ev.eval(at.first, 0, ray, 0, &o_hit, next);
+        if (!ev.changed) continue;
+        frame_.pixels()[p] = value;
+        classes_[p] = PixelClass::Updated;
+        dirty_[tile].push_back(static_cast<std::uint32_t>(p));
+        ++stats.updated_pixels;
       }
-      if (!rays_may_change || !tree_may_change(scene_, g, at, ray, o_box, reach)) return;
-      ++stats.tested_pixels;
-      ev.changed = false;
-      std::size_t next = 0;
-      const glm::vec3 value = ev.eval(at.first, 0, ray, 0, &o_hit, next);
-      if (!ev.changed) return;
-      frame_.pixels()[p] = value;
-      classes_[p] = PixelClass::Updated;
-      dirty_[tile].push_back(static_cast<std::uint32_t>(p));
-      ++stats.updated_pixels;
-    });
   });
   UpdateStats total;
   for (const UpdateStats& s : local) total += s;

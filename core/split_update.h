@@ -50,6 +50,15 @@ class SplitFrame {
   // The figure 3a view: O's pixels, R's updated pixels, R's reused pixels in three colours.
   Image debug_image() const;
 
+  // A tile's culling aid, built from the G-buffer the first time a frame tests the tile's
+  // stored rays and kept until the next reset: each pixel's first node, and for each 4x4
+  // block of pixels the bounds of its stored rays (beams laid out as the tile's).
+  struct TileBlocks {
+    bool built = false;
+    std::vector<std::uint32_t> first;
+    std::vector<Beam> beams;
+  };
+
  private:
   Scene& scene_;
   std::shared_ptr<const GBuffer> g_;
@@ -57,6 +66,7 @@ class SplitFrame {
   Image frame_;                              // I(R) with this frame's changes
   std::vector<PixelClass> classes_;
   std::vector<std::vector<std::uint32_t>> dirty_;  // per tile: pixels changed last frame
+  std::vector<TileBlocks> blocks_;                 // per tile, built when first tested
 };
 
 }  // namespace splitray
