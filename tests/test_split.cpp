@@ -395,5 +395,54 @@ TEST(Culling, BeamTestIsConservative) {
   EXPECT_FALSE(away.may_hit(far));
 }
 
+TEST(Culling, ABlocksBeamPassesWhateverOneOfItsSegmentsMay) {
+  // A block's bounds are the union of its pixels' widened segments: every box that
+  // segment_may_hit lets one of them meet, the block's beam must let through; and boxes
+  // far from all of them it culls.
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> u(-3.0f, 3.0f), small(0.0f, 0.05f);
+  int passed = 0, culled = 0;
+  for (int block = 0; block < 2000; ++block) {
+    struct Segment {
+      glm::vec3 org, dir;
+      float smax, pm, dm;
+    };
+    std::vector<Segment> segments;
+    Beam beam;
+    const glm::vec3 centre{u(rng), u(rng), u(rng)};
+    const int count = block % 3 == 0 ? 16 : 1 + block % 3;  // one or two segments: tight bounds
+    for (int i = 0; i < count; ++i) {
+      Segment s{centre + 0.1f * glm::vec3(u(rng), u(rng), u(rng)), glm::normalize(glm::vec3(u(rng), u(rng), u(rng))),
+                i % 4 == 0 ? std::numeric_limits<float>::infinity() : std::abs(u(rng)), small(rng), small(rng)};
+      if (block % 5 == 0) s.dir.x = 0.0f;  // axis-parallel directions
+      segments.push_back(s);
+      beam.add_segment(s.org, s.dir, s.smax, s.pm, s.dm);
+    }
+    for (int k = 0; k < 20; ++k) {
+      Bounds box;
+      if (k % 2 == 0) {
+        box.add(glm::vec3(u(rng), u(rng), u(rng)) * 2.0f);
+        box.add(box.lo + glm::abs(glm::vec3(u(rng), u(rng), u(rng))) * 0.3f);
+      } else {  // a small box by a segment's end, where only the margins reach
+        const Segment& s = segments[static_cast<std::size_t>(k) % segments.size()];
+        const float t = std::isinf(s.smax) ? 2.0f : s.smax;
+        box.add(s.org + t * s.dir + 0.05f * glm::vec3(u(rng), u(rng), u(rng)));
+        box.add(box.lo + 0.003f * glm::abs(glm::vec3(u(rng), u(rng), u(rng))));
+      }
+      bool one = false;
+      for (const Segment& s : segments) one = one || segment_may_hit(s.org, s.dir, s.smax, s.pm, s.dm, box);
+      const bool all = beam.may_hit(box);
+      if (one) {
+        ++passed;
+        ASSERT_TRUE(all) << block << " " << k;
+      } else if (!all) {
+        ++culled;
+      }
+    }
+  }
+  EXPECT_GT(passed, 300) << culled;
+  EXPECT_GT(culled, 3000) << passed;
+}
+
 }  // namespace
 }  // namespace splitray
