@@ -17,7 +17,6 @@
 // Layers are structs of arrays, one plane per field.
 #pragma once
 
-#include <bit>
 #include <cstddef>
 #include <cstdint>
 #include <memory>
@@ -57,6 +56,13 @@ struct NoInitAllocator : std::allocator<T> {
 };
 template <class T>
 using Layer = std::vector<T, NoInitAllocator<T>>;
+
+// How many children a node's mask (kReflectedChild | kRefractedChild, nothing else: the
+// precompute writes no other bits and the decoder refuses them) says follow it: the
+// popcount of two bits, without the library call that std::popcount is on baseline x86-64.
+constexpr int child_count(std::uint8_t mask) { return mask - (mask >> 1); }
+static_assert(child_count(0) == 0 && child_count(kReflectedChild) == 1 && child_count(kRefractedChild) == 1 &&
+              child_count(kReflectedChild | kRefractedChild) == 2);
 
 // The deepest ray tree the split path stores is the full tracer's (kMaxDepth); a pixel's
 // tree holds at most node_count(depth) nodes, in practice far fewer: only those traced.
@@ -188,7 +194,7 @@ struct GBuffer {
 
   // The node after the subtree that starts at `node` (the children masks say its extent).
   std::size_t subtree_end(std::size_t node) const {
-    for (int open = 1; open > 0; ++node) open += std::popcount(children[node]) - 1;
+    for (int open = 1; open > 0; ++node) open += child_count(children[node]) - 1;
     return node;
   }
   // Calls f(TreeAt) for each pixel of tile t, in node order.

@@ -89,7 +89,7 @@ bool for_each_stored_ray(const Scene& scene, const GBuffer& g, const TreeAt& at,
   // The primary's hit is exact (its t is stored as a float, its ray rebuilt bit for bit), so
   // only the approximate segments after it add to a position's uncertainty (`path`).
   const float t0 = g.primary_t[at.pixel];
-  open[top++] = {primary.org + t0 * primary.dir, 0.0f, std::popcount(g.children[at.first])};
+  open[top++] = {primary.org + t0 * primary.dir, 0.0f, child_count(g.children[at.first])};
   if (shadows(at.first, open[0].pos, 0.0f)) return true;
   for (std::size_t node = at.first + 1; top > 0;) {
     if (open[top - 1].pending == 0) {
@@ -106,7 +106,7 @@ bool for_each_stored_ray(const Scene& scene, const GBuffer& g, const TreeAt& at,
     if (obj != GBuffer::kMiss) {
       const glm::vec3 pos = parent.pos + t * dir;
       if (shadows(node, pos, length)) return true;
-      if (g.children[node]) open[top++] = {pos, length, std::popcount(g.children[node])};
+      if (g.children[node]) open[top++] = {pos, length, child_count(g.children[node])};
     }
     ++node;
   }

@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <array>
 #include <atomic>
-#include <bit>
 #include <cmath>
 #include <cstring>
 #include <functional>
@@ -327,12 +326,49 @@ FrameMsg decode_frame(const wire::Frame& f, const Limits& limits, std::shared_pt
                                  std::to_string(shape.nodes));
   const std::uint32_t lights_mask = (1u << shape.lights) - 1u;
   const std::size_t objects = std::min(limits.object_count, GBuffer::kMaxObjects);
+  // Each node alone, in one flat pass the compiler vectorises: its object in range (or a
+  // miss), no light bits beyond the scene's, a children mask of the two child bits at
+  // most, and none below a miss.
+  auto node_bad = [&](std::size_t n) {
+    const std::uint16_t obj = g->object[n];
+    const std::uint8_t kids = g->children[n];
+    const bool miss = obj == GBuffer::kMiss;
+    return (obj >= objects && !miss) | ((g->visible[n] & ~lights_mask) != 0) |
+           (kids > (kReflectedChild | kRefractedChild)) | (kids != 0 && miss);
+  };
+  auto node_problem = [&](std::size_t n) -> std::string {
+    const std::uint16_t obj = g->object[n];
+    const std::uint8_t kids = g->children[n];
+    if (obj >= objects && obj != GBuffer::kMiss)
+      return "object " + std::to_string(obj) + " out of range (" + std::to_string(limits.object_count) + " objects)";
+    if (g->visible[n] & ~lights_mask) return "light bits beyond the scene's " + std::to_string(shape.lights) + " lights";
+    if (kids > (kReflectedChild | kRefractedChild)) return "a children mask of " + std::to_string(kids);
+    return "children below a miss";
+  };
+  constexpr std::size_t kChunk = 1 << 16;
+  std::atomic<std::size_t> bad_node{std::numeric_limits<std::size_t>::max()};
+  tbb::parallel_for(std::size_t{0}, (shape.nodes + kChunk - 1) / kChunk, [&](std::size_t c) {
+    const std::size_t begin = c * kChunk, end = std::min(shape.nodes, begin + kChunk);
+    bool any = false;
+    for (std::size_t n = begin; n < end; ++n) any |= node_bad(n);
+    if (!any) return;
+    std::size_t n = begin;
+    while (!node_bad(n)) ++n;
+    std::size_t seen = bad_node.load();
+    while (n < seen && !bad_node.compare_exchange_weak(seen, n)) {
+    }
+  });
+  if (const std::size_t n = bad_node.load(); n != std::numeric_limits<std::size_t>::max())
+    fail(Kind::Inconsistent, what + ": node " + std::to_string(n) + " has " + node_problem(n));
+
+  // The trees' shape, from the children masks alone (each valid now).
   std::atomic<std::size_t> bad{std::numeric_limits<std::size_t>::max()};
   auto tile_problem = [&](std::size_t t) -> std::string {
     const std::size_t begin = g->tile_start[t], end = g->tile_start[t + 1];
     if (end < begin || end > shape.nodes) return "its node range " + std::to_string(begin) + ".." + std::to_string(end) + " is out of order";
     const TileRect r = tile_rect(width, height, t);
     if (end - begin < r.pixels()) return std::to_string(end - begin) + " nodes for " + std::to_string(r.pixels()) + " pixels";
+    const std::uint8_t* children = g->children.data();
     int open[kMaxDepth + 1];  // children still to come, per level of the tree being read
     std::size_t node = begin;
     for (std::size_t px = 0; px < r.pixels(); ++px) {
@@ -345,18 +381,10 @@ FrameMsg decode_frame(const wire::Frame& f, const Limits& limits, std::shared_pt
         }
         --open[top - 1];
         if (node >= end) return "children past the tile's last node";
-        const std::uint16_t obj = g->object[node];
-        const std::uint8_t kids = g->children[node];
-        const int level = top - 1;
-        if (obj >= objects && obj != GBuffer::kMiss)
-          return "object " + std::to_string(obj) + " out of range (" + std::to_string(limits.object_count) + " objects)";
-        if (g->visible[node] & ~lights_mask)
-          return "light bits beyond the scene's " + std::to_string(shape.lights) + " lights";
-        if (kids > (kReflectedChild | kRefractedChild)) return "a children mask of " + std::to_string(kids);
-        if (kids && (obj == GBuffer::kMiss || level >= depth))
-          return "children below a miss or the depth limit";
-        ++node;
-        if (kids) open[top++] = std::popcount(kids);
+        const std::uint8_t kids = children[node++];
+        if (kids == 0) continue;
+        if (top - 1 >= depth) return "children below the depth limit";
+        open[top++] = child_count(kids);
       }
     }
     if (node != end) return std::to_string(end - node) + " nodes that no pixel's tree holds";
