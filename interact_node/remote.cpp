@@ -4,10 +4,8 @@
 #include <ostream>
 #include <random>
 
-#include "core/clock.h"
 #include "core/error.h"
 #include "core/precompute.h"
-#include "protocol/peer.h"
 #include "protocol/shm_ring.h"
 #include "protocol/zmq_link.h"
 
@@ -26,7 +24,8 @@ RemoteSource::RemoteSource(const Scene& scene, const std::string& endpoint, cons
     : scene_(scene), log_(log), shm_name_(shm_name),
       // Versions of every session from a random base: a frame for an earlier session's
       // state (still in the shared-memory ring, or in flight) never names one of ours.
-      version_((std::uint64_t{std::random_device{}()} | 1u) << 32) {
+      version_((std::uint64_t{std::random_device{}()} | 1u) << 32), session_(Clock::now()),
+      said_(log, "interact_node") {
   limits_ = protocol::limits_for(scene.desc());
   link_ = std::make_unique<protocol::DealerLink>(endpoint, curve);
   link_kind_ = endpoint.rfind("ipc://", 0) == 0 ? "ipc" : "tcp";
@@ -34,10 +33,6 @@ RemoteSource::RemoteSource(const Scene& scene, const std::string& endpoint, cons
 }
 
 RemoteSource::~RemoteSource() = default;
-
-void RemoteSource::log_once(const std::string& kind, const std::string& line) {
-  if (logged_.insert(kind).second) log_ << "interact_node: " << line << std::endl;
-}
 
 void RemoteSource::set_state(const Camera& camera, int width, int height, int depth,
                              const std::vector<ObjectId>& selection) {
@@ -94,7 +89,7 @@ void RemoteSource::hint(std::vector<std::vector<ObjectId>> candidates) {
 }
 
 void RemoteSource::send_hints() {
-  if (hints_.serial == 0 || !peer_hello_) return;
+  if (hints_.serial == 0 || !session_.is_open()) return;
   if (link_->send(protocol::encode(hints_))) ++counters_.hints_sent;
 }
 
@@ -149,7 +144,7 @@ void RemoteSource::end_rest() {
 }
 
 void RemoteSource::send_rest() {
-  if (peer_hello_) link_->send(protocol::encode(rest_));
+  if (session_.is_open()) link_->send(protocol::encode(rest_));
 }
 
 const Image* RemoteSource::pass(std::uint32_t sample) const {
@@ -157,14 +152,14 @@ const Image* RemoteSource::pass(std::uint32_t sample) const {
   return it == passes_.end() ? nullptr : &it->second.radiance;
 }
 
-void RemoteSource::send_hello() {
-  last_hello_ = Clock::now();
+void RemoteSource::send_hello(Clock::time_point now) {
+  session_.hello_sent(now);
   link_->send(protocol::encode(
       protocol::Hello{protocol::kVersion, protocol::Role::Interact, limits_.scene_hash, "interact_node"}));
 }
 
 void RemoteSource::send_state() {
-  if (!has_state_ || !peer_hello_) return;
+  if (!has_state_ || !session_.is_open()) return;
   if (link_->send(protocol::encode(state_))) ++counters_.states_sent;
 }
 
@@ -172,25 +167,19 @@ void RemoteSource::poll(std::chrono::milliseconds wait) {
   const auto now = Clock::now();
   // Until the precompute node has said hello, say ours again: a message to a peer that
   // is not connected yet is dropped, not queued.
-  if (!peer_hello_ && now - last_hello_ > protocol::kHelloRepeat) send_hello();
+  if (session_.hello_due(now)) send_hello(now);
   // Nobody answered since the start: say so once (frames are traced here meanwhile).
-  if (!peer_hello_ && !answered_ever_ && !said_unanswered_ && now - started_ > protocol::kPeerSilence) {
-    said_unanswered_ = true;
+  if (session_.unanswered(now)) {
     log_ << "interact_node: no precompute node answers at " << endpoint_ << " (for "
          << std::chrono::duration_cast<std::chrono::seconds>(protocol::kPeerSilence).count()
          << " s); frames are traced here until one does" << std::endl;
   }
-  if (now - last_beat_ > protocol::kHeartbeatInterval) {
-    last_beat_ = now;
-    link_->send(protocol::encode(protocol::Heartbeat{++beat_seq_, now_ns()}));
-  }
+  if (const auto beat = beats_.due(now)) link_->send(protocol::encode(*beat));
   // As long as the precompute node waits for us: it beats between precomputes, and one
   // precompute of a large view on a loaded host takes more than a second. (Frames never
   // wait for it either way.)
-  if (peer_hello_ && now - last_heard_ > protocol::kPeerSilence) {
+  if (session_.gone(now))
     log_ << "interact_node: the precompute node went silent; rendering on our own until it is back" << std::endl;
-    peer_hello_ = false;
-  }
   for (int i = 0; i < 64; ++i) {
     auto r = link_->receive(i == 0 ? wait : std::chrono::milliseconds(0));
     if (!r) break;
@@ -216,26 +205,24 @@ void RemoteSource::handle(std::span<const std::uint8_t> bytes, std::shared_ptr<c
   } catch (const protocol::DecodeError& e) {
     ++counters_.dropped_invalid;
     if (e.kind() == protocol::DecodeError::Kind::WrongVersion || e.kind() == protocol::DecodeError::Kind::WrongScene)
-      log_once(std::string("refuse:") + e.what(), std::string("refusing the precompute node: ") + e.what());
+      said_.say(std::string("refuse:") + e.what(), std::string("refusing the precompute node: ") + e.what());
     else
-      log_once(std::string("drop:") + protocol::kind_name(e.kind()),
-               std::string("dropped a message: ") + protocol::kind_name(e.kind()) + ": " + e.what() +
-                   " (more of this kind are counted, not logged)");
+      said_.dropped(e);
     return;
   }
-  last_heard_ = Clock::now();
+  const auto now = Clock::now();
+  session_.heard(now);
   if (std::holds_alternative<protocol::Hello>(msg)) {
-    if (peer_hello_) {
+    if (session_.is_open()) {
       // Unasked for: the precompute node does not know us (it restarted). Hello again;
       // its answer completes the handshake.
-      peer_hello_ = false;
-      send_hello();
+      session_.close();
+      send_hello(now);
       return;
     }
     // The answer to our hello: the precompute node gets the whole state and one credit.
     log_ << "interact_node: precompute node connected" << std::endl;
-    peer_hello_ = true;
-    answered_ever_ = true;
+    session_.open();
     send_state();
     send_hints();
     if (rest_.samples > 1) send_rest();  // a restarted node does not know of the rest
@@ -277,7 +264,7 @@ void RemoteSource::handle(std::span<const std::uint8_t> bytes, std::shared_ptr<c
   } else if (auto* st = std::get_if<protocol::Stats>(&msg)) {
     peer_stats_ = *st;
   } else if (auto* e = std::get_if<protocol::ErrorMsg>(&msg)) {
-    log_once("error:" + e->message, "the precompute node reports: " + e->message);
+    said_.say("error:" + e->message, "the precompute node reports: " + e->message);
   }
 }
 
@@ -294,7 +281,7 @@ void RemoteSource::poll_ring() {
       ring_ = std::make_shared<protocol::ShmRing>(std::move(*r));
       log_ << "interact_node: reading frames from shared memory " << shm_name_ << std::endl;
     } catch (const Error& e) {
-      log_once(std::string("ring:") + e.what(), e.what());
+      said_.say(std::string("ring:") + e.what(), e.what());
       return;
     }
   }
@@ -315,7 +302,7 @@ bool RemoteSource::still_valid(const RemoteFrame& frame) const {
 
 void RemoteSource::reject_current(const std::string& why) {
   ++counters_.dropped_invalid;
-  log_once("reject:" + why, "dropped a frame from the precompute node: " + why);
+  said_.say("reject:" + why, "dropped a frame from the precompute node: " + why);
   current_.reset();
   newest_.reset();
   claim_.reset();
@@ -343,6 +330,6 @@ const RemoteFrame* RemoteSource::current() const { return current_ ? &*current_ 
 
 const RemoteFrame* RemoteSource::newest_earlier() const { return newest_ ? &*newest_ : nullptr; }
 
-bool RemoteSource::connected() const { return peer_hello_; }
+bool RemoteSource::connected() const { return session_.is_open(); }
 
 }  // namespace splitray

@@ -12,14 +12,14 @@
 #include <map>
 #include <memory>
 #include <optional>
-#include <set>
 #include <string>
 #include <vector>
 
-#include "protocol/messages.h"
-#include "interact_node/options.h"
-#include "protocol/shm_ring.h"
 #include "core/scene.h"
+#include "interact_node/options.h"
+#include "protocol/messages.h"
+#include "protocol/peer.h"
+#include "protocol/shm_ring.h"
 
 namespace splitray {
 
@@ -99,7 +99,7 @@ class RemoteSource {
   const std::optional<protocol::Stats>& peer_stats() const { return peer_stats_; }
 
  private:
-  void send_hello();
+  void send_hello(std::chrono::steady_clock::time_point now);
   void send_state();
   // Keeps state_ for the frames that will name it, and sends it.
   void remember_and_send_state();
@@ -111,7 +111,6 @@ class RemoteSource {
   void use_candidate();
   void handle(std::span<const std::uint8_t> bytes, std::shared_ptr<const void> owner, const std::string& via);
   void poll_ring();
-  void log_once(const std::string& kind, const std::string& line);
 
   const Scene& scene_;
   std::ostream& log_;
@@ -130,12 +129,9 @@ class RemoteSource {
   std::deque<protocol::ViewStateMsg> sent_;  // recent states, for the frames that name them
   std::uint64_t version_ = 0;
   bool has_state_ = false;  // set_state() has been called
-  bool peer_hello_ = false;
-  std::chrono::steady_clock::time_point last_heard_{}, last_beat_{}, last_hello_{};
-  std::chrono::steady_clock::time_point started_ = std::chrono::steady_clock::now();
+  protocol::PeerSession session_;  // with the precompute node: open once it answered our hello
+  protocol::Heartbeats beats_;
   std::string endpoint_;
-  bool answered_ever_ = false, said_unanswered_ = false;  // no precompute node answered: said once
-  std::uint64_t beat_seq_ = 0;
   std::optional<RemoteFrame> current_, newest_;
   protocol::RestMsg rest_;                           // the newest rest (samples 0: none)
   std::map<std::uint32_t, protocol::PassMsg> passes_;  // the current rest's passes, by sample
@@ -145,7 +141,7 @@ class RemoteSource {
   std::deque<RemoteFrame> candidates_;               // newest first, at most kCandidatesKept
   RemoteCounters counters_;
   std::optional<protocol::Stats> peer_stats_;
-  std::set<std::string> logged_;
+  protocol::SaidOnce said_;
 };
 
 // The precompute node's link as the command line says (--connect, --shm, --curve-keys,

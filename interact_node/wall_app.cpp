@@ -84,7 +84,7 @@ int run_wall_owner(const InteractOptions& o, Scene& scene, std::ostream& log) {
     state.depth = o.depth;
     state_bytes = protocol::encode(state);
   };
-  auto last_sent = Clock::now() - protocol::kHelloRepeat;
+  protocol::Every hello_repeat(protocol::kHelloRepeat);
   auto repeat = [&] {
     // A new tracked pose is a new state at once.
     if (tracker)
@@ -94,8 +94,7 @@ int run_wall_owner(const InteractOptions& o, Scene& scene, std::ostream& log) {
         make_state();
         bus.publish(state_bytes);
       }
-    if (Clock::now() - last_sent < protocol::kHelloRepeat) return;
-    last_sent = Clock::now();
+    if (!hello_repeat.due(Clock::now())) return;
     bus.publish(hello);
     if (!state_bytes.empty()) bus.publish(state_bytes);
   };

@@ -55,9 +55,9 @@ struct Ready {
 // An interact node, the state it asked for and the frames computed for it. Each peer's
 // views are its own (every view of a projection wall is a peer), computed in turn.
 struct Peer {
-  bool hello = false;
-  Clock::time_point last_seen;
-  std::uint32_t credit = 0;
+  explicit Peer(Clock::time_point now) : session(now) {}
+
+  protocol::PeerSession session;  // open once it said hello; its credit
   std::uint64_t last_state = 0;  // version of the last state it sent
   std::optional<protocol::ViewStateMsg> state;
   std::uint64_t state_serial = 0, computed_serial = 0;
@@ -130,11 +130,7 @@ class Service {
     return std::any_of(peers_.begin(), peers_.end(), [](const auto& p) { return p.second.candidate_waiting(); });
   }
 
-  void log_once(const std::string& kind, const std::string& line) {
-    if (logged_.insert(kind).second) log_ << "precompute_node: " << line << std::endl;
-  }
-
-  // A refused peer usually tries again at once (its hello every 250 ms): the first refusal
+  // A refused peer usually tries again at once (its hello every kHelloRepeat): the first refusal
   // of a peer and kind is logged, the rest counted, and the count logged when the peer
   // has been quiet for a while, and at the stop.
   void refuse(const std::string& peer, const std::string& kind, const std::string& why) {
@@ -189,17 +185,16 @@ class Service {
 
   void handle(const protocol::Received& r) {
     ++received_;
-    Peer& peer = peers_[r.peer];
-    const bool known = peer.hello;
-    peer.last_seen = Clock::now();
+    const auto now = Clock::now();
+    Peer& peer = peers_.try_emplace(r.peer, now).first->second;
+    const bool known = peer.session.is_open();
+    peer.session.heard(now);
     protocol::Message msg;
     try {
       msg = protocol::decode(r.bytes, limits_, r.owner);
     } catch (const protocol::DecodeError& e) {
       ++dropped_;
-      log_once(std::string("drop:") + protocol::kind_name(e.kind()),
-               std::string("dropped a message: ") + protocol::kind_name(e.kind()) + ": " + e.what() +
-                   " (more of this kind are counted, not logged)");
+      said_.dropped(e);
       if (e.kind() == protocol::DecodeError::Kind::WrongVersion || e.kind() == protocol::DecodeError::Kind::WrongScene) {
         refuse(r.peer, protocol::kind_name(e.kind()), e.what());
         send(r.peer, protocol::encode(protocol::ErrorMsg{static_cast<std::uint32_t>(protocol::error_code(e.kind())), e.what()}));
@@ -208,9 +203,8 @@ class Service {
       return;
     }
     if (auto* h = std::get_if<protocol::Hello>(&msg)) {
-      peer = Peer{};
-      peer.hello = true;
-      peer.last_seen = Clock::now();
+      peer = Peer(now);
+      peer.session.open();
       log_ << "precompute_node: interact node '" << h->name << "' joined" << std::endl;
       send(r.peer, protocol::encode(hello()));
       return;
@@ -252,9 +246,9 @@ class Service {
         peer.candidate.reset();
       }
     } else if (auto* c = std::get_if<protocol::Credit>(&msg)) {
-      peer.credit = std::min<std::uint32_t>(peer.credit + c->frames, protocol::kMaxCredit);
+      peer.session.grant(c->frames);
     } else if (auto* e = std::get_if<protocol::ErrorMsg>(&msg)) {
-      log_once("error:" + e->message, "peer reports: " + e->message);
+      said_.say("error:" + e->message, "peer reports: " + e->message);
     }
   }
 
@@ -267,22 +261,23 @@ class Service {
   void keep_alive() {
     const auto now = Clock::now();
     if (ring_) ring_->heartbeat();
-    if (now - last_beat_ < protocol::kHeartbeatInterval) return;
-    last_beat_ = now;
-    const auto beat = protocol::encode(protocol::Heartbeat{++beat_seq_, now_ns()});
+    const std::optional<protocol::Heartbeat> heartbeat = beats_.due(now);
+    if (!heartbeat) return;
+    const auto beat = protocol::encode(*heartbeat);
     // Every second, the counters too: the interact node shows them.
     std::vector<std::uint8_t> stats;
-    if (beat_seq_ % 4 == 0)
+    if (heartbeat->seq % 4 == 0)
       stats = protocol::encode(protocol::Stats{now_ns(), received_, dropped_, frames_sent_, frames_skipped_, 0,
                                                bytes_sent_, 0, frames_computed_, last_compute_ms_});
     log_refusal_counts(std::chrono::seconds(10));
     for (auto it = peers_.begin(); it != peers_.end();) {
-      if (now - it->second.last_seen > protocol::kPeerSilence) {
-        if (it->second.hello) log_ << "precompute_node: an interact node went silent; dropped it" << std::endl;
+      if (it->second.session.silent(now)) {
+        if (it->second.session.is_open())
+          log_ << "precompute_node: an interact node went silent; dropped it" << std::endl;
         it = peers_.erase(it);
         continue;
       }
-      if (it->second.hello) {
+      if (it->second.session.is_open()) {
         send(it->first, beat);
         if (!stats.empty()) send(it->first, stats);
       }
@@ -314,7 +309,8 @@ class Service {
     try {
       compute_state(peer);
     } catch (const std::exception& e) {
-      log_once(std::string("compute:") + e.what(), std::string("cannot precompute a view state: ") + e.what());
+      said_.say(std::string("compute:") + e.what(),
+                std::string("cannot precompute a view state: ") + e.what());
       send(it->first, protocol::encode(protocol::ErrorMsg{static_cast<std::uint32_t>(protocol::ErrorCode::Internal),
                                                           one_line(e.what())}));
     }
@@ -394,7 +390,8 @@ class Service {
       if (peer.candidate->size() > limits_.max_message_bytes) peer.candidate.reset();
       ++candidates_computed_;
     } catch (const std::exception& e) {
-      log_once(std::string("candidate:") + e.what(), std::string("cannot precompute a candidate: ") + e.what());
+      said_.say(std::string("candidate:") + e.what(),
+                std::string("cannot precompute a candidate: ") + e.what());
     }
     peer.computed.push_back(std::move(key));
     if (peer.computed.size() > kCandidatesRemembered) peer.computed.pop_front();
@@ -429,7 +426,8 @@ class Service {
         ++passes_computed_;
       }
     } catch (const std::exception& e) {
-      log_once(std::string("refine:") + e.what(), std::string("cannot trace a refinement pass: ") + e.what());
+      said_.say(std::string("refine:") + e.what(),
+                std::string("cannot trace a refinement pass: ") + e.what());
       peer.rest.reset();
       return;
     }
@@ -440,27 +438,27 @@ class Service {
 
   void deliver() {
     for (auto& [peer_id, peer] : peers_) {
-      if (!peer.hello) continue;
+      if (!peer.session.is_open()) continue;
       for (auto& [view, ready] : peer.ready) {
         auto& sent = peer.sent[view];
         if (ready.serial <= sent) continue;
         // (Frames for the ring were published when computed.)
-        if (peer.credit == 0) break;
+        if (!peer.session.has_credit()) break;
         if (!link_.send(peer_id, ready.bytes)) continue;
-        --peer.credit;
+        peer.session.spend();
         sent = ready.serial;
         ++frames_sent_;
         bytes_sent_ += ready.bytes.size();
       }
       // A candidate after the frames, then refinement passes, on the same credit.
-      if (peer.candidate && peer.credit > 0 && link_.send(peer_id, *peer.candidate)) {
-        --peer.credit;
+      if (peer.candidate && peer.session.has_credit() && link_.send(peer_id, *peer.candidate)) {
+        peer.session.spend();
         bytes_sent_ += peer.candidate->size();
         peer.candidate.reset();
       }
-      while (!peer.passes.empty() && peer.credit > 0) {
+      while (!peer.passes.empty() && peer.session.has_credit()) {
         if (!link_.send(peer_id, peer.passes.front())) break;
-        --peer.credit;
+        peer.session.spend();
         bytes_sent_ += peer.passes.front().size();
         peer.passes.pop_front();
       }
@@ -497,15 +495,15 @@ class Service {
   std::string last_speculated_;  // the peer whose candidate was computed last
   std::uint64_t passes_computed_ = 0, candidates_computed_ = 0;
   std::uint64_t ready_serial_ = 0;
-  std::set<std::string> logged_;
+  protocol::SaidOnce said_{log_, "precompute_node"};
   struct Refusals {
     std::uint64_t count = 0;
     Clock::time_point last;
     std::string why;
   };
   std::map<std::pair<std::string, std::string>, Refusals> refusals_;  // (peer, kind)
-  Clock::time_point last_beat_;
-  std::uint64_t beat_seq_ = 0, frames_computed_ = 0, dropped_ = 0, received_ = 0;
+  protocol::Heartbeats beats_;
+  std::uint64_t frames_computed_ = 0, dropped_ = 0, received_ = 0;
   std::uint64_t frames_sent_ = 0, frames_skipped_ = 0, bytes_sent_ = 0;
   float last_compute_ms_ = 0.0f;
 };

@@ -11,7 +11,6 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "core/clock.h"
 #include "core/image.h"
 #include "protocol/messages.h"
 #include "protocol/peer.h"
@@ -152,13 +151,9 @@ void expect_next_frame(protocol::DealerLink& link, std::uint64_t state_version, 
 // meanwhile, as an interact node does: a precompute that takes longer than the silence
 // timeout (a loaded host, a sanitizer) must not make the node forget us.
 std::optional<protocol::FrameMsg> next_frame(protocol::DealerLink& link) {
-  std::uint64_t seq = 0;
-  auto last_beat = std::chrono::steady_clock::now();
+  protocol::Heartbeats beats;
   for (int i = 0; i < 3000; ++i) {
-    if (std::chrono::steady_clock::now() - last_beat > protocol::kHeartbeatInterval) {
-      last_beat = std::chrono::steady_clock::now();
-      link.send(protocol::encode(protocol::Heartbeat{++seq, now_ns()}));
-    }
+    if (const auto beat = beats.due(std::chrono::steady_clock::now())) link.send(protocol::encode(*beat));
     auto r = link.receive(std::chrono::milliseconds(20));
     if (!r) continue;
     auto m = protocol::decode(r->bytes, demo_limits());

@@ -1,0 +1,121 @@
+// The peer session's rules (protocol/peer.h) on a made-up clock: when hello is said again,
+// when a heartbeat is due, when a peer is silent or has never answered, the credit cap,
+// and what is logged once.
+#include <sstream>
+
+#include <gtest/gtest.h>
+
+#include "protocol/messages.h"
+#include "protocol/peer.h"
+
+namespace splitray::protocol {
+namespace {
+
+using namespace std::chrono_literals;
+
+// The made-up clock's start: any time point will do.
+const PeerClock::time_point t0 = PeerClock::time_point{} + 1000s;
+
+TEST(PeerSession, EveryIsDueFirstThenOncePerPeriod) {
+  Every every(250ms);
+  EXPECT_TRUE(every.due(t0));
+  EXPECT_FALSE(every.due(t0));
+  EXPECT_FALSE(every.due(t0 + 249ms));
+  EXPECT_TRUE(every.due(t0 + 250ms));
+  EXPECT_FALSE(every.due(t0 + 499ms));
+  // Done out of turn: the next is a period after that.
+  every.done(t0 + 600ms);
+  EXPECT_FALSE(every.due(t0 + 849ms));
+  EXPECT_TRUE(every.due(t0 + 850ms));
+}
+
+TEST(PeerSession, HelloIsSaidAgainUntilTheSessionOpens) {
+  PeerSession s(t0);
+  EXPECT_TRUE(s.hello_due(t0));
+  EXPECT_FALSE(s.hello_due(t0 + kHelloRepeat - 1ms));
+  EXPECT_TRUE(s.hello_due(t0 + kHelloRepeat));
+  s.open();
+  EXPECT_TRUE(s.is_open());
+  EXPECT_FALSE(s.hello_due(t0 + 10 * kHelloRepeat));
+  // The peer restarted: hello again, said out of turn, then repeated from there.
+  s.close();
+  s.hello_sent(t0 + 10 * kHelloRepeat + 1ms);
+  EXPECT_FALSE(s.hello_due(t0 + 11 * kHelloRepeat));
+  EXPECT_TRUE(s.hello_due(t0 + 11 * kHelloRepeat + 1ms));
+}
+
+TEST(PeerSession, HeartbeatsCountUpAndCarryTheClock) {
+  Heartbeats beats;
+  const auto first = beats.due(t0);
+  ASSERT_TRUE(first);
+  EXPECT_EQ(first->seq, 1u);
+  EXPECT_EQ(first->sent_ns, std::uint64_t{1000} * 1000 * 1000 * 1000);
+  EXPECT_FALSE(beats.due(t0 + kHeartbeatInterval - 1ms));
+  const auto second = beats.due(t0 + kHeartbeatInterval);
+  ASSERT_TRUE(second);
+  EXPECT_EQ(second->seq, 2u);
+  EXPECT_EQ(second->sent_ns - first->sent_ns, std::uint64_t{250} * 1000 * 1000);
+}
+
+TEST(PeerSession, APeerSilentForLongerThanTheLimitIsGoneOnce) {
+  PeerSession s(t0);
+  s.open();
+  EXPECT_FALSE(s.silent(t0 + kPeerSilence));
+  EXPECT_FALSE(s.gone(t0 + kPeerSilence));
+  s.heard(t0 + 2s);
+  EXPECT_FALSE(s.gone(t0 + 2s + kPeerSilence));
+  EXPECT_TRUE(s.silent(t0 + 2s + kPeerSilence + 1ms));
+  EXPECT_TRUE(s.gone(t0 + 2s + kPeerSilence + 1ms));
+  EXPECT_FALSE(s.is_open());
+  EXPECT_FALSE(s.gone(t0 + 10s));  // said once: closed already
+  // Closed, it says hello again.
+  EXPECT_TRUE(s.hello_due(t0 + 10s));
+}
+
+TEST(PeerSession, NoAnswerSinceTheStartIsSaidOnce) {
+  PeerSession never(t0);
+  EXPECT_FALSE(never.unanswered(t0 + kPeerSilence));
+  EXPECT_TRUE(never.unanswered(t0 + kPeerSilence + 1ms));
+  EXPECT_FALSE(never.unanswered(t0 + 2 * kPeerSilence));
+
+  // Once answered, never: not even after the peer went away again.
+  PeerSession answered(t0);
+  answered.open();
+  answered.close();
+  EXPECT_FALSE(answered.unanswered(t0 + 2 * kPeerSilence));
+}
+
+TEST(PeerSession, CreditIsCappedAndSpentOneFrameAtATime) {
+  PeerSession s(t0);
+  EXPECT_FALSE(s.has_credit());
+  s.grant(1);
+  EXPECT_EQ(s.credit(), 1u);
+  s.spend();
+  EXPECT_FALSE(s.has_credit());
+  s.spend();  // none left: stays at none
+  EXPECT_EQ(s.credit(), 0u);
+  s.grant(kMaxCredit - 1);
+  s.grant(5);
+  EXPECT_EQ(s.credit(), kMaxCredit);
+  s.grant(0xffffffffu);  // no wrap-around
+  EXPECT_EQ(s.credit(), kMaxCredit);
+}
+
+TEST(PeerSession, TheFirstLineOfEachKindIsSaidOnce) {
+  std::ostringstream log;
+  SaidOnce said(log, "node");
+  EXPECT_TRUE(said.say("a", "first a"));
+  EXPECT_FALSE(said.say("a", "second a"));
+  EXPECT_TRUE(said.say("b", "first b"));
+  said.dropped(DecodeError(DecodeError::Kind::Malformed, "not a message"));
+  said.dropped(DecodeError(DecodeError::Kind::Malformed, "another"));
+  said.dropped(DecodeError(DecodeError::Kind::Oversized, "too big"));
+  EXPECT_EQ(log.str(),
+            "node: first a\n"
+            "node: first b\n"
+            "node: dropped a message: malformed: not a message (more of this kind are counted, not logged)\n"
+            "node: dropped a message: oversized: too big (more of this kind are counted, not logged)\n");
+}
+
+}  // namespace
+}  // namespace splitray::protocol
