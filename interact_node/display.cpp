@@ -134,11 +134,11 @@ void draw_overlay(const OverlayText& t) {
   // this state has not arrived yet (or the frame had to be traced here).
   const FrameStats& last = t.last;
   const char* mode = mode_name(last.mode);
-  if (last.source == "self")
+  if (last.source == protocol::Transport::Self)
     ImGui::Text("mode %s, R: self", mode);
   else
-    ImGui::Text("mode %s, R: %s%s, age %.0f ms", mode, last.source.c_str(), last.candidate ? " (candidate)" : "",
-                last.frame_age_ms);
+    ImGui::Text("mode %s, R: %s%s, age %.0f ms", mode, protocol::to_string(last.source),
+                last.candidate ? " (candidate)" : "", last.frame_age_ms);
   if (last.mode == RenderMode::Split)
     ImGui::Text("update %.1f ms, O covers %.1f%%", last.update_ms, 100.0 * last.o_coverage);
   else if (last.mode == RenderMode::Full)

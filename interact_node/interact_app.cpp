@@ -69,13 +69,14 @@ nlohmann::json rays_json(const RayCounts& c) {
 }
 
 nlohmann::json stats_json(int index, const FrameStats& s) {
-  nlohmann::json j = {{"frame", index}, {"mode", mode_name(s.mode)}, {"source", s.source}, {"spp", s.spp}};
+  nlohmann::json j = {
+      {"frame", index}, {"mode", mode_name(s.mode)}, {"source", protocol::to_string(s.source)}, {"spp", s.spp}};
   if (s.mode == RenderMode::Refined) {
     j["full_ms"] = s.full_ms;
     j["rays"] = rays_json(s.full_rays);
     return j;
   }
-  if (s.source != "self") j["frame_age_ms"] = s.frame_age_ms;
+  if (s.source != protocol::Transport::Self) j["frame_age_ms"] = s.frame_age_ms;
   if (!s.warp_refused.empty()) j["warp_refused"] = s.warp_refused;
   if (s.mode == RenderMode::Warped || s.warp.refused) {
     // How far the current camera is from the G-buffer's that a warp was (or would be) from.

@@ -21,14 +21,13 @@ constexpr std::size_t kStatesKept = 16;
 
 RemoteSource::RemoteSource(const Scene& scene, const std::string& endpoint, const std::string& shm_name,
                            std::ostream& log, const protocol::CurveClient* curve)
-    : scene_(scene), log_(log), shm_name_(shm_name),
+    : scene_(scene), log_(log), link_kind_(protocol::link_transport(endpoint)), shm_name_(shm_name),
       // Versions of every session from a random base: a frame for an earlier session's
       // state (still in the shared-memory ring, or in flight) never names one of ours.
       version_((std::uint64_t{std::random_device{}()} | 1u) << 32), session_(Clock::now()),
       said_(log, "interact_node") {
   limits_ = protocol::limits_for(scene.desc());
   link_ = std::make_unique<protocol::DealerLink>(endpoint, curve);
-  link_kind_ = endpoint.rfind("ipc://", 0) == 0 ? "ipc" : "tcp";
   endpoint_ = endpoint;
 }
 
@@ -93,7 +92,7 @@ void RemoteSource::send_hints() {
   if (link_->send(protocol::encode(hints_))) ++counters_.hints_sent;
 }
 
-void RemoteSource::take_candidate(const protocol::FrameMsg& f, const std::string& via) {
+void RemoteSource::take_candidate(const protocol::FrameMsg& f, protocol::Transport via) {
   ++counters_.candidates;
   const auto h = std::find_if(hints_sent_.begin(), hints_sent_.end(),
                               [&](const protocol::HintsMsg& m) { return m.serial == f.hint_serial; });
@@ -189,7 +188,7 @@ void RemoteSource::poll(std::chrono::milliseconds wait) {
 }
 
 void RemoteSource::handle(std::span<const std::uint8_t> bytes, std::shared_ptr<const void> owner,
-                          const std::string& via) {
+                          protocol::Transport via) {
   ++counters_.received;
   protocol::Message msg;
   try {
@@ -229,7 +228,7 @@ void RemoteSource::handle(std::span<const std::uint8_t> bytes, std::shared_ptr<c
     link_->send(protocol::encode(protocol::Credit{1}));
   } else if (auto* f = std::get_if<protocol::FrameMsg>(&msg)) {
     ++counters_.frames;
-    if (via != "shm") link_->send(protocol::encode(protocol::Credit{1}));
+    if (via != protocol::Transport::Shm) link_->send(protocol::encode(protocol::Credit{1}));
     if (f->hint_serial != 0) return take_candidate(*f, via);
     const auto it = std::find_if(sent_.begin(), sent_.end(),
                                  [&](const protocol::ViewStateMsg& s) { return s.version == f->state_version; });
@@ -246,7 +245,8 @@ void RemoteSource::handle(std::span<const std::uint8_t> bytes, std::shared_ptr<c
       ++counters_.frames_stale;
       // Of an earlier state: it may still be warped to the current camera. Not one read in
       // place from the ring, whose slot is only kept for the current frame.
-      if (via != "shm" && (!newest_ || newest_->state_version < f->state_version)) newest_ = std::move(frame);
+      if (via != protocol::Transport::Shm && (!newest_ || newest_->state_version < f->state_version))
+        newest_ = std::move(frame);
       return;
     }
     current_ = std::move(frame);
@@ -291,12 +291,12 @@ void RemoteSource::poll_ring() {
   // Read in place: the frame's layers point into the mapping, which the ring keeps; the
   // claim keeps the writer out of the slot while the frame is in use.
   const auto* before = current_ ? current_->gbuffer.get() : nullptr;
-  handle(claim->bytes, ring_, "shm");
+  handle(claim->bytes, ring_, protocol::Transport::Shm);
   if (current_ && current_->gbuffer.get() != before) claim_ = claim;
 }
 
 bool RemoteSource::still_valid(const RemoteFrame& frame) const {
-  if (frame.via != "shm" || !ring_ || !claim_) return true;
+  if (frame.via != protocol::Transport::Shm || !ring_ || !claim_) return true;
   return ring_->still_valid(*claim_);
 }
 

@@ -20,6 +20,7 @@
 #include "protocol/messages.h"
 #include "protocol/peer.h"
 #include "protocol/shm_ring.h"
+#include "protocol/transport.h"
 
 namespace splitray {
 
@@ -30,7 +31,7 @@ struct CurveClient;
 
 struct RemoteFrame {
   std::shared_ptr<const GBuffer> gbuffer;  // its state filled in from the ViewState sent
-  std::string via;                         // "tcp", "ipc" or "shm"
+  protocol::Transport via = protocol::Transport::Tcp;  // Tcp, Ipc or Shm
   std::uint64_t state_version = 0;
   float compute_ms = 0.0f;
   std::uint64_t sent_ns = 0;               // the precompute node's steady clock
@@ -92,8 +93,8 @@ class RemoteSource {
   void reject_current(const std::string& why);
   // Heard from the precompute node within the last second.
   bool connected() const;
-  // "tcp" or "ipc": the link's kind.
-  const std::string& link_kind() const { return link_kind_; }
+  // Tcp or Ipc: the link's kind.
+  protocol::Transport link_kind() const { return link_kind_; }
   const RemoteCounters& counters() const { return counters_; }
   // The precompute node's counters, as it last sent them (once a second).
   const std::optional<protocol::Stats>& peer_stats() const { return peer_stats_; }
@@ -106,10 +107,11 @@ class RemoteSource {
   void send_rest();
   void send_hints();
   // A candidate frame that arrived: kept if its hints and state are known.
-  void take_candidate(const protocol::FrameMsg& frame, const std::string& via);
+  void take_candidate(const protocol::FrameMsg& frame, protocol::Transport via);
   // A kept candidate that serves the current state exactly becomes current().
   void use_candidate();
-  void handle(std::span<const std::uint8_t> bytes, std::shared_ptr<const void> owner, const std::string& via);
+  void handle(std::span<const std::uint8_t> bytes, std::shared_ptr<const void> owner,
+              protocol::Transport via);
   void poll_ring();
 
   const Scene& scene_;
@@ -119,7 +121,7 @@ class RemoteSource {
   // (The frame in use, the newest earlier one, one arriving, and the candidates kept.)
   std::array<std::shared_ptr<GBufferLayers>, 3 + kCandidatesKept> layer_pool_;
   std::unique_ptr<protocol::DealerLink> link_;
-  std::string link_kind_;
+  protocol::Transport link_kind_;
   std::string shm_name_;
   std::shared_ptr<protocol::ShmRing> ring_;  // frames read from it keep it mapped
   std::uint64_t ring_seen_ = 0;               // the newest ring sequence taken

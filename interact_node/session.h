@@ -14,6 +14,7 @@
 #include "core/split_update.h"
 #include "core/tracer.h"
 #include "core/warp.h"
+#include "protocol/transport.h"
 
 namespace splitray {
 
@@ -25,7 +26,7 @@ const char* mode_name(RenderMode mode);
 
 struct FrameStats {
   RenderMode mode = RenderMode::Split;  // what rendered this frame
-  std::string source = "self";          // where R came from: "self", or "tcp", "ipc", "shm"
+  protocol::Transport source = protocol::Transport::Self;  // where R came from
   double frame_age_ms = 0.0;            // from a precompute node: since its precompute began
   bool precomputed = false;   // split: this frame needed a new precompute
   double precompute_ms = 0.0; // split, when precomputed
@@ -115,7 +116,7 @@ class Session {
   bool last_full_ = false;  // the last frame was a full trace (or a warp, into full_image_)
   int frames_per_precompute_ = 1;
   int frames_since_precompute_ = 0;
-  std::string source_ = "self";  // where the G-buffer in use came from
+  protocol::Transport source_ = protocol::Transport::Self;  // where the G-buffer in use came from
   double warp_budget_ = 0.03;
   std::unique_ptr<Warper> warper_;
   int max_spp_ = 1;

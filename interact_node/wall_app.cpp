@@ -161,7 +161,7 @@ int run_wall_view(const InteractOptions& o, Scene& scene, std::ostream& log) {
 
   auto write_last = [&] {
     if (!last) return;
-    written.push_back({{"version", version}, {"mode", mode_name(last->mode)}, {"source", last->source}, {"state_hash", hash}});
+    written.push_back({{"version", version}, {"mode", mode_name(last->mode)}, {"source", protocol::to_string(last->source)}, {"state_hash", hash}});
     if (!o.out.empty() && !o.stats_only)
       write_exr((std::filesystem::path(o.out) / version_name(version)).string(), session.image(), o.exr_pixel);
     last.reset();
@@ -170,7 +170,7 @@ int run_wall_view(const InteractOptions& o, Scene& scene, std::ostream& log) {
   auto settled = [&](const FrameStats& s) {
     if (s.mode == RenderMode::Warped) return false;
     if (!remote) return true;
-    return s.mode == RenderMode::Split && s.source != "self";
+    return s.mode == RenderMode::Split && s.source != protocol::Transport::Self;
   };
 
   stop_on_signals();
@@ -237,7 +237,7 @@ int run_wall_view(const InteractOptions& o, Scene& scene, std::ostream& log) {
     render_ms += std::chrono::duration<double, std::milli>(Clock::now() - r0).count();
     ++renders;
     ++modes[mode_name(last->mode)];
-    if (!served_since && remote && last->mode != RenderMode::Full && last->source != "self") served_since = Clock::now();
+    if (!served_since && remote && last->mode != RenderMode::Full && last->source != protocol::Transport::Self) served_since = Clock::now();
     if (served_since) ++served_renders;
     if (o.until_version > 0 && version >= static_cast<std::uint64_t>(o.until_version) && settled(*last)) break;
   }

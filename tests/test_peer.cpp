@@ -7,6 +7,7 @@
 
 #include "protocol/messages.h"
 #include "protocol/peer.h"
+#include "protocol/transport.h"
 
 namespace splitray::protocol {
 namespace {
@@ -115,6 +116,15 @@ TEST(PeerSession, TheFirstLineOfEachKindIsSaidOnce) {
             "node: first b\n"
             "node: dropped a message: malformed: not a message (more of this kind are counted, not logged)\n"
             "node: dropped a message: oversized: too big (more of this kind are counted, not logged)\n");
+}
+
+TEST(PeerSession, TransportNamesAreThoseOfStatsJson) {
+  EXPECT_STREQ(to_string(Transport::Self), "self");
+  EXPECT_STREQ(to_string(Transport::Tcp), "tcp");
+  EXPECT_STREQ(to_string(Transport::Ipc), "ipc");
+  EXPECT_STREQ(to_string(Transport::Shm), "shm");
+  EXPECT_EQ(link_transport("ipc:///tmp/x"), Transport::Ipc);
+  EXPECT_EQ(link_transport("tcp://127.0.0.1:5555"), Transport::Tcp);
 }
 
 }  // namespace
