@@ -290,7 +290,7 @@ int run_interact(const InteractOptions& o, std::ostream& out) {
     });
   }
   Scene scene(std::move(desc));
-  const std::unique_ptr<RemoteSource> remote = connect_remote(o, scene, std::cerr);
+  const std::unique_ptr<RemoteSource> remote = connect_remote(remote_config(o), scene, std::cerr);
   if (!o.headless) return run_window(o, scene, remote.get(), out);
   if (o.script.empty()) return render_still(o, scene, remote.get(), out);
   const std::unique_ptr<Session> session = make_session(o, scene, o.width, o.height, remote.get());

@@ -314,8 +314,9 @@ void RemoteSource::reject_current(const std::string& why) {
   }
 }
 
-std::unique_ptr<RemoteSource> connect_remote(const InteractOptions& o, const Scene& scene, std::ostream& log) {
-  // The combinations are validate()'s (options.h); what needs files or names, here.
+std::unique_ptr<RemoteSource> connect_remote(const RemoteConfig& o, const Scene& scene, std::ostream& log) {
+  // The combinations of options are checked where they are parsed; what needs files or
+  // names, here.
   if (!o.shm.empty()) protocol::ShmRing::check_name(o.shm);  // at start, not when the first frame is due
   std::optional<protocol::CurveClient> curve;
   if (!o.curve_server.empty()) curve = protocol::load_curve_client(o.curve_keys, o.curve_server);

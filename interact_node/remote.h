@@ -16,7 +16,6 @@
 #include <vector>
 
 #include "core/scene.h"
-#include "interact_node/options.h"
 #include "protocol/messages.h"
 #include "protocol/peer.h"
 #include "protocol/shm_ring.h"
@@ -146,9 +145,18 @@ class RemoteSource {
   protocol::SaidOnce said_;
 };
 
-// The precompute node's link as the command line says (--connect, --shm, --curve-keys,
-// --curve-server), or null without --connect. Throws splitray::Error, in one line, on
-// options that do not go together or key files that cannot be read.
-std::unique_ptr<RemoteSource> connect_remote(const InteractOptions& options, const Scene& scene, std::ostream& log);
+// What connect_remote takes from the command line (the app fills it in from its options).
+struct RemoteConfig {
+  std::string connect;       // --connect: the precompute node's endpoint; empty: none
+  std::string shm;           // --shm: read its frames from this shared-memory ring
+  std::string curve_keys;    // --curve-keys: this node's key pair
+  std::string curve_server;  // --curve-server: the precompute node's public key file
+  bool hints = true;         // --no-hints: false
+};
+
+// The precompute node's link as `config` says, or null without a connect endpoint. Throws
+// splitray::Error, in one line, on a bad ring name or key files that cannot be read.
+std::unique_ptr<RemoteSource> connect_remote(const RemoteConfig& config, const Scene& scene,
+                                             std::ostream& log);
 
 }  // namespace splitray

@@ -18,6 +18,10 @@ std::unique_ptr<Session> make_session(const InteractOptions& o, Scene& scene, in
   return s;
 }
 
+RemoteConfig remote_config(const InteractOptions& o) {
+  return RemoteConfig{o.connect, o.shm, o.curve_keys, o.curve_server, o.hints};
+}
+
 void make_output_folder(const std::string& dir) {
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);

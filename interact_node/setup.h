@@ -1,5 +1,6 @@
-// What interact_node's front ends (the headless run, the window) set up the same way
-// from the command line: the Session's settings, and the folder that outputs go in.
+// What interact_node's front ends (the headless run, the window, a wall's view) set up the
+// same way from the command line: the Session's settings, the precompute node's link, and
+// the folder that outputs go in.
 #pragma once
 
 #include <memory>
@@ -7,6 +8,7 @@
 
 #include "core/scene.h"
 #include "interact_node/options.h"
+#include "interact_node/remote.h"
 #include "interact_node/session.h"
 
 namespace splitray {
@@ -15,6 +17,10 @@ namespace splitray {
 // (--mode), --depth, --frames-per-precompute, --warp-budget, --max-spp and --exposure.
 std::unique_ptr<Session> make_session(const InteractOptions& options, Scene& scene, int width, int height,
                                       RemoteSource* remote);
+
+// What connect_remote needs of the options: --connect, --shm, --curve-keys, --curve-server
+// and --no-hints.
+RemoteConfig remote_config(const InteractOptions& options);
 
 // Creates the folder `dir` (with its parents) unless it exists; Error naming it if it
 // cannot be made a folder.

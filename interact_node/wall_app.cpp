@@ -132,7 +132,7 @@ int run_wall_view(const InteractOptions& o, Scene& scene, std::ostream& log) {
   const WallConfig wall = load_wall(o.wall);
   const std::vector<WallView> views = wall_views(wall);
   const WallView& me = find_view(views, o.view);
-  const std::unique_ptr<RemoteSource> remote = connect_remote(o, scene, log);
+  const std::unique_ptr<RemoteSource> remote = connect_remote(remote_config(o), scene, log);
   Session session(scene, wall.width, wall.height, o.depth, o.full_mode ? RenderMode::Full : RenderMode::Split,
                   remote.get());
   session.set_warp_budget(o.warp_budget);
