@@ -27,7 +27,7 @@ const char* mode_name(RenderMode mode);
 struct FrameStats {
   RenderMode mode = RenderMode::Split;  // what rendered this frame
   protocol::Transport source = protocol::Transport::Self;  // where R came from
-  double frame_age_ms = 0.0;            // from a precompute node: since its precompute began
+  double frame_age_ms = 0.0;            // from a precompute node: its compute_ms and since it was sent
   bool precomputed = false;   // split: this frame needed a new precompute
   double precompute_ms = 0.0; // split, when precomputed
   double update_ms = 0.0;     // split: trace O, test R's rays against O, merge, composite (one pass)

@@ -444,6 +444,8 @@ class Service {
         if (ready.serial <= sent) continue;
         // (Frames for the ring were published when computed.)
         if (!peer.session.has_credit()) break;
+        // A frame that waited for credit says when it left, not when it was ready.
+        protocol::stamp_sent(ready.bytes, now_ns());
         if (!link_.send(peer_id, ready.bytes)) continue;
         peer.session.spend();
         sent = ready.serial;
@@ -451,10 +453,13 @@ class Service {
         bytes_sent_ += ready.bytes.size();
       }
       // A candidate after the frames, then refinement passes, on the same credit.
-      if (peer.candidate && peer.session.has_credit() && link_.send(peer_id, *peer.candidate)) {
-        peer.session.spend();
-        bytes_sent_ += peer.candidate->size();
-        peer.candidate.reset();
+      if (peer.candidate && peer.session.has_credit()) {
+        protocol::stamp_sent(*peer.candidate, now_ns());
+        if (link_.send(peer_id, *peer.candidate)) {
+          peer.session.spend();
+          bytes_sent_ += peer.candidate->size();
+          peer.candidate.reset();
+        }
       }
       while (!peer.passes.empty() && peer.session.has_credit()) {
         if (!link_.send(peer_id, peer.passes.front())) break;

@@ -9,7 +9,7 @@ set(schema ${CMAKE_CURRENT_SOURCE_DIR}/splitray.fbs)
 set(generated ${CMAKE_CURRENT_BINARY_DIR}/splitray_generated.h)
 add_custom_command(
   OUTPUT ${generated}
-  COMMAND flatbuffers::flatc --cpp --scoped-enums -o ${CMAKE_CURRENT_BINARY_DIR} ${schema}
+  COMMAND flatbuffers::flatc --cpp --scoped-enums --gen-mutable -o ${CMAKE_CURRENT_BINARY_DIR} ${schema}
   DEPENDS ${schema}
   COMMENT "flatc: C++ from splitray.fbs")
 

@@ -529,6 +529,14 @@ std::vector<std::uint8_t> encode(const FrameMsg& m, Compression compression) {
                       m.hint_serial);
 }
 
+bool stamp_sent(std::span<std::uint8_t> message, std::uint64_t sent_ns) {
+  // The sender's own bytes: the identifier and the body's type are enough to know them.
+  if (message.size() < 8 || !wire::MessageBufferHasIdentifier(message.data())) return false;
+  wire::Message* m = wire::GetMutableMessage(message.data());
+  if (m->body_type() != wire::Body::Frame) return false;
+  return static_cast<wire::Frame*>(m->mutable_body())->mutate_sent_ns(sent_ns);
+}
+
 std::size_t frame_bytes(int width, int height, int depth, int lights) {
   if (width <= 0 || height <= 0 || depth < 0 || depth > kMaxDepth || lights < 0) return 0;
   // Sparse trees cost the rays traced, known once traced: before, the least a frame of

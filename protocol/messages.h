@@ -197,6 +197,10 @@ std::size_t encode_frame_into(const GBuffer& gbuffer, std::uint64_t state_versio
                               Compression compression, float compute_ms, std::uint64_t sent_ns,
                               const std::function<std::span<std::uint8_t>(std::size_t)>& place);
 std::vector<std::uint8_t> encode(const FrameMsg& m, Compression compression);
+// Sets the sent_ns of an encoded Frame, in place: a frame kept ready until there is
+// credit says when it was sent. False (nothing changed) if `message` is not a Frame with
+// a sent_ns (one encoded with sent_ns 0 leaves the field out).
+bool stamp_sent(std::span<std::uint8_t> message, std::uint64_t sent_ns);
 
 // What decode() accepts. object_count, light_count and scene_hash are the receiver's scene's.
 struct Limits {

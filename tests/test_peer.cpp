@@ -1,10 +1,13 @@
 // The peer session's rules (protocol/peer.h) on a made-up clock: when hello is said again,
 // when a heartbeat is due, when a peer is silent or has never answered, the credit cap,
-// and what is logged once.
+// and what is logged once. And a frame's sent_ns stamped when it leaves.
+#include <cstring>
 #include <sstream>
 
 #include <gtest/gtest.h>
 
+#include "core/precompute.h"
+#include "core/scene_builders.h"
 #include "protocol/messages.h"
 #include "protocol/peer.h"
 #include "protocol/transport.h"
@@ -116,6 +119,35 @@ TEST(PeerSession, TheFirstLineOfEachKindIsSaidOnce) {
             "node: first b\n"
             "node: dropped a message: malformed: not a message (more of this kind are counted, not logged)\n"
             "node: dropped a message: oversized: too big (more of this kind are counted, not logged)\n");
+}
+
+TEST(PeerSession, AFrameIsStampedWhenItLeaves) {
+  Scene scene(demo_scene());
+  const Limits limits = limits_for(scene.desc());
+  const auto g = precompute(scene, scene.camera(), 16, 9, 1, {});
+  std::vector<std::uint8_t> bytes = encode_frame(*g, 5, 0, Compression::Lz4, 2.0f, 1000, {}, 0);
+  const std::vector<std::uint8_t> before = bytes;
+  ASSERT_TRUE(stamp_sent(bytes, 123456789012345u));
+  const FrameMsg f = std::get<FrameMsg>(decode(bytes, limits));
+  EXPECT_EQ(f.sent_ns, 123456789012345u);
+  EXPECT_EQ(f.state_version, 5u);
+  EXPECT_EQ(f.compute_ms, 2.0f);
+  // Only the field's 8 bytes changed.
+  ASSERT_EQ(bytes.size(), before.size());
+  int changed = 0;
+  for (std::size_t i = 0; i < bytes.size(); ++i) changed += bytes[i] != before[i];
+  EXPECT_GT(changed, 0);
+  EXPECT_LE(changed, 8);
+
+  // Not a frame, or a frame without the field: left as it is.
+  std::vector<std::uint8_t> beat = encode(Heartbeat{1, 2});
+  const std::vector<std::uint8_t> beat_before = beat;
+  EXPECT_FALSE(stamp_sent(beat, 99));
+  EXPECT_EQ(beat, beat_before);
+  std::vector<std::uint8_t> unstamped = encode_frame(*g, 5, 0, Compression::Lz4, 2.0f, 0);
+  EXPECT_FALSE(stamp_sent(unstamped, 99));
+  std::vector<std::uint8_t> junk{1, 2, 3};
+  EXPECT_FALSE(stamp_sent(junk, 99));
 }
 
 TEST(PeerSession, TransportNamesAreThoseOfStatsJson) {

@@ -174,17 +174,35 @@ void expect_next_frame(protocol::DealerLink& link, std::uint64_t state_version, 
   }
 }
 
-TEST(Speculative, CandidatesNeverDelayARequestedState) {
-  const SceneDesc scene = demo_scene();
+// A precompute node on the demo, on one thread, and a raw client's link to it.
+struct RawClient {
   const std::string endpoint = "tcp://127.0.0.1:" + std::to_string(test::free_port());
-  test::Background pre({kPrecompute, "--scene", "demo", "--listen", endpoint, "--threads", "1"});
-  protocol::DealerLink link(endpoint);
-  ASSERT_TRUE(handshake(link)) << pre.err();
+  test::Background pre{{kPrecompute, "--scene", "demo", "--listen", endpoint, "--threads", "1"}};
+  protocol::DealerLink link{endpoint};
+
+  // Stops the node, which must exit cleanly.
+  void stop() {
+    pre.signal(SIGTERM);
+    EXPECT_EQ(pre.wait(10.0), 0) << pre.err();
+  }
+};
+
+// Version 1 of a state: one view of the scene's camera, every object where it is.
+protocol::ViewStateMsg first_state(const SceneDesc& scene, int width, int height) {
   protocol::ViewStateMsg state;
   state.version = 1;
-  state.views.push_back({0, scene.camera, 1280, 720});  // a precompute long enough to arrive mid-way
-  state.selection = scene.resolve("door");
+  state.views.push_back({0, scene.camera, width, height});
   for (const ObjectDesc& o : scene.objects) state.transforms.push_back(o.transform);
+  return state;
+}
+
+TEST(Speculative, CandidatesNeverDelayARequestedState) {
+  const SceneDesc scene = demo_scene();
+  RawClient client;
+  protocol::DealerLink& link = client.link;
+  ASSERT_TRUE(handshake(link)) << client.pre.err();
+  protocol::ViewStateMsg state = first_state(scene, 1280, 720);  // a precompute long enough to arrive mid-way
+  state.selection = scene.resolve("door");
   protocol::HintsMsg hints{1, 1, state.transforms, {}};
   for (const char* name : {"glass_ball", "body", "window", "mirror"}) hints.candidates.push_back(scene.resolve(name));
   link.send(protocol::encode(state));
@@ -201,15 +219,45 @@ TEST(Speculative, CandidatesNeverDelayARequestedState) {
   link.send(protocol::encode(state));
   link.send(protocol::encode(protocol::Credit{1}));
   expect_next_frame(link, 2, 0);
-  pre.signal(SIGTERM);
-  EXPECT_EQ(pre.wait(10.0), 0) << pre.err();
+  client.stop();
   // The log's last line counts them: the state's two frames, and at most the candidate
   // sent and the one held.
-  const std::string& log = pre.err();
+  const std::string& log = client.pre.err();
   const auto at = log.find("frames computed, ");
   ASSERT_NE(at, std::string::npos) << log;
   EXPECT_NE(log.find("(2 frames computed"), std::string::npos) << log;
   EXPECT_LE(std::stoi(log.substr(at + std::string("frames computed, ").size())), 2) << log;
+}
+
+// A frame that waits for credit says when it left, not when it was ready: its sent_ns is
+// never earlier than a heartbeat the node sent before it (protocol/README.md, Frame).
+TEST(Speculative, AFrameHeldForCreditSaysWhenItWasSent) {
+  RawClient client;
+  protocol::DealerLink& link = client.link;
+  ASSERT_TRUE(handshake(link)) << client.pre.err();
+  link.send(protocol::encode(first_state(demo_scene(), kWidth, kHeight)));
+  // No credit yet: the frame is computed and held while the node beats. The first
+  // precompute is done before the node's Stats, which only a beat between its loops sends.
+  std::uint64_t last_beat_ns = 0;
+  int stats = 0;
+  protocol::Heartbeats beats;
+  for (int i = 0; i < 3000 && stats < 2; ++i) {
+    if (const auto beat = beats.due(std::chrono::steady_clock::now())) link.send(protocol::encode(*beat));
+    auto r = link.receive(std::chrono::milliseconds(20));
+    if (!r) continue;
+    const auto m = protocol::decode(r->bytes, demo_limits());
+    ASSERT_FALSE(std::holds_alternative<protocol::FrameMsg>(m)) << "a frame without credit";
+    if (const auto* h = std::get_if<protocol::Heartbeat>(&m)) last_beat_ns = h->sent_ns;
+    if (const auto* st = std::get_if<protocol::Stats>(&m)) stats += st->precomputes >= 1;
+  }
+  ASSERT_EQ(stats, 2) << client.pre.err();
+  ASSERT_GT(last_beat_ns, 0u);
+  link.send(protocol::encode(protocol::Credit{1}));
+  const auto f = next_frame(link);
+  ASSERT_TRUE(f);
+  EXPECT_EQ(f->state_version, 1u);
+  EXPECT_GE(f->sent_ns, last_beat_ns);
+  client.stop();
 }
 
 }  // namespace
