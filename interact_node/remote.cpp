@@ -4,10 +4,8 @@
 #include <ostream>
 #include <random>
 
-#include "core/clock.h"
 #include "core/error.h"
 #include "core/precompute.h"
-#include "protocol/peer.h"
 #include "protocol/shm_ring.h"
 #include "protocol/zmq_link.h"
 
@@ -23,21 +21,17 @@ constexpr std::size_t kStatesKept = 16;
 
 RemoteSource::RemoteSource(const Scene& scene, const std::string& endpoint, const std::string& shm_name,
                            std::ostream& log, const protocol::CurveClient* curve)
-    : scene_(scene), log_(log), shm_name_(shm_name),
+    : scene_(scene), log_(log), link_kind_(protocol::link_transport(endpoint)), shm_name_(shm_name),
       // Versions of every session from a random base: a frame for an earlier session's
       // state (still in the shared-memory ring, or in flight) never names one of ours.
-      version_((std::uint64_t{std::random_device{}()} | 1u) << 32) {
+      version_((std::uint64_t{std::random_device{}()} | 1u) << 32), session_(Clock::now()),
+      said_(log, "interact_node") {
   limits_ = protocol::limits_for(scene.desc());
   link_ = std::make_unique<protocol::DealerLink>(endpoint, curve);
-  link_kind_ = endpoint.rfind("ipc://", 0) == 0 ? "ipc" : "tcp";
   endpoint_ = endpoint;
 }
 
 RemoteSource::~RemoteSource() = default;
-
-void RemoteSource::log_once(const std::string& kind, const std::string& line) {
-  if (logged_.insert(kind).second) log_ << "interact_node: " << line << std::endl;
-}
 
 void RemoteSource::set_state(const Camera& camera, int width, int height, int depth,
                              const std::vector<ObjectId>& selection) {
@@ -94,11 +88,11 @@ void RemoteSource::hint(std::vector<std::vector<ObjectId>> candidates) {
 }
 
 void RemoteSource::send_hints() {
-  if (hints_.serial == 0 || !peer_hello_) return;
+  if (hints_.serial == 0 || !session_.is_open()) return;
   if (link_->send(protocol::encode(hints_))) ++counters_.hints_sent;
 }
 
-void RemoteSource::take_candidate(const protocol::FrameMsg& f, const std::string& via) {
+void RemoteSource::take_candidate(const protocol::FrameMsg& f, protocol::Transport via) {
   ++counters_.candidates;
   const auto h = std::find_if(hints_sent_.begin(), hints_sent_.end(),
                               [&](const protocol::HintsMsg& m) { return m.serial == f.hint_serial; });
@@ -149,7 +143,7 @@ void RemoteSource::end_rest() {
 }
 
 void RemoteSource::send_rest() {
-  if (peer_hello_) link_->send(protocol::encode(rest_));
+  if (session_.is_open()) link_->send(protocol::encode(rest_));
 }
 
 const Image* RemoteSource::pass(std::uint32_t sample) const {
@@ -157,14 +151,14 @@ const Image* RemoteSource::pass(std::uint32_t sample) const {
   return it == passes_.end() ? nullptr : &it->second.radiance;
 }
 
-void RemoteSource::send_hello() {
-  last_hello_ = Clock::now();
+void RemoteSource::send_hello(Clock::time_point now) {
+  session_.hello_sent(now);
   link_->send(protocol::encode(
       protocol::Hello{protocol::kVersion, protocol::Role::Interact, limits_.scene_hash, "interact_node"}));
 }
 
 void RemoteSource::send_state() {
-  if (!has_state_ || !peer_hello_) return;
+  if (!has_state_ || !session_.is_open()) return;
   if (link_->send(protocol::encode(state_))) ++counters_.states_sent;
 }
 
@@ -172,25 +166,19 @@ void RemoteSource::poll(std::chrono::milliseconds wait) {
   const auto now = Clock::now();
   // Until the precompute node has said hello, say ours again: a message to a peer that
   // is not connected yet is dropped, not queued.
-  if (!peer_hello_ && now - last_hello_ > protocol::kHelloRepeat) send_hello();
+  if (session_.hello_due(now)) send_hello(now);
   // Nobody answered since the start: say so once (frames are traced here meanwhile).
-  if (!peer_hello_ && !answered_ever_ && !said_unanswered_ && now - started_ > protocol::kPeerSilence) {
-    said_unanswered_ = true;
+  if (session_.unanswered(now)) {
     log_ << "interact_node: no precompute node answers at " << endpoint_ << " (for "
          << std::chrono::duration_cast<std::chrono::seconds>(protocol::kPeerSilence).count()
          << " s); frames are traced here until one does" << std::endl;
   }
-  if (now - last_beat_ > protocol::kHeartbeatInterval) {
-    last_beat_ = now;
-    link_->send(protocol::encode(protocol::Heartbeat{++beat_seq_, now_ns()}));
-  }
+  if (const auto beat = beats_.due(now)) link_->send(protocol::encode(*beat));
   // As long as the precompute node waits for us: it beats between precomputes, and one
   // precompute of a large view on a loaded host takes more than a second. (Frames never
   // wait for it either way.)
-  if (peer_hello_ && now - last_heard_ > protocol::kPeerSilence) {
+  if (session_.gone(now))
     log_ << "interact_node: the precompute node went silent; rendering on our own until it is back" << std::endl;
-    peer_hello_ = false;
-  }
   for (int i = 0; i < 64; ++i) {
     auto r = link_->receive(i == 0 ? wait : std::chrono::milliseconds(0));
     if (!r) break;
@@ -200,7 +188,7 @@ void RemoteSource::poll(std::chrono::milliseconds wait) {
 }
 
 void RemoteSource::handle(std::span<const std::uint8_t> bytes, std::shared_ptr<const void> owner,
-                          const std::string& via) {
+                          protocol::Transport via) {
   ++counters_.received;
   protocol::Message msg;
   try {
@@ -216,33 +204,31 @@ void RemoteSource::handle(std::span<const std::uint8_t> bytes, std::shared_ptr<c
   } catch (const protocol::DecodeError& e) {
     ++counters_.dropped_invalid;
     if (e.kind() == protocol::DecodeError::Kind::WrongVersion || e.kind() == protocol::DecodeError::Kind::WrongScene)
-      log_once(std::string("refuse:") + e.what(), std::string("refusing the precompute node: ") + e.what());
+      said_.say(std::string("refuse:") + e.what(), std::string("refusing the precompute node: ") + e.what());
     else
-      log_once(std::string("drop:") + protocol::kind_name(e.kind()),
-               std::string("dropped a message: ") + protocol::kind_name(e.kind()) + ": " + e.what() +
-                   " (more of this kind are counted, not logged)");
+      said_.dropped(e);
     return;
   }
-  last_heard_ = Clock::now();
+  const auto now = Clock::now();
+  session_.heard(now);
   if (std::holds_alternative<protocol::Hello>(msg)) {
-    if (peer_hello_) {
+    if (session_.is_open()) {
       // Unasked for: the precompute node does not know us (it restarted). Hello again;
       // its answer completes the handshake.
-      peer_hello_ = false;
-      send_hello();
+      session_.close();
+      send_hello(now);
       return;
     }
     // The answer to our hello: the precompute node gets the whole state and one credit.
     log_ << "interact_node: precompute node connected" << std::endl;
-    peer_hello_ = true;
-    answered_ever_ = true;
+    session_.open();
     send_state();
     send_hints();
     if (rest_.samples > 1) send_rest();  // a restarted node does not know of the rest
     link_->send(protocol::encode(protocol::Credit{1}));
   } else if (auto* f = std::get_if<protocol::FrameMsg>(&msg)) {
     ++counters_.frames;
-    if (via != "shm") link_->send(protocol::encode(protocol::Credit{1}));
+    if (via != protocol::Transport::Shm) link_->send(protocol::encode(protocol::Credit{1}));
     if (f->hint_serial != 0) return take_candidate(*f, via);
     const auto it = std::find_if(sent_.begin(), sent_.end(),
                                  [&](const protocol::ViewStateMsg& s) { return s.version == f->state_version; });
@@ -259,7 +245,8 @@ void RemoteSource::handle(std::span<const std::uint8_t> bytes, std::shared_ptr<c
       ++counters_.frames_stale;
       // Of an earlier state: it may still be warped to the current camera. Not one read in
       // place from the ring, whose slot is only kept for the current frame.
-      if (via != "shm" && (!newest_ || newest_->state_version < f->state_version)) newest_ = std::move(frame);
+      if (via != protocol::Transport::Shm && (!newest_ || newest_->state_version < f->state_version))
+        newest_ = std::move(frame);
       return;
     }
     current_ = std::move(frame);
@@ -277,7 +264,7 @@ void RemoteSource::handle(std::span<const std::uint8_t> bytes, std::shared_ptr<c
   } else if (auto* st = std::get_if<protocol::Stats>(&msg)) {
     peer_stats_ = *st;
   } else if (auto* e = std::get_if<protocol::ErrorMsg>(&msg)) {
-    log_once("error:" + e->message, "the precompute node reports: " + e->message);
+    said_.say("error:" + e->message, "the precompute node reports: " + e->message);
   }
 }
 
@@ -294,7 +281,7 @@ void RemoteSource::poll_ring() {
       ring_ = std::make_shared<protocol::ShmRing>(std::move(*r));
       log_ << "interact_node: reading frames from shared memory " << shm_name_ << std::endl;
     } catch (const Error& e) {
-      log_once(std::string("ring:") + e.what(), e.what());
+      said_.say(std::string("ring:") + e.what(), e.what());
       return;
     }
   }
@@ -304,18 +291,18 @@ void RemoteSource::poll_ring() {
   // Read in place: the frame's layers point into the mapping, which the ring keeps; the
   // claim keeps the writer out of the slot while the frame is in use.
   const auto* before = current_ ? current_->gbuffer.get() : nullptr;
-  handle(claim->bytes, ring_, "shm");
+  handle(claim->bytes, ring_, protocol::Transport::Shm);
   if (current_ && current_->gbuffer.get() != before) claim_ = claim;
 }
 
 bool RemoteSource::still_valid(const RemoteFrame& frame) const {
-  if (frame.via != "shm" || !ring_ || !claim_) return true;
+  if (frame.via != protocol::Transport::Shm || !ring_ || !claim_) return true;
   return ring_->still_valid(*claim_);
 }
 
 void RemoteSource::reject_current(const std::string& why) {
   ++counters_.dropped_invalid;
-  log_once("reject:" + why, "dropped a frame from the precompute node: " + why);
+  said_.say("reject:" + why, "dropped a frame from the precompute node: " + why);
   current_.reset();
   newest_.reset();
   claim_.reset();
@@ -327,8 +314,9 @@ void RemoteSource::reject_current(const std::string& why) {
   }
 }
 
-std::unique_ptr<RemoteSource> connect_remote(const InteractOptions& o, const Scene& scene, std::ostream& log) {
-  // The combinations are validate()'s (options.h); what needs files or names, here.
+std::unique_ptr<RemoteSource> connect_remote(const RemoteConfig& o, const Scene& scene, std::ostream& log) {
+  // The combinations of options are checked where they are parsed; what needs files or
+  // names, here.
   if (!o.shm.empty()) protocol::ShmRing::check_name(o.shm);  // at start, not when the first frame is due
   std::optional<protocol::CurveClient> curve;
   if (!o.curve_server.empty()) curve = protocol::load_curve_client(o.curve_keys, o.curve_server);
@@ -343,6 +331,6 @@ const RemoteFrame* RemoteSource::current() const { return current_ ? &*current_ 
 
 const RemoteFrame* RemoteSource::newest_earlier() const { return newest_ ? &*newest_ : nullptr; }
 
-bool RemoteSource::connected() const { return peer_hello_; }
+bool RemoteSource::connected() const { return session_.is_open(); }
 
 }  // namespace splitray

@@ -12,14 +12,14 @@
 #include <map>
 #include <memory>
 #include <optional>
-#include <set>
 #include <string>
 #include <vector>
 
-#include "protocol/messages.h"
-#include "interact_node/options.h"
-#include "protocol/shm_ring.h"
 #include "core/scene.h"
+#include "protocol/messages.h"
+#include "protocol/peer.h"
+#include "protocol/shm_ring.h"
+#include "protocol/transport.h"
 
 namespace splitray {
 
@@ -30,7 +30,7 @@ struct CurveClient;
 
 struct RemoteFrame {
   std::shared_ptr<const GBuffer> gbuffer;  // its state filled in from the ViewState sent
-  std::string via;                         // "tcp", "ipc" or "shm"
+  protocol::Transport via = protocol::Transport::Tcp;  // Tcp, Ipc or Shm
   std::uint64_t state_version = 0;
   float compute_ms = 0.0f;
   std::uint64_t sent_ns = 0;               // the precompute node's steady clock
@@ -92,26 +92,26 @@ class RemoteSource {
   void reject_current(const std::string& why);
   // Heard from the precompute node within the last second.
   bool connected() const;
-  // "tcp" or "ipc": the link's kind.
-  const std::string& link_kind() const { return link_kind_; }
+  // Tcp or Ipc: the link's kind.
+  protocol::Transport link_kind() const { return link_kind_; }
   const RemoteCounters& counters() const { return counters_; }
   // The precompute node's counters, as it last sent them (once a second).
   const std::optional<protocol::Stats>& peer_stats() const { return peer_stats_; }
 
  private:
-  void send_hello();
+  void send_hello(std::chrono::steady_clock::time_point now);
   void send_state();
   // Keeps state_ for the frames that will name it, and sends it.
   void remember_and_send_state();
   void send_rest();
   void send_hints();
   // A candidate frame that arrived: kept if its hints and state are known.
-  void take_candidate(const protocol::FrameMsg& frame, const std::string& via);
+  void take_candidate(const protocol::FrameMsg& frame, protocol::Transport via);
   // A kept candidate that serves the current state exactly becomes current().
   void use_candidate();
-  void handle(std::span<const std::uint8_t> bytes, std::shared_ptr<const void> owner, const std::string& via);
+  void handle(std::span<const std::uint8_t> bytes, std::shared_ptr<const void> owner,
+              protocol::Transport via);
   void poll_ring();
-  void log_once(const std::string& kind, const std::string& line);
 
   const Scene& scene_;
   std::ostream& log_;
@@ -120,7 +120,7 @@ class RemoteSource {
   // (The frame in use, the newest earlier one, one arriving, and the candidates kept.)
   std::array<std::shared_ptr<GBufferLayers>, 3 + kCandidatesKept> layer_pool_;
   std::unique_ptr<protocol::DealerLink> link_;
-  std::string link_kind_;
+  protocol::Transport link_kind_;
   std::string shm_name_;
   std::shared_ptr<protocol::ShmRing> ring_;  // frames read from it keep it mapped
   std::uint64_t ring_seen_ = 0;               // the newest ring sequence taken
@@ -130,12 +130,9 @@ class RemoteSource {
   std::deque<protocol::ViewStateMsg> sent_;  // recent states, for the frames that name them
   std::uint64_t version_ = 0;
   bool has_state_ = false;  // set_state() has been called
-  bool peer_hello_ = false;
-  std::chrono::steady_clock::time_point last_heard_{}, last_beat_{}, last_hello_{};
-  std::chrono::steady_clock::time_point started_ = std::chrono::steady_clock::now();
+  protocol::PeerSession session_;  // with the precompute node: open once it answered our hello
+  protocol::Heartbeats beats_;
   std::string endpoint_;
-  bool answered_ever_ = false, said_unanswered_ = false;  // no precompute node answered: said once
-  std::uint64_t beat_seq_ = 0;
   std::optional<RemoteFrame> current_, newest_;
   protocol::RestMsg rest_;                           // the newest rest (samples 0: none)
   std::map<std::uint32_t, protocol::PassMsg> passes_;  // the current rest's passes, by sample
@@ -145,12 +142,21 @@ class RemoteSource {
   std::deque<RemoteFrame> candidates_;               // newest first, at most kCandidatesKept
   RemoteCounters counters_;
   std::optional<protocol::Stats> peer_stats_;
-  std::set<std::string> logged_;
+  protocol::SaidOnce said_;
 };
 
-// The precompute node's link as the command line says (--connect, --shm, --curve-keys,
-// --curve-server), or null without --connect. Throws splitray::Error, in one line, on
-// options that do not go together or key files that cannot be read.
-std::unique_ptr<RemoteSource> connect_remote(const InteractOptions& options, const Scene& scene, std::ostream& log);
+// What connect_remote takes from the command line (the app fills it in from its options).
+struct RemoteConfig {
+  std::string connect;       // --connect: the precompute node's endpoint; empty: none
+  std::string shm;           // --shm: read its frames from this shared-memory ring
+  std::string curve_keys;    // --curve-keys: this node's key pair
+  std::string curve_server;  // --curve-server: the precompute node's public key file
+  bool hints = true;         // --no-hints: false
+};
+
+// The precompute node's link as `config` says, or null without a connect endpoint. Throws
+// splitray::Error, in one line, on a bad ring name or key files that cannot be read.
+std::unique_ptr<RemoteSource> connect_remote(const RemoteConfig& config, const Scene& scene,
+                                             std::ostream& log);
 
 }  // namespace splitray

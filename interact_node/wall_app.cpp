@@ -84,7 +84,7 @@ int run_wall_owner(const InteractOptions& o, Scene& scene, std::ostream& log) {
     state.depth = o.depth;
     state_bytes = protocol::encode(state);
   };
-  auto last_sent = Clock::now() - protocol::kHelloRepeat;
+  protocol::Every hello_repeat(protocol::kHelloRepeat);
   auto repeat = [&] {
     // A new tracked pose is a new state at once.
     if (tracker)
@@ -94,8 +94,7 @@ int run_wall_owner(const InteractOptions& o, Scene& scene, std::ostream& log) {
         make_state();
         bus.publish(state_bytes);
       }
-    if (Clock::now() - last_sent < protocol::kHelloRepeat) return;
-    last_sent = Clock::now();
+    if (!hello_repeat.due(Clock::now())) return;
     bus.publish(hello);
     if (!state_bytes.empty()) bus.publish(state_bytes);
   };
@@ -133,7 +132,7 @@ int run_wall_view(const InteractOptions& o, Scene& scene, std::ostream& log) {
   const WallConfig wall = load_wall(o.wall);
   const std::vector<WallView> views = wall_views(wall);
   const WallView& me = find_view(views, o.view);
-  const std::unique_ptr<RemoteSource> remote = connect_remote(o, scene, log);
+  const std::unique_ptr<RemoteSource> remote = connect_remote(remote_config(o), scene, log);
   Session session(scene, wall.width, wall.height, o.depth, o.full_mode ? RenderMode::Full : RenderMode::Split,
                   remote.get());
   session.set_warp_budget(o.warp_budget);
@@ -162,7 +161,7 @@ int run_wall_view(const InteractOptions& o, Scene& scene, std::ostream& log) {
 
   auto write_last = [&] {
     if (!last) return;
-    written.push_back({{"version", version}, {"mode", mode_name(last->mode)}, {"source", last->source}, {"state_hash", hash}});
+    written.push_back({{"version", version}, {"mode", mode_name(last->mode)}, {"source", protocol::to_string(last->source)}, {"state_hash", hash}});
     if (!o.out.empty() && !o.stats_only)
       write_exr((std::filesystem::path(o.out) / version_name(version)).string(), session.image(), o.exr_pixel);
     last.reset();
@@ -171,7 +170,7 @@ int run_wall_view(const InteractOptions& o, Scene& scene, std::ostream& log) {
   auto settled = [&](const FrameStats& s) {
     if (s.mode == RenderMode::Warped) return false;
     if (!remote) return true;
-    return s.mode == RenderMode::Split && s.source != "self";
+    return s.mode == RenderMode::Split && s.source != protocol::Transport::Self;
   };
 
   stop_on_signals();
@@ -238,7 +237,7 @@ int run_wall_view(const InteractOptions& o, Scene& scene, std::ostream& log) {
     render_ms += std::chrono::duration<double, std::milli>(Clock::now() - r0).count();
     ++renders;
     ++modes[mode_name(last->mode)];
-    if (!served_since && remote && last->mode != RenderMode::Full && last->source != "self") served_since = Clock::now();
+    if (!served_since && remote && last->mode != RenderMode::Full && last->source != protocol::Transport::Self) served_since = Clock::now();
     if (served_since) ++served_renders;
     if (o.until_version > 0 && version >= static_cast<std::uint64_t>(o.until_version) && settled(*last)) break;
   }
