@@ -188,7 +188,8 @@ HintsMsg decode_hints(const wire::Hints& h, const Limits& limits) {
 
 const char* kind_name(const Message& m) {
   static constexpr const char* kNames[] = {"hello", "view_state", "frame", "heartbeat", "credit",
-                                           "stats", "error",      "rest",  "pass",  "hints"};
+                                           "stats", "error",      "rest",  "pass",  "hints",
+                                           "ready", "swap"};
   static_assert(std::size(kNames) == std::variant_size_v<Message>);
   return kNames[m.index()];
 }
@@ -285,6 +286,16 @@ std::vector<std::uint8_t> encode(const HintsMsg& m) {
                 wire::CreateHintsDirect(b, m.serial, m.state_version, &transforms, &candidates));
 }
 
+std::vector<std::uint8_t> encode(const ReadyMsg& m) {
+  fb::FlatBufferBuilder b(64);
+  return finish(b, wire::Body::Ready, wire::CreateReady(b, m.view, m.version, m.shown_version, m.shown_ns));
+}
+
+std::vector<std::uint8_t> encode(const SwapMsg& m) {
+  fb::FlatBufferBuilder b(48);
+  return finish(b, wire::Body::Swap, wire::CreateSwap(b, m.version));
+}
+
 Message decode(std::span<const std::uint8_t> bytes, const Limits& limits, std::shared_ptr<const void> keep_alive,
                std::shared_ptr<GBufferLayers> recycle) {
   if (bytes.size() > limits.max_message_bytes || bytes.size() >= FLATBUFFERS_MAX_BUFFER_SIZE)
@@ -338,6 +349,12 @@ Message decode(std::span<const std::uint8_t> bytes, const Limits& limits, std::s
       break;
     case wire::Body::Hints:
       if (const auto* h = m->body_as_Hints()) return decode_hints(*h, limits);
+      break;
+    case wire::Body::Ready:
+      if (const auto* r = m->body_as_Ready()) return ReadyMsg{r->view(), r->version(), r->shown_version(), r->shown_ns()};
+      break;
+    case wire::Body::Swap:
+      if (const auto* s = m->body_as_Swap()) return SwapMsg{s->version()};
       break;
     case wire::Body::Error:
       if (const auto* e = m->body_as_Error())

@@ -27,7 +27,7 @@
 namespace splitray::protocol {
 
 // Peers must speak the same version; Hello carries it.
-inline constexpr std::uint32_t kVersion = 5;
+inline constexpr std::uint32_t kVersion = 6;
 // The most views one ViewState may hold.
 inline constexpr std::size_t kMaxViews = 64;
 // The most candidate selections one Hints may name.
@@ -161,11 +161,29 @@ struct PassMsg {
   Image radiance;
 };
 
-using Message =
-    std::variant<Hello, ViewStateMsg, FrameMsg, Heartbeat, Credit, Stats, ErrorMsg, RestMsg, PassMsg, HintsMsg>;
+// A wall's view has a frame of `version` ready to show; it showed `shown_version` (0:
+// none since its last Ready) at `shown_ns` of its realtime clock (splitray.fbs, Ready).
+struct ReadyMsg {
+  std::uint32_t view = 0;
+  std::uint64_t version = 0;
+  std::uint64_t shown_version = 0;
+  std::uint64_t shown_ns = 0;
+
+  bool operator==(const ReadyMsg&) const = default;
+};
+
+// The state owner to a wall's views: show state `version` now (splitray.fbs, Swap).
+struct SwapMsg {
+  std::uint64_t version = 0;
+
+  bool operator==(const SwapMsg&) const = default;
+};
+
+using Message = std::variant<Hello, ViewStateMsg, FrameMsg, Heartbeat, Credit, Stats, ErrorMsg, RestMsg, PassMsg,
+                             HintsMsg, ReadyMsg, SwapMsg>;
 
 // "hello", "view_state", "frame", "heartbeat", "credit", "stats", "error", "rest", "pass",
-// "hints".
+// "hints", "ready", "swap".
 const char* kind_name(const Message& message);
 
 enum class Compression { None, Lz4, Zstd };
@@ -178,6 +196,8 @@ std::vector<std::uint8_t> encode(const Stats& m);
 std::vector<std::uint8_t> encode(const ErrorMsg& m);
 std::vector<std::uint8_t> encode(const RestMsg& m);
 std::vector<std::uint8_t> encode(const HintsMsg& m);
+std::vector<std::uint8_t> encode(const ReadyMsg& m);
+std::vector<std::uint8_t> encode(const SwapMsg& m);
 // The radiance compressed as encode_frame compresses a layer.
 std::vector<std::uint8_t> encode(const PassMsg& m, Compression compression);
 // The G-buffer's layers, each compressed with `compression` (lz4 at its default level,

@@ -93,6 +93,11 @@ TEST(ProtocolMessages, RoundTripEveryKind) {
   const ErrorMsg error{static_cast<std::uint32_t>(ErrorCode::WrongScene), "scene hash differs"};
   EXPECT_EQ(round_trip(error), error);
   EXPECT_EQ(round_trip(ErrorMsg{}), ErrorMsg{});
+  const ReadyMsg ready{5, 17, 16, 1797582410363534728ull};
+  EXPECT_EQ(round_trip(ready), ready);
+  EXPECT_EQ(round_trip(SwapMsg{~0ull}), SwapMsg{~0ull});
+  EXPECT_STREQ(kind_name(Message{ready}), "ready");
+  EXPECT_STREQ(kind_name(Message{SwapMsg{}}), "swap");
 
   EXPECT_STREQ(kind_name(Message{hello}), "hello");
   EXPECT_STREQ(kind_name(Message{view}), "view_state");
