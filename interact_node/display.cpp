@@ -96,13 +96,20 @@ void Display::set_highlight(const std::vector<std::uint8_t>& mask, int width, in
   upload(tex_[1], bw, bh, rgba.data(), highlight_size_);
 }
 
-void Display::draw(int fb_width, int fb_height) const {
-  glViewport(0, 0, fb_width, fb_height);
+void Display::draw(int fb_width, int fb_height, PixelRect where) const {
+  if (where.empty()) where = {0, 0, fb_width, fb_height};
+  const int w = where.x1 - where.x0, h = where.y1 - where.y0;
+  const int gl_y = fb_height - where.y1;  // GL counts rows from the bottom
+  glViewport(where.x0, gl_y, w, h);
+  glEnable(GL_SCISSOR_TEST);
+  glScissor(where.x0, gl_y, w, h);
   glClearColor(0.0f, 0.0f, 0.0f, 1.0f);
   glClear(GL_COLOR_BUFFER_BIT);
+  glDisable(GL_SCISSOR_TEST);
   glMatrixMode(GL_PROJECTION);
   glLoadIdentity();
-  glOrtho(0.0, fb_width, fb_height, 0.0, -1.0, 1.0);  // pixels, y down as the image's rows
+  // The image's pixels, y down as its rows, over the whole rectangle.
+  glOrtho(0.0, std::max(width_, 1), std::max(height_, 1), 0.0, -1.0, 1.0);
   glMatrixMode(GL_MODELVIEW);
   glLoadIdentity();
   glEnable(GL_TEXTURE_2D);
@@ -117,6 +124,7 @@ void Display::draw(int fb_width, int fb_height) const {
     glDisable(GL_BLEND);
   }
   glDisable(GL_TEXTURE_2D);
+  glViewport(0, 0, fb_width, fb_height);  // the overlay's
 }
 
 void draw_overlay(const OverlayText& t) {

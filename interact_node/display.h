@@ -10,6 +10,7 @@
 
 #include <glm/glm.hpp>
 
+#include "core/camera.h"
 #include "core/image.h"
 #include "interact_node/session.h"
 
@@ -28,7 +29,10 @@ class Display {
   void set_image(const Image& image);
   void set_highlight(const std::vector<std::uint8_t>& mask, int width, int height);
   void clear_highlight() { has_highlight_ = false; }
-  void draw(int fb_width, int fb_height) const;
+  // Fills `where` (framebuffer pixels from the top left; empty: all of it) with the frame, stretched to it: one
+  // texel a pixel where the sizes match (the window; a wall view whose wall file gives the
+  // screen's pixels). Draws into the GL draw buffer set (a quad-buffered wall: each eye's).
+  void draw(int fb_width, int fb_height, PixelRect where = {}) const;
 
  private:
   SrgbEncoder encode_;

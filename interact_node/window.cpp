@@ -12,13 +12,11 @@
 #define GLFW_INCLUDE_NONE
 #include <GL/gl.h>
 #include <GLFW/glfw3.h>
-#include <backends/imgui_impl_glfw.h>
-#include <backends/imgui_impl_opengl2.h>
-#include <imgui.h>
 
 #include "core/atomic_file.h"
 #include "interact_node/controls.h"
 #include "interact_node/display.h"
+#include "interact_node/gl_window.h"
 #include "interact_node/input_script.h"
 #include "core/error.h"
 #include "core/gbuffer.h"
@@ -30,77 +28,6 @@
 namespace splitray {
 
 namespace {
-
-std::string glfw_error;  // the last GLFW error, for the one line a failure prints
-
-void on_glfw_error(int, const char* what) {
-  glfw_error = what ? what : "unknown error";
-}
-
-// What the GLFW callbacks share with the loop: they only queue events, in window
-// coordinates; the loop maps them to render pixels and hands them to Controls, the
-// same way as an input script's events.
-struct Input {
-  std::deque<InputEvent> queue;
-  glm::vec2 cursor{0.0f};
-};
-
-Input& input_of(GLFWwindow* w) {
-  return *static_cast<Input*>(glfwGetWindowUserPointer(w));
-}
-
-Modifiers mods_of(int mods) {
-  return {(mods & GLFW_MOD_SHIFT) != 0, (mods & GLFW_MOD_CONTROL) != 0, (mods & GLFW_MOD_ALT) != 0};
-}
-
-void on_button(GLFWwindow* w, int button, int action, int mods) {
-  InputEvent e;
-  if (button == GLFW_MOUSE_BUTTON_LEFT)
-    e.button = MouseButton::Left;
-  else if (button == GLFW_MOUSE_BUTTON_RIGHT)
-    e.button = MouseButton::Right;
-  else if (button == GLFW_MOUSE_BUTTON_MIDDLE)
-    e.button = MouseButton::Middle;
-  else
-    return;
-  e.kind = action == GLFW_PRESS ? InputEvent::Kind::Press : InputEvent::Kind::Release;
-  e.pos = input_of(w).cursor;
-  e.mods = mods_of(mods);
-  input_of(w).queue.push_back(e);
-}
-
-void on_cursor(GLFWwindow* w, double x, double y) {
-  Input& in = input_of(w);
-  in.cursor = {static_cast<float>(x), static_cast<float>(y)};
-  InputEvent e;
-  e.kind = InputEvent::Kind::Move;
-  e.pos = in.cursor;
-  in.queue.push_back(e);
-}
-
-void on_scroll(GLFWwindow* w, double, double dy) {
-  InputEvent e;
-  e.kind = InputEvent::Kind::Scroll;
-  e.pos = input_of(w).cursor;
-  e.scroll = static_cast<float>(dy);
-  input_of(w).queue.push_back(e);
-}
-
-void on_key(GLFWwindow* w, int key, int, int action, int mods) {
-  if (action == GLFW_RELEASE) return;
-  InputEvent e;
-  e.kind = InputEvent::Kind::Key;
-  e.mods = mods_of(mods);
-  if (key >= GLFW_KEY_A && key <= GLFW_KEY_Z)
-    e.key = static_cast<char>('a' + (key - GLFW_KEY_A));
-  else if (key == GLFW_KEY_ESCAPE)
-    e.key = kEscape;
-  else
-    return;
-  // Held keys repeat for flying; the others act once per press.
-  if (action == GLFW_REPEAT && std::string("wasdqe").find(e.key) == std::string::npos) return;
-  input_of(w).queue.push_back(e);
-}
 
 // Events a second, counted over the last second (or since the start, if sooner).
 class Rate {
@@ -147,44 +74,11 @@ int run_window(const InteractOptions& o, Scene& scene, RemoteSource* remote, std
       o.out.empty() ? std::filesystem::path(".") : std::filesystem::path(o.out);
   if (!o.out.empty()) make_output_folder(o.out);
 
-  glfwSetErrorCallback(on_glfw_error);
-  if (!glfwInit()) throw Error("cannot open a window: " + glfw_error);
-  struct Terminate {
-    ~Terminate() { glfwTerminate(); }
-  } terminate;
-  glfwWindowHint(GLFW_CONTEXT_VERSION_MAJOR, 2);
-  glfwWindowHint(GLFW_CONTEXT_VERSION_MINOR, 1);
-  GLFWwindow* window = glfwCreateWindow(o.width, o.height, "splitray", nullptr, nullptr);
-  if (!window) throw Error("cannot open a window: " + glfw_error);
-  glfwMakeContextCurrent(window);
-  // The render is the bottleneck: show each frame as soon as it is done.
-  glfwSwapInterval(0);
-  Input input;
-  glfwSetWindowUserPointer(window, &input);
-  glfwSetMouseButtonCallback(window, on_button);
-  glfwSetCursorPosCallback(window, on_cursor);
-  glfwSetScrollCallback(window, on_scroll);
-  glfwSetKeyCallback(window, on_key);
+  GlWindow gl({.width = o.width, .height = o.height});
+  GLFWwindow* window = gl.glfw();
+  std::deque<InputEvent>& queue = gl.events();
 
-  // ImGui chains to the callbacks above; its windows take no input.
-  IMGUI_CHECKVERSION();
-  ImGui::CreateContext();
-  ImGui::GetIO().IniFilename = nullptr;
-  ImGui_ImplGlfw_InitForOpenGL(window, true);
-  ImGui_ImplOpenGL2_Init();
-  struct ImGuiDown {
-    ~ImGuiDown() {
-      ImGui_ImplOpenGL2_Shutdown();
-      ImGui_ImplGlfw_Shutdown();
-      ImGui::DestroyContext();
-    }
-  };
-  auto imgui_down = std::make_unique<ImGuiDown>();
-
-  int fb_w = 0, fb_h = 0;
-  glfwGetFramebufferSize(window, &fb_w, &fb_h);
-  fb_w = std::max(fb_w, 1);
-  fb_h = std::max(fb_h, 1);
+  int fb_w = std::max(gl.framebuffer_size().x, 1), fb_h = std::max(gl.framebuffer_size().y, 1);
   // The render size is the framebuffer's: one traced pixel per screen pixel.
   auto session = make_session(o, scene, fb_w, fb_h, remote);
   Controls controls(scene, *session, fb_w, fb_h);
@@ -236,14 +130,6 @@ int run_window(const InteractOptions& o, Scene& scene, RemoteSource* remote, std
         break;
     }
   };
-  // Window coordinates to render pixels (they differ where the framebuffer is scaled).
-  auto to_render = [&](glm::vec2 p) {
-    int ww = 1, wh = 1;
-    glfwGetWindowSize(window, &ww, &wh);
-    return p * glm::vec2(static_cast<float>(fb_w) / static_cast<float>(std::max(ww, 1)),
-                         static_cast<float>(fb_h) / static_cast<float>(std::max(wh, 1)));
-  };
-
   // The image, the highlight and the text, into the back buffer.
   auto draw = [&](std::chrono::steady_clock::time_point now) {
     display->draw(fb_w, fb_h);
@@ -268,23 +154,22 @@ int run_window(const InteractOptions& o, Scene& scene, RemoteSource* remote, std
 
   while (!quit) {
     glfwPollEvents();
-    if (glfwWindowShouldClose(window)) break;
+    if (gl.should_close()) break;
     if (next_event < script.size()) {
-      if (script[next_event]) input.queue.push_back(*script[next_event]);
+      if (script[next_event]) queue.push_back(*script[next_event]);
       ++next_event;
     } else if (o.auto_exit_after_frames > 0 && frames_after_script++ >= o.auto_exit_after_frames) {
       break;
     }
-    while (!input.queue.empty() && !quit) {
-      InputEvent e = input.queue.front();
-      input.queue.pop_front();
-      e.pos = to_render(e.pos);
+    while (!queue.empty() && !quit) {
+      InputEvent e = queue.front();
+      queue.pop_front();
+      e.pos = gl.to_pixels(e.pos);
       act(controls.handle(e));
     }
     if (quit) break;
 
-    int w = 0, h = 0;
-    glfwGetFramebufferSize(window, &w, &h);
+    const int w = gl.framebuffer_size().x, h = gl.framebuffer_size().y;
     if (w <= 0 || h <= 0) {  // minimised: nothing to show
       glfwWaitEventsTimeout(0.1);
       continue;
@@ -335,8 +220,6 @@ int run_window(const InteractOptions& o, Scene& scene, RemoteSource* remote, std
         << (seconds > 0 ? frames / seconds : 0.0) << " Hz) at " << fb_w << "x" << fb_h << "; first frame at "
         << first_frame_s << " s, " << o.max_spp << " spp at " << refined_s << " s" << std::endl;
   display.reset();
-  imgui_down.reset();
-  glfwDestroyWindow(window);
   return 0;
 }
 
