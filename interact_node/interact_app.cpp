@@ -178,7 +178,7 @@ void check_output_names(const InteractOptions& o) {
   if (!o.gbuffer_out.empty() && image_format(o.gbuffer_out) != ImageFormat::Exr)
     throw Error(o.gbuffer_out + ": --gbuffer-out writes a multi-layer EXR: name it .exr");
   if (!o.debug_out.empty()) (void)image_format(o.debug_out);
-  if (!o.window_dump.empty() && image_format(o.window_dump) != ImageFormat::Png)
+  if (!o.window_dump.empty() && o.subscribe.empty() && image_format(o.window_dump) != ImageFormat::Png)
     throw Error(o.window_dump + ": --window-dump writes a PNG: name it .png");
 }
 
@@ -259,7 +259,10 @@ int run_interact(const InteractOptions& o, std::ostream& out) {
 
   if (!o.publish.empty() || !o.subscribe.empty()) {
     Scene scene(load_scene_warning(o, std::cerr));
-    return o.publish.empty() ? run_wall_view(o, scene, std::cerr) : run_wall_owner(o, scene, std::cerr);
+    if (!o.publish.empty()) return run_wall_owner(o, scene, std::cerr);
+    if (o.headless) return run_wall_view(o, scene, std::cerr);
+    if (!have_display()) throw Error("no display found (DISPLAY is not set); a wall's view runs with --headless --out DIR");
+    return run_wall_window(o, scene, std::cerr);
   }
   if (!o.headless && !o.list_objects && o.export_scene.empty() && !have_display())
     throw Error("no display found (DISPLAY is not set); run with --headless --out FILE");

@@ -159,7 +159,7 @@ void declare(CLI::App& app, InteractOptions& o) {
       ->type_name("FILE.png");
   app.add_flag_callback("--exr-half", [&o] { o.exr_pixel = ExrPixel::Half; },
                         "write EXR channels as half floats instead of float32");
-  cli::add_size(app, o.width, o.height);
+  cli::add_size(app, o.width, o.height)->each([&o](const std::string&) { o.size_given = true; });
   cli::add_depth(app, o.depth);
   cli::add_threads(app, o.threads);
   app.add_option("--max-memory", o.max_memory_mib,
@@ -183,7 +183,8 @@ void declare(CLI::App& app, InteractOptions& o) {
       ->type_name("N")
       ->check(CLI::Range(1, 1000000))
       ->group(window);
-  app.add_option("--window-dump", o.window_dump, "at exit, write the last frame as the window showed it")
+  app.add_option("--window-dump", o.window_dump, "at exit, write the last frame as the window showed it (a wall's view: a folder, with "
+                 "shown_vNNNN.png for each state version, the last frame shown of it)")
       ->type_name("FILE.png")
       ->group(window);
   app.add_option("--state-out", o.state_out,
@@ -225,6 +226,21 @@ void declare(CLI::App& app, InteractOptions& o) {
       ->type_name("N")
       ->check(CLI::Range(0, 1000))
       ->group(walls);
+  app.add_option("--barrier", o.barrier,
+                 "a swap barrier next to the state bus (tcp://HOST:PORT or ipc://PATH): the owner binds it, and each "
+                 "view says there when its frame of a state is ready, then shows it when the owner says swap")
+      ->type_name("ENDPOINT")
+      ->group(walls);
+  app.add_option("--swap-timeout-ms", o.swap_timeout_ms,
+                 "with --publish and --barrier: swap a version without the views not ready for it within N ms")
+      ->type_name("N")
+      ->check(CLI::Range(1, 60000))
+      ->group(walls);
+  app.add_option("--monitor", o.monitor,
+                 "a wall's view in a window: full screen on this monitor (its name, or an index from 0), instead of "
+                 "the wall file's; --size instead opens a window of that size")
+      ->type_name("NAME|N")
+      ->group(walls);
   app.add_option("--until-version", o.until_version,
                  "with --subscribe: exit once state version N has been rendered exactly (from a precompute node's "
                  "G-buffer, with --connect)")
@@ -243,12 +259,24 @@ void validate(const InteractOptions& o) {
     if (!o.publish.empty() && !o.subscribe.empty()) throw Error("--publish and --subscribe are two nodes' roles");
     if (!o.subscribe.empty() && o.view.empty()) throw Error("--subscribe needs --view (the view to render)");
     if (!o.view.empty() && o.subscribe.empty()) throw Error("--view needs --subscribe (the state owner's endpoint)");
-    if (!o.subscribe.empty() && !o.headless) throw Error("a wall's view renders headless for now: add --headless");
+    if (!o.monitor.empty() && (o.subscribe.empty() || o.headless))
+      throw Error("--monitor is for a wall's view in a window (--subscribe without --headless)");
+    if (!o.monitor.empty() && o.size_given) throw Error("--monitor (full screen) and --size (a window) exclude each other");
+    if (!o.subscribe.empty() && !o.headless)
+      for (const auto& [given, name] : {std::pair{!o.input_script.empty(), "--input-script"},
+                                        std::pair{o.auto_exit_after_frames > 0, "--auto-exit-after-frames"},
+                                        std::pair{!o.state_out.empty(), "--state-out"}})
+        if (given) throw Error(std::string(name) + " is for the interactive window, not a wall's view");
     if (!o.subscribe.empty() && !o.shm.empty())
       throw Error("--shm serves one interact node a host; a wall's views take frames over --connect");
   } else if (!o.wall.empty()) {
     throw Error("--wall needs --publish (the state owner) or --subscribe and --view (a view)");
   }
+  if (!o.barrier.empty() && o.publish.empty() && o.subscribe.empty())
+    throw Error("--barrier needs --publish (the owner binds it) or --subscribe (a view connects to it)");
+  if (o.swap_timeout_ms != kDefaultSwapTimeoutMs && (o.barrier.empty() || o.publish.empty()))
+    throw Error("--swap-timeout-ms needs --publish and --barrier");
+  if (!o.monitor.empty() && !wall_role) throw Error("--monitor is for a wall's view in a window");
   if (o.publish.empty() && (o.allow_remote || o.wait_subscribers > 0 || !o.tracker.empty()))
     throw Error("--allow-remote, --wait-subscribers and --tracker need --publish (the wall's state owner)");
   if (o.tracker.empty() && o.tracker_body != 0) throw Error("--tracker-body needs --tracker");

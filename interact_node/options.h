@@ -18,6 +18,9 @@ inline constexpr int kDefaultDepth = 3;
 inline constexpr int kDefaultStillSpp = 16;
 inline constexpr int kDefaultMaxSpp = 16;
 inline constexpr int kMaxSpp = 4096;
+// A wall's swap barrier: how long the views of a version may take to be ready for it
+// before the owner swaps without the late ones.
+inline constexpr int kDefaultSwapTimeoutMs = 200;
 
 // --camera: a preset framing of the scene's bounds, and fields that replace the start
 // camera's (the file's, or the preset's).
@@ -34,6 +37,7 @@ struct InteractOptions {
   bool list_objects = false;
   bool help = false;
   int width = 1280, height = 720;
+  bool size_given = false;       // --size was given (a wall view: windowed at it, not full screen)
   int depth = kDefaultDepth;
   Look look;                     // --lights, --up: what the file leaves out (scene_look.h)
   CameraChoice camera;           // --camera: a preset view, or eye, target, up, fov
@@ -76,6 +80,9 @@ struct InteractOptions {
   long until_version = 0;       // a view: exit once this state version has been rendered exactly
   std::string tracker;          // the state owner: DTrack2 datagrams on udp://[HOST]:PORT move the head
   int tracker_body = 0;         // the tracked body that is the head
+  std::string barrier;          // the swap barrier's endpoint: the owner binds it, views connect
+  int swap_timeout_ms = kDefaultSwapTimeoutMs;
+  std::string monitor;          // a wall view's window: full screen on this monitor (name or index)
 };
 
 // Throws splitray::Error with a one-line message on a bad command line. With -h or --help,

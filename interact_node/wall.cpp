@@ -11,6 +11,20 @@
 
 namespace splitray {
 
+const char* stereo_mode_name(StereoMode mode) {
+  switch (mode) {
+    case StereoMode::Passive:
+      return "passive";
+    case StereoMode::SideBySide:
+      return "side-by-side";
+    case StereoMode::TopBottom:
+      return "top-bottom";
+    case StereoMode::QuadBuffer:
+      return "quad-buffer";
+  }
+  return "passive";
+}
+
 namespace {
 
 using nlohmann::json;
@@ -99,11 +113,29 @@ WallConfig parse_wall(const std::string& text, const std::string& where) {
     const json& s = root["screens"][i];
     const std::string at = where + ": screen " + std::to_string(i);
     if (!s.is_object()) throw Error(at + ": must be an object");
-    only_keys(s, {"name", "lower_left", "lower_right", "upper_left"}, at);
+    only_keys(s, {"name", "lower_left", "lower_right", "upper_left", "monitor", "stereo"}, at);
     if (!s.contains("name") || !s["name"].is_string() || s["name"].get<std::string>().empty())
       throw Error(at + ": needs a 'name'");
     WallScreen screen{s["name"].get<std::string>(),
                       {vec3_at(s, "lower_left", at), vec3_at(s, "lower_right", at), vec3_at(s, "upper_left", at)}};
+    if (s.contains("monitor")) {
+      const json& m = s["monitor"];
+      if (m.is_number_integer() && m.get<long>() >= 0)
+        screen.monitor = std::to_string(m.get<long>());
+      else if (m.is_string() && !m.get<std::string>().empty())
+        screen.monitor = m.get<std::string>();
+      else
+        throw Error(at + ": 'monitor' must be a monitor's name or its index (0, 1, ...)");
+    }
+    if (s.contains("stereo")) {
+      const std::string mode = s["stereo"].is_string() ? s["stereo"].get<std::string>() : "";
+      bool known = false;
+      for (StereoMode m : {StereoMode::Passive, StereoMode::SideBySide, StereoMode::TopBottom, StereoMode::QuadBuffer})
+        if (mode == stereo_mode_name(m)) screen.stereo = m, known = true;
+      if (!known)
+        throw Error(at + ": 'stereo' must be \"passive\", \"side-by-side\", \"top-bottom\" or \"quad-buffer\"");
+      if (!root.contains("stereo")) throw Error(at + ": 'stereo' needs the wall's \"stereo\" (its eye separation)");
+    }
     for (const WallScreen& other : w.screens)
       if (other.name == screen.name) throw Error(at + ": a second screen named '" + screen.name + "'");
     // A screen the head's starting position cannot look through is a typo in a corner.
@@ -136,12 +168,23 @@ std::vector<WallView> wall_views(const WallConfig& wall) {
   return views;
 }
 
-const WallView& find_view(const std::vector<WallView>& views, const std::string& name) {
+WallOutput find_output(const WallConfig& wall, const std::string& name) {
+  const std::vector<WallView> views = wall_views(wall);
+  for (std::size_t s = 0; s < wall.screens.size(); ++s) {
+    const WallScreen& screen = wall.screens[s];
+    if (!wall.stereo || screen.stereo == StereoMode::Passive || screen.name != name) continue;
+    WallOutput out{name, {}, static_cast<int>(s), screen.stereo};
+    for (const WallView& v : views)
+      if (v.screen == static_cast<int>(s)) out.views.push_back(v);
+    return out;
+  }
   std::string names;
   for (const WallView& v : views) {
-    if (v.name == name) return v;
+    if (v.name == name) return {name, {v}, v.screen, StereoMode::Passive};
     names += (names.empty() ? "" : ", ") + v.name;
   }
+  for (const WallScreen& screen : wall.screens)
+    if (wall.stereo && screen.stereo != StereoMode::Passive) names += ", " + screen.name + " (both eyes)";
   throw Error("no wall view '" + name + "' (the wall has: " + names + ")");
 }
 

@@ -5,7 +5,9 @@
 //    "stereo": {"eye_separation": 0.065},            (absent: one view a screen)
 //    "head": {"position": [0, 1.7, 0], "right": [1, 0, 0]},   (before the first state)
 //    "screens": [{"name": "front", "lower_left": [x,y,z], "lower_right": [x,y,z],
-//                 "upper_left": [x,y,z]}, ...],
+//                 "upper_left": [x,y,z],
+//                 "monitor": "DP-1" or 0,            (absent: the primary monitor)
+//                 "stereo": "passive"}, ...],        (or "side-by-side", "top-bottom", "quad-buffer")
 //    "tracker": {"to_room": [16 numbers, column-major]}}  (absent: mm to m, axes as they are)
 #pragma once
 
@@ -20,9 +22,18 @@
 
 namespace splitray {
 
+// How a screen shows its two eyes in stereo: passive, two outputs (one window and one view
+// node per eye); side-by-side or top-bottom, one window with both eyes in its halves; or
+// quad-buffered, one window of a stereo visual (left and right back buffers).
+enum class StereoMode { Passive, SideBySide, TopBottom, QuadBuffer };
+// "passive", "side-by-side", "top-bottom", "quad-buffer": as the wall file spells them.
+const char* stereo_mode_name(StereoMode mode);
+
 struct WallScreen {
   std::string name;
   Screen screen;
+  std::string monitor;  // the monitor its window fills: a name or an index ("" the primary)
+  StereoMode stereo = StereoMode::Passive;
 };
 
 struct WallConfig {
@@ -44,13 +55,23 @@ struct WallView {
   int eye = 0;           // -1 left, +1 right, 0 mono
 };
 
+// What one view node renders: a view, or both eyes of a screen whose stereo is not
+// passive (its views left then right), laid out in one window.
+struct WallOutput {
+  std::string name;             // a view's name, or the screen's name for both eyes
+  std::vector<WallView> views;  // one, or left and right
+  int screen = 0;
+  StereoMode layout = StereoMode::Passive;  // Passive: one view fills the window
+};
+
 // Throws splitray::Error naming the file and what is wrong.
 WallConfig load_wall(const std::string& path);
 WallConfig parse_wall(const std::string& text, const std::string& where);
 
 std::vector<WallView> wall_views(const WallConfig& wall);
-// Throws, listing the names there are, if there is no view `name`.
-const WallView& find_view(const std::vector<WallView>& views, const std::string& name);
+// A view by name, or a screen's name for both its eyes where its stereo is not passive.
+// Throws, listing the names there are, if there is none such.
+WallOutput find_output(const WallConfig& wall, const std::string& name);
 // The view's off-axis camera for the head at `head`.
 Camera view_camera(const WallConfig& wall, const WallView& view, const HeadPose& head);
 

@@ -14,5 +14,7 @@ namespace splitray {
 // process exit code and throw splitray::Error on what they cannot start with.
 int run_wall_owner(const InteractOptions& options, Scene& scene, std::ostream& log);
 int run_wall_view(const InteractOptions& options, Scene& scene, std::ostream& log);
+// A view in a window (wall_window.cpp): full screen on its monitor, or a window of --size.
+int run_wall_window(const InteractOptions& options, Scene& scene, std::ostream& log);
 
 }  // namespace splitray

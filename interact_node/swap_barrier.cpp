@@ -1,0 +1,99 @@
+#include "interact_node/swap_barrier.h"
+
+#include <algorithm>
+#include <ostream>
+
+#include "core/error.h"
+#include "protocol/zmq_link.h"
+
+namespace splitray {
+
+namespace {
+using Clock = std::chrono::steady_clock;
+}  // namespace
+
+SwapBarrier::SwapBarrier(const std::string& endpoint, bool allow_remote, const protocol::CurveServer* curve,
+                         const protocol::Limits& limits, std::vector<WallView> views, std::chrono::milliseconds timeout,
+                         std::ostream& log)
+    : link_(std::make_unique<protocol::RouterLink>(endpoint, allow_remote, curve,
+                                                   [&log](const std::string& why) {
+                                                     log << "interact_node: swap barrier: " << why << std::endl;
+                                                   })),
+      limits_(limits), views_(std::move(views)), timeout_(timeout), log_(log) {}
+
+SwapBarrier::~SwapBarrier() = default;
+
+void SwapBarrier::published(std::uint64_t version) {
+  pending_.push_back(version);
+  versions_[version].published = Clock::now();
+}
+
+std::optional<std::uint64_t> SwapBarrier::poll() {
+  while (auto r = link_->receive(std::chrono::milliseconds(0))) {
+    try {
+      protocol::Message m = protocol::decode(r->bytes, limits_);
+      if (std::holds_alternative<protocol::Hello>(m)) {
+        peers_.insert(r->peer);
+      } else if (const auto* ready = std::get_if<protocol::ReadyMsg>(&m)) {
+        if (!peers_.contains(r->peer)) throw Error("a Ready before the view's hello");
+        if (ready->view >= views_.size()) throw Error("a Ready from view " + std::to_string(ready->view) + ", not one of the wall's");
+        ready_[ready->view] = std::max(ready_[ready->view], ready->version);
+        waiting_.insert(ready->view);
+        if (ready->shown_version != 0)
+          if (auto it = versions_.find(ready->shown_version); it != versions_.end())
+            it->second.shown_ns[ready->view] = ready->shown_ns;
+      }
+    } catch (const std::exception& e) {
+      ++dropped_;
+      if (logged_.insert(one_line(e.what())).second)
+        log_ << "interact_node: swap barrier: dropped a message: " << one_line(e.what())
+             << " (more are counted, not logged)" << std::endl;
+    }
+  }
+  std::optional<std::uint64_t> swap;
+  while (!pending_.empty()) {
+    const std::uint64_t v = pending_.front();
+    Version& rec = versions_[v];
+    const bool all = !waiting_.empty() &&
+                     std::all_of(waiting_.begin(), waiting_.end(), [&](std::uint32_t w) { return ready_[w] >= v; });
+    const bool overdue = Clock::now() - rec.published >= timeout_;
+    if (!all && !overdue) break;
+    if (!all) {
+      for (std::uint32_t w : std::set<std::uint32_t>(waiting_))
+        if (ready_[w] < v) {
+          rec.late.push_back(w);
+          waiting_.erase(w);  // until its next Ready
+          log_ << "interact_node: swap barrier: view '" << views_[w].name << "' was not ready for version " << v
+               << " within " << timeout_.count() << " ms: swapped without it" << std::endl;
+        }
+    }
+    rec.waited_ms = std::chrono::duration<double, std::milli>(Clock::now() - rec.published).count();
+    pending_.pop_front();
+    swap = v;
+  }
+  return swap;
+}
+
+nlohmann::json SwapBarrier::report() const {
+  nlohmann::json out = nlohmann::json::array();
+  for (const auto& [v, rec] : versions_) {
+    nlohmann::json j{{"version", v}, {"waited_ms", rec.waited_ms}};
+    nlohmann::json late = nlohmann::json::array(), shown = nlohmann::json::object();
+    for (std::uint32_t w : rec.late) late.push_back(views_[w].name);
+    std::uint64_t lo = UINT64_MAX, hi = 0;
+    for (const auto& [w, t] : rec.shown_ns) {
+      shown[views_[w].name] = t;
+      lo = std::min(lo, t);
+      hi = std::max(hi, t);
+    }
+    j["late"] = late;
+    j["shown_ns"] = shown;
+    // The spread of the views' swaps, by their clocks (across hosts, as close as the
+    // hosts' clocks agree: PTP or NTP).
+    if (rec.shown_ns.size() >= 2) j["skew_ms"] = static_cast<double>(hi - lo) / 1e6;
+    out.push_back(j);
+  }
+  return {{"swap_timeout_ms", timeout_.count()}, {"dropped", dropped_}, {"versions", out}};
+}
+
+}  // namespace splitray
