@@ -64,10 +64,6 @@ bool have_display() {
   return (x && *x) || (w && *w);
 }
 
-nlohmann::json rays_json(const RayCounts& c) {
-  return {{"primary", c.primary}, {"reflected", c.reflected}, {"refracted", c.refracted}, {"shadow", c.shadow}};
-}
-
 nlohmann::json stats_json(int index, const FrameStats& s) {
   nlohmann::json j = {{"frame", index}, {"mode", mode_name(s.mode)}, {"source", s.source}, {"spp", s.spp}};
   if (s.mode == RenderMode::Refined) {

@@ -50,4 +50,8 @@ void ScriptReport::finish(const nlohmann::json& tail) {
   file_.commit();
 }
 
+nlohmann::json rays_json(const RayCounts& c) {
+  return {{"primary", c.primary}, {"reflected", c.reflected}, {"refracted", c.refracted}, {"shadow", c.shadow}};
+}
+
 }  // namespace splitray

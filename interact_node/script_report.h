@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/atomic_file.h"
+#include "core/tracer.h"
 
 namespace splitray {
 
@@ -26,5 +27,8 @@ class ScriptReport {
   AtomicFile file_;
   std::size_t frames_ = 0;
 };
+
+// Rays by kind, as every stats.json names them.
+nlohmann::json rays_json(const RayCounts& c);
 
 }  // namespace splitray

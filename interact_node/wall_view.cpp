@@ -9,6 +9,7 @@
 #include "core/error.h"
 #include "core/image.h"
 #include "interact_node/remote.h"
+#include "interact_node/script_report.h"
 #include "interact_node/setup.h"
 #include "protocol/peer.h"
 #include "protocol/zmq_link.h"
@@ -204,6 +205,9 @@ bool WallViewNode::step(std::chrono::milliseconds wait, const std::function<void
     if (!served_since_ && e.remote && e.last->mode != RenderMode::Full && e.last->source != "self")
       served_since_ = Clock::now();
     if (served_since_) ++served_renders_;
+    // Embedded, what this view's precompute traced: rays by kind (the cost of a frustum).
+    if (e.last->precomputed)
+      current_["precompute"][e.view.name] = {{"ms", e.last->precompute_ms}, {"rays", rays_json(e.last->precompute_rays)}};
     rendered = true;
   }
   if (rendered) {
