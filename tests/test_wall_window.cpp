@@ -66,13 +66,13 @@ std::vector<std::string> windowed(const std::string& screen, std::vector<std::st
   return argv;
 }
 
-// A wall of two screens in `stereo` with the script above, and its state owner's command
+// A wall of two screens in stereo (each as given) with the script above, and its state owner's command
 // line: a state bus and a barrier, waiting for two views, the barrier's stats in owner/.
 struct OwnedWall {
   test::TempDir tmp;
   std::string bus = endpoint(test::free_port()), barrier = endpoint(test::free_port());
-  explicit OwnedWall(const char* stereo) {
-    test::write_text(tmp.file("wall.json"), wall_text(stereo, stereo));
+  explicit OwnedWall(const char* front_stereo, const char* left_stereo = nullptr) {
+    test::write_text(tmp.file("wall.json"), wall_text(front_stereo, left_stereo ? left_stereo : front_stereo));
     test::write_text(tmp.file("script.json"), kScript);
   }
   std::vector<std::string> owner(int min_frame_ms, std::vector<std::string> extra = {}) const {
@@ -85,28 +85,31 @@ struct OwnedWall {
   }
 };
 
-int max_diff(const Image8& a, int x0, const Image8& b) {
+// The largest difference between `b` and the part of `a` whose top left is (x0, y0).
+int max_diff(const Image8& a, int x0, int y0, const Image8& b) {
   int d = 0;
   for (int y = 0; y < b.height; ++y)
     for (int x = 0; x < b.width; ++x)
       for (int c = 0; c < 3; ++c)
-        d = std::max(d, std::abs(int(a.rgb[(static_cast<std::size_t>(y) * a.width + x0 + x) * 3 + c]) -
+        d = std::max(d, std::abs(int(a.rgb[(static_cast<std::size_t>(y0 + y) * a.width + x0 + x) * 3 + c]) -
                                  int(b.rgb[(static_cast<std::size_t>(y) * b.width + x) * 3 + c])));
   return d;
 }
 
-TEST(WallWindow, TwoScreensSideBySideShowEveryVersionExactlyAndTogether) {
+// The front screen shows its eyes side by side (a monitor of 128x36), the left screen top
+// and bottom (64x72).
+TEST(WallWindow, TwoScreensInStereoShowEveryVersionExactlyAndTogether) {
   if (xvfb_run().empty()) GTEST_SKIP() << "no xvfb-run";
-  const OwnedWall w("side-by-side");
+  const OwnedWall w("side-by-side", "top-bottom");
   const test::TempDir& tmp = w.tmp;
   const std::string &bus = w.bus, &barrier = w.barrier;
   test::Background owner(w.owner(500));
-  // Full screen (no --size) on each X server's one monitor: both eyes of a screen, 2 x 64 by 36.
+  // Full screen (no --size) on each X server's one monitor: both eyes of a screen.
   std::vector<std::unique_ptr<test::Background>> views;
   for (const char* name : {"front", "left"}) {
     const std::string out = tmp.file(name);
     views.push_back(std::make_unique<test::Background>(
-        windowed("128x36", {"--wall", tmp.file("wall.json"), "--subscribe", bus, "--barrier", barrier, "--view",
+        windowed(name == std::string("front") ? "128x36" : "64x72", {"--wall", tmp.file("wall.json"), "--subscribe", bus, "--barrier", barrier, "--view",
                             name, "--out", out, "--window-dump", out + "/shown", "--until-version",
                             std::to_string(kLast), "--threads", "1"})));
     // xvfb-run -a takes the first free display: one at a time, so two do not take the same.
@@ -144,19 +147,21 @@ TEST(WallWindow, TwoScreensSideBySideShowEveryVersionExactlyAndTogether) {
       char file[40];
       std::snprintf(file, sizeof file, "/shown/shown_v%04llu.png", static_cast<unsigned long long>(version));
       const Image8 shown = read_png(tmp.file(name) + file);
-      ASSERT_EQ(shown.width, 2 * kW);
-      ASSERT_EQ(shown.height, kH);
+      const bool side_by_side = name == std::string("front");
+      ASSERT_EQ(shown.width, side_by_side ? 2 * kW : kW);
+      ASSERT_EQ(shown.height, side_by_side ? kH : 2 * kH);
       for (int eye = 0; eye < 2; ++eye) {
         const WallView v = find_output(wall, std::string(name) + (eye ? ".right" : ".left")).views.front();
         ASSERT_EQ((*it)["eyes"][eye]["view"], v.name);
         if ((*it)["eyes"][eye]["mode"] != "split") continue;  // the contract is the split path's
         const Image8 want = to_srgb8(tracer.render(view_camera(wall, v, head), kW, kH));
-        EXPECT_LE(max_diff(shown, eye * kW, want), 1) << v.name << " at version " << version;
+        const int x0 = side_by_side ? eye * kW : 0, y0 = side_by_side ? 0 : eye * kH;
+        EXPECT_LE(max_diff(shown, x0, y0, want), 1) << v.name << " at version " << version;
         // The node's own frame of the version (as a headless view writes it) is the one shown.
         char exr[40];
         std::snprintf(exr, sizeof exr, "/frame_v%04llu_%s.exr", static_cast<unsigned long long>(version),
                       eye ? "right" : "left");
-        EXPECT_LE(max_diff(shown, eye * kW, to_srgb8(read_exr(tmp.file(name) + exr))), 1) << v.name;
+        EXPECT_LE(max_diff(shown, x0, y0, to_srgb8(read_exr(tmp.file(name) + exr))), 1) << v.name;
         ++compared;
       }
     }
