@@ -26,6 +26,7 @@ SwapBarrier::~SwapBarrier() = default;
 void SwapBarrier::published(std::uint64_t version) {
   pending_.push_back(version);
   versions_[version].published = Clock::now();
+  for (; versions_.size() > kBarrierVersionsKept; ++forgotten_) versions_.erase(versions_.begin());
 }
 
 std::optional<std::uint64_t> SwapBarrier::poll() {
@@ -93,7 +94,8 @@ nlohmann::json SwapBarrier::report() const {
     if (rec.shown_ns.size() >= 2) j["skew_ms"] = static_cast<double>(hi - lo) / 1e6;
     out.push_back(j);
   }
-  return {{"swap_timeout_ms", timeout_.count()}, {"dropped", dropped_}, {"versions", out}};
+  return {{"swap_timeout_ms", timeout_.count()}, {"dropped", dropped_}, {"versions_not_kept", forgotten_},
+          {"versions", out}};
 }
 
 }  // namespace splitray

@@ -28,6 +28,10 @@ class RouterLink;
 struct CurveServer;
 }  // namespace protocol
 
+// The versions whose record report() keeps, newest: a tracked head makes a version a
+// tracker frame (60 a second), so a day's records would not fit; older ones are counted.
+inline constexpr std::size_t kBarrierVersionsKept = 4096;
+
 class SwapBarrier {
  public:
   // Binds `endpoint`; throws splitray::Error in one line if it cannot.
@@ -62,6 +66,7 @@ class SwapBarrier {
   std::deque<std::uint64_t> pending_;              // published, not yet swapped, oldest first
   std::map<std::uint64_t, Version> versions_;
   std::uint64_t dropped_ = 0;
+  std::uint64_t forgotten_ = 0;  // versions whose records were let go (kBarrierVersionsKept)
   std::set<std::string> logged_;
 };
 
