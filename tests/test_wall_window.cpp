@@ -18,6 +18,7 @@
 #include "interact_node/script.h"
 #include "interact_node/session.h"
 #include "interact_node/wall.h"
+#include "protocol/zmq_link.h"
 #include "tests/test_util.h"
 
 namespace splitray {
@@ -213,6 +214,30 @@ TEST(WallWindow, ASlowViewIsSkippedNotWaitedFor) {
   for (const auto& w : s["versions"])
     if (w.contains("shown_ns")) shown.insert(w["version"].get<std::uint64_t>());
   EXPECT_TRUE(shown.contains(kLast)) << s.dump();
+}
+
+// With the owner's CURVE keys the barrier is authenticated as the bus is: a view with the
+// owner's public key takes part (its swaps are recorded).
+TEST(WallWindow, TheBarrierTakesCurveAsTheBusDoes) {
+  const OwnedWall w("passive");
+  const protocol::CurveKeys owner_keys = protocol::make_curve_keys(), view_keys = protocol::make_curve_keys();
+  protocol::write_curve_keys(w.tmp.file("owner.keys"), owner_keys, true);
+  protocol::write_curve_keys(w.tmp.file("owner.pub"), owner_keys, false);
+  protocol::write_curve_keys(w.tmp.file("view.keys"), view_keys, true);
+  std::vector<std::string> argv = w.owner(300, {"--curve-keys", w.tmp.file("owner.keys")});
+  argv[std::find(argv.begin(), argv.end(), "--wait-subscribers") - argv.begin() + 1] = "1";
+  test::Background owner(argv);
+  test::Background view({SPLITRAY_INTERACT_NODE, "--headless", "--wall", w.tmp.file("wall.json"), "--subscribe", w.bus,
+                         "--barrier", w.barrier, "--view", "front.left", "--out", w.tmp.file("v"), "--until-version",
+                         std::to_string(kLast), "--threads", "1", "--curve-keys", w.tmp.file("view.keys"),
+                         "--curve-bus", w.tmp.file("owner.pub")});
+  ASSERT_EQ(view.wait(120.0), 0) << view.err();
+  owner.signal(SIGTERM);
+  ASSERT_EQ(owner.wait(30.0), 0) << owner.err();
+  const nlohmann::json b = nlohmann::json::parse(test::read_text(w.tmp.file("owner") + "/stats.json"))["swap_barrier"];
+  int recorded = 0;
+  for (const auto& r : b["versions"]) recorded += r["shown_ns"].contains("front.left");
+  EXPECT_GE(recorded, 2) << b.dump();
 }
 
 // The owner dies: its views say so in one line and exit non-zero, rather than wait forever.
