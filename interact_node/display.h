@@ -3,8 +3,11 @@
 // buffer read back. Needs the window's current OpenGL context; knows nothing of input.
 #pragma once
 
+#include <algorithm>
 #include <array>
+#include <chrono>
 #include <cstdint>
+#include <deque>
 #include <string>
 #include <vector>
 
@@ -42,6 +45,29 @@ class Display {
   glm::ivec2 image_size_{0}, highlight_size_{0};
   std::array<int, 4> box_{};
   bool has_highlight_ = false;
+};
+
+// Events a second (frames shown, precomputes), counted over the last second (or since the
+// start, if sooner): the overlay's rates.
+class Rate {
+ public:
+  explicit Rate(std::chrono::steady_clock::time_point start) : start_(start) {}
+  void tick(std::chrono::steady_clock::time_point t) {
+    times_.push_back(t);
+    drop(t);
+  }
+  double hz(std::chrono::steady_clock::time_point now) {
+    drop(now);
+    const double span = std::min(1.0, std::chrono::duration<double>(now - start_).count());
+    return span > 0.0 ? static_cast<double>(times_.size()) / span : 0.0;
+  }
+
+ private:
+  void drop(std::chrono::steady_clock::time_point now) {
+    while (!times_.empty() && now - times_.front() > std::chrono::seconds(1)) times_.pop_front();
+  }
+  std::chrono::steady_clock::time_point start_;
+  std::deque<std::chrono::steady_clock::time_point> times_;
 };
 
 // What the overlay's text says (the window's figures at the time of drawing).

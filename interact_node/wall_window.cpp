@@ -40,8 +40,10 @@ int run_wall_window(const InteractOptions& o, Scene& scene, std::ostream& log) {
   for (std::size_t i = 0; i < node.eyes().size(); ++i) displays.push_back(std::make_unique<Display>());
   if (!o.window_dump.empty()) make_output_folder(o.window_dump);
   bool overlay = false;  // a wall shows the picture only; h shows the figures
+  Rate shown_rate(std::chrono::steady_clock::now());
 
   auto show = [&](std::uint64_t version) {
+    shown_rate.tick(std::chrono::steady_clock::now());
     const glm::ivec2 fb = glm::max(gl.framebuffer_size(), glm::ivec2(1));
     glViewport(0, 0, fb.x, fb.y);
     for (std::size_t i = 0; i < displays.size(); ++i) {
@@ -58,6 +60,7 @@ int run_wall_window(const InteractOptions& o, Scene& scene, std::ostream& log) {
     if (overlay) {
       const WallViewNode::Eye& e = node.eyes().front();
       OverlayText t;
+      t.interaction_hz = shown_rate.hz(std::chrono::steady_clock::now());
       t.width = node.wall().width;
       t.height = node.wall().height;
       if (e.last) t.last = *e.last;

@@ -29,28 +29,6 @@ namespace splitray {
 
 namespace {
 
-// Events a second, counted over the last second (or since the start, if sooner).
-class Rate {
- public:
-  explicit Rate(std::chrono::steady_clock::time_point start) : start_(start) {}
-  void tick(std::chrono::steady_clock::time_point t) {
-    times_.push_back(t);
-    drop(t);
-  }
-  double hz(std::chrono::steady_clock::time_point now) {
-    drop(now);
-    const double span = std::min(1.0, std::chrono::duration<double>(now - start_).count());
-    return span > 0.0 ? static_cast<double>(times_.size()) / span : 0.0;
-  }
-
- private:
-  void drop(std::chrono::steady_clock::time_point now) {
-    while (!times_.empty() && now - times_.front() > std::chrono::seconds(1)) times_.pop_front();
-  }
-  std::chrono::steady_clock::time_point start_;
-  std::deque<std::chrono::steady_clock::time_point> times_;
-};
-
 std::string next_free(const std::filesystem::path& dir, const char* pattern) {
   for (int i = 0;; ++i) {
     char name[64];
