@@ -116,16 +116,11 @@ bool WallViewNode::settled(const FrameStats& s, const Eye& e) const {
   return s.mode == RenderMode::Split && s.source != "self";
 }
 
-// The owner takes Ready only from a view that said hello (again as it may have restarted).
-void WallViewNode::hello_barrier() {
-  if (!barrier_ || Clock::now() - barrier_hello_sent_ < protocol::kHelloRepeat) return;
-  barrier_hello_sent_ = Clock::now();
-  barrier_->send(barrier_hello_);
-}
-
 void WallViewNode::send_ready(std::uint64_t shown_version, std::uint64_t shown_ns) {
   if (!barrier_) return;
-  hello_barrier();
+  // The owner takes Ready only from a peer that said hello: said before each, so that a
+  // hello lost while the link connects (or to an owner that restarted) costs nothing.
+  barrier_->send(barrier_hello_);
   for (const Eye& e : eyes_)
     barrier_->send(protocol::encode(protocol::ReadyMsg{e.view.id, version_, shown_version, shown_ns}));
 }
@@ -155,7 +150,6 @@ void WallViewNode::leave() {
 }
 
 bool WallViewNode::step(std::chrono::milliseconds wait, const std::function<void(std::uint64_t)>& show) {
-  hello_barrier();
   receive(wait);
   bool changed = false;
   if (next_) {

@@ -75,7 +75,6 @@ class WallViewNode {
  private:
   void receive(std::chrono::milliseconds wait);
   bool settled(const FrameStats& s, const Eye& e) const;
-  void hello_barrier();
   void send_ready(std::uint64_t shown_version, std::uint64_t shown_ns);
   void shown(std::uint64_t version, bool late, const std::function<void(std::uint64_t)>& show);
   void leave();
@@ -89,7 +88,6 @@ class WallViewNode {
   std::unique_ptr<protocol::SubscribeLink> bus_;
   std::unique_ptr<protocol::DealerLink> barrier_;
   std::vector<std::uint8_t> barrier_hello_;
-  std::chrono::steady_clock::time_point barrier_hello_sent_{};
   protocol::Limits limits_;
 
   bool owner_known_ = false;
