@@ -267,6 +267,8 @@ void validate(const InteractOptions& o) {
                                         std::pair{o.auto_exit_after_frames > 0, "--auto-exit-after-frames"},
                                         std::pair{!o.state_out.empty(), "--state-out"}})
         if (given) throw Error(std::string(name) + " is for the interactive window, not a wall's view");
+    if (!o.subscribe.empty() && o.max_spp != kDefaultMaxSpp)
+      throw Error("--max-spp is for a single view: a wall's views show one exact frame a version, not refined at rest");
     if (!o.subscribe.empty() && !o.shm.empty())
       throw Error("--shm serves one interact node a host; a wall's views take frames over --connect");
   } else if (!o.wall.empty()) {

@@ -42,9 +42,9 @@ WallViewNode::WallViewNode(const InteractOptions& o, Scene& scene, std::ostream&
       e.scene = e.own_scene.get();
     }
     e.remote = connect_remote(remote_config(o), *e.scene, log);
-    e.session = std::make_unique<Session>(*e.scene, wall_.width, wall_.height, o.depth,
-                                          o.full_mode ? RenderMode::Full : RenderMode::Split, e.remote.get());
-    e.session->set_warp_budget(o.warp_budget);
+    e.session = make_session(o, *e.scene, wall_.width, wall_.height, e.remote.get());
+    // A wall shows one exact frame a version on every screen: no view refines on its own.
+    e.session->set_max_spp(1);
     eyes_.push_back(std::move(e));
   }
   std::optional<protocol::CurveClient> curve;

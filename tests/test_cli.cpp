@@ -72,6 +72,9 @@ TEST(Cli, CombinationsThatDoNothingAreRefused) {
       {{"--headless", "--out", dir.file("f.png"), "--until-version", "3"}, "--until-version needs --subscribe"},
       {{"--headless", "--out", dir.file("f.png"), "--shm", "/x"}, "--shm needs --connect"},
       {{"--headless"}, "--headless needs --out"},
+      {{"--headless", "--out", dir.file("o"), "--wall", dir.file("w.json"), "--subscribe", "tcp://127.0.0.1:9",
+        "--view", "front", "--max-spp", "4"},
+       "--max-spp is for a single view"},
   };
   for (const auto& [args, want] : cases) {
     const auto r = node(args);
