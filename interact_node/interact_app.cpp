@@ -227,20 +227,9 @@ void run_script(const InteractOptions& o, const std::string& script, std::size_t
               << planned << " frames; " << o.out << " has them" << std::endl;
   }
   if (remote) {
-    // What crossed the link, both ends' counters: the precompute node's as it last sent them.
-    const RemoteCounters& c = remote->counters();
-    nlohmann::json link{{"endpoint", o.connect},        {"shm", o.shm},
-                        {"received", c.received},       {"dropped_invalid", c.dropped_invalid},
-                        {"frames", c.frames},           {"frames_stale", c.frames_stale},
-                        {"states_sent", c.states_sent},  {"passes", c.passes},
-                        {"passes_stale", c.passes_stale}, {"hints_sent", c.hints_sent},
-                        {"candidates", c.candidates},   {"candidates_stale", c.candidates_stale},
-                        {"candidates_used", c.candidates_used}};
-    if (const auto& p = remote->peer_stats())
-      link["precompute_node"] = {{"received", p->received},         {"dropped_invalid", p->dropped_invalid},
-                                 {"frames_sent", p->frames_sent},   {"frames_skipped", p->frames_skipped},
-                                 {"bytes_sent", p->bytes_sent},     {"precomputes", p->precomputes},
-                                 {"last_compute_ms", p->last_compute_ms}};
+    nlohmann::json link = link_report(*remote);
+    link["endpoint"] = o.connect;
+    link["shm"] = o.shm;
     tail["link"] = link;
   }
   report.finish(tail);

@@ -3,6 +3,7 @@
 #include <filesystem>
 #include <system_error>
 
+#include "core/atomic_file.h"
 #include "core/error.h"
 
 namespace splitray {
@@ -26,6 +27,26 @@ void make_output_folder(const std::string& dir) {
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
   if (!std::filesystem::is_directory(dir)) throw Error(dir + ": cannot create the output folder");
+}
+
+nlohmann::json link_report(const RemoteSource& remote) {
+  const RemoteCounters& c = remote.counters();
+  nlohmann::json link{{"received", c.received},       {"dropped_invalid", c.dropped_invalid},
+                      {"frames", c.frames},           {"frames_stale", c.frames_stale},
+                      {"states_sent", c.states_sent},  {"passes", c.passes},
+                      {"passes_stale", c.passes_stale}, {"hints_sent", c.hints_sent},
+                      {"candidates", c.candidates},   {"candidates_stale", c.candidates_stale},
+                      {"candidates_used", c.candidates_used}};
+  if (const auto& p = remote.peer_stats())
+    link["precompute_node"] = {{"received", p->received},         {"dropped_invalid", p->dropped_invalid},
+                               {"frames_sent", p->frames_sent},   {"frames_skipped", p->frames_skipped},
+                               {"bytes_sent", p->bytes_sent},     {"precomputes", p->precomputes},
+                               {"last_compute_ms", p->last_compute_ms}};
+  return link;
+}
+
+void write_stats(const std::string& dir, const nlohmann::json& report) {
+  write_file_atomically((std::filesystem::path(dir) / "stats.json").string(), report.dump(2) + '\n');
 }
 
 }  // namespace splitray

@@ -6,6 +6,8 @@
 #include <memory>
 #include <string>
 
+#include <nlohmann/json.hpp>
+
 #include "core/scene.h"
 #include "interact_node/options.h"
 #include "interact_node/remote.h"
@@ -25,5 +27,11 @@ RemoteConfig remote_config(const InteractOptions& options);
 // Creates the folder `dir` (with its parents) unless it exists; Error naming it if it
 // cannot be made a folder.
 void make_output_folder(const std::string& dir);
+
+// What crossed a precompute node's link, both ends' counters (the node's as it last sent
+// them): the "link" entry of every stats.json.
+nlohmann::json link_report(const RemoteSource& remote);
+// Writes `report` as DIR/stats.json, whole or not at all.
+void write_stats(const std::string& dir, const nlohmann::json& report);
 
 }  // namespace splitray

@@ -2,7 +2,6 @@
 
 #include <chrono>
 #include <cstdio>
-#include <filesystem>
 #include <map>
 #include <memory>
 #include <optional>
@@ -12,7 +11,6 @@
 
 #include <nlohmann/json.hpp>
 
-#include "core/atomic_file.h"
 #include "core/error.h"
 #include "core/image.h"
 #include "protocol/messages.h"
@@ -141,7 +139,7 @@ int run_wall_owner(const InteractOptions& o, Scene& scene, std::ostream& log) {
     make_output_folder(o.out);
     nlohmann::json report{{"versions_published", state.version}};
     if (barrier) report["swap_barrier"] = barrier->report();
-    write_file_atomically((std::filesystem::path(o.out) / "stats.json").string(), report.dump(2) + '\n');
+    write_stats(o.out, report);
   }
   return 0;
 }

@@ -5,7 +5,6 @@
 #include <filesystem>
 #include <ostream>
 
-#include "core/atomic_file.h"
 #include "core/error.h"
 #include "core/image.h"
 #include "interact_node/remote.h"
@@ -237,7 +236,7 @@ bool WallViewNode::step(std::chrono::milliseconds wait, const std::function<void
 void WallViewNode::finish() {
   leave();
   if (!o_.out.empty())
-    write_file_atomically((std::filesystem::path(o_.out) / "stats.json").string(), report().dump(2) + '\n');
+    write_stats(o_.out, report());
 }
 
 nlohmann::json WallViewNode::report() const {
@@ -258,13 +257,7 @@ nlohmann::json WallViewNode::report() const {
                         {"seconds", std::chrono::duration<double>(Clock::now() - *served_since_).count()}};
   report["renders_by_mode"] = modes_;
   const Eye& e = eyes_.front();
-  if (e.remote) {
-    report["link"] = {{"frames", e.remote->counters().frames}, {"frames_stale", e.remote->counters().frames_stale}};
-    if (const auto& p = e.remote->peer_stats())
-      report["link"]["precompute_node"] = {{"precomputes", p->precomputes}, {"frames_sent", p->frames_sent},
-                                           {"frames_skipped", p->frames_skipped},
-                                           {"last_compute_ms", p->last_compute_ms}};
-  }
+  if (e.remote) report["link"] = link_report(*e.remote);
   return report;
 }
 
