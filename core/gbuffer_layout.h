@@ -29,6 +29,23 @@ inline constexpr std::size_t element_bytes(Element e) {
   return 0;
 }
 
+// The width of an element's scalars (a float's 4 bytes of an F32x3, a beam's floats): the
+// lanes that a compressed layer's bytes are transposed in (protocol/README.md, "shuffle").
+inline constexpr std::size_t scalar_bytes(Element e) {
+  switch (e) {
+    case Element::F32:
+    case Element::F32x3:
+    case Element::U32:
+    case Element::Beam:
+      return 4;
+    case Element::U8:
+      return 1;
+    case Element::U16:
+      return 2;
+  }
+  return 1;
+}
+
 // What a layer has one element per.
 enum class Per {
   Pixel,          // P = width * height, row-major from the top-left

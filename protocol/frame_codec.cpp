@@ -7,6 +7,8 @@
 #include <cstring>
 #include <functional>
 #include <limits>
+#include <mutex>
+#include <optional>
 
 #include <lz4.h>
 #include <tbb/blocked_range.h>
@@ -55,6 +57,8 @@ std::span<const std::uint8_t> as_bytes_of(std::span<const T> s) {
 struct Packed {
   wire::Compression compression = wire::Compression::None;
   std::span<const std::uint8_t> raw;
+  std::size_t lane = 1;        // the scalars' width: lanes the bytes are shuffled in first
+  std::uint8_t shuffle = 0;    // the lanes they were shuffled in (0: not)
   Layer<std::uint8_t> packed;  // the compressed bytes, unless None
 
   std::span<const std::uint8_t> bytes() const {
@@ -62,29 +66,106 @@ struct Packed {
   }
 };
 
-// Compresses `p.raw`; leaves it uncompressed where the compressor cannot take it or it
-// would not shrink (random-looking floats), which also spares the receiver the work.
+// Byte shuffling (as in Blosc): the k-byte scalars' bytes in k lanes, first bytes first. A
+// float's sign and exponent bytes then lie together and repeat, which the compressors
+// find: the demo's G-buffer takes 6.1 B/px with lz4 at depth 1, against 10.9 unshuffled.
+template <std::size_t L>
+void shuffle_lanes(const std::uint8_t* in, std::size_t m, std::uint8_t* out) {
+  for (std::size_t k = 0; k < m; ++k)
+    for (std::size_t b = 0; b < L; ++b) out[b * m + k] = in[k * L + b];
+}
+
+template <std::size_t L>
+void unshuffle_lanes(const std::uint8_t* in, std::size_t m, std::uint8_t* out) {
+  for (std::size_t k = 0; k < m; ++k)
+    for (std::size_t b = 0; b < L; ++b) out[k * L + b] = in[b * m + k];
+}
+
+void shuffle_bytes(std::span<const std::uint8_t> in, std::size_t lane, std::uint8_t* out) {
+  const std::size_t m = in.size() / lane;
+  if (lane == 4) return shuffle_lanes<4>(in.data(), m, out);
+  if (lane == 2) return shuffle_lanes<2>(in.data(), m, out);
+  std::memcpy(out, in.data(), in.size());
+}
+
+void unshuffle_bytes(std::span<const std::uint8_t> in, std::size_t lane, std::uint8_t* out) {
+  const std::size_t m = in.size() / lane;
+  if (lane == 4) return unshuffle_lanes<4>(in.data(), m, out);
+  if (lane == 2) return unshuffle_lanes<2>(in.data(), m, out);
+  std::memcpy(out, in.data(), in.size());
+}
+
+// Memory that shuffled bytes pass through, recycled frame to frame (fresh pages cost as
+// much as the shuffle): a buffer is taken for one layer and given back, so the pool holds
+// about what one frame's layers take at once.
+class Staging {
+ public:
+  explicit Staging(std::size_t n) {
+    {
+      const std::lock_guard<std::mutex> lock(mutex());
+      if (!pool().empty()) {
+        buffer_ = std::move(pool().back());
+        pool().pop_back();
+      }
+    }
+    if (buffer_.size() < n) buffer_.resize(n);
+    bytes_ = {buffer_.data(), n};
+  }
+  ~Staging() {
+    const std::lock_guard<std::mutex> lock(mutex());
+    pool().push_back(std::move(buffer_));
+  }
+  Staging(const Staging&) = delete;
+  Staging& operator=(const Staging&) = delete;
+  std::span<std::uint8_t> bytes() const { return bytes_; }
+
+ private:
+  static std::mutex& mutex() {
+    static std::mutex m;
+    return m;
+  }
+  static std::vector<Layer<std::uint8_t>>& pool() {
+    static std::vector<Layer<std::uint8_t>> p;
+    return p;
+  }
+  Layer<std::uint8_t> buffer_;
+  std::span<std::uint8_t> bytes_;
+};
+
+// Compresses `p.raw`, shuffled in its scalars' lanes; leaves it uncompressed where the
+// compressor cannot take it or it would not shrink (random-looking floats), which also
+// spares the receiver the work.
 void pack(Packed& p, Compression compression) {
   const std::size_t n = p.raw.size();
+  p.shuffle = 0;
+  std::span<const std::uint8_t> from = p.raw;
+  std::optional<Staging> shuffled;
+  if (compression != Compression::None && p.lane > 1 && n % p.lane == 0) {
+    shuffled.emplace(n);
+    shuffle_bytes(p.raw, p.lane, shuffled->bytes().data());
+    from = shuffled->bytes();
+  }
   if (compression == Compression::Lz4 && n > 0 && n <= static_cast<std::size_t>(LZ4_MAX_INPUT_SIZE)) {
     const int bound = LZ4_compressBound(static_cast<int>(n));
     p.packed.resize(static_cast<std::size_t>(bound));
     const int size =
-        LZ4_compress_default(reinterpret_cast<const char*>(p.raw.data()),
+        LZ4_compress_default(reinterpret_cast<const char*>(from.data()),
                              reinterpret_cast<char*>(p.packed.data()), static_cast<int>(n), bound);
     if (size > 0 && static_cast<std::size_t>(size) < n) {
       p.packed.resize(static_cast<std::size_t>(size));
       p.compression = wire::Compression::Lz4;
+      p.shuffle = from.data() == p.raw.data() ? 0 : static_cast<std::uint8_t>(p.lane);
       return;
     }
   } else if (compression == Compression::Zstd && n > 0) {
     const std::size_t bound = ZSTD_compressBound(n);
     p.packed.resize(bound);
     // Level 1: the fastest of the regular levels; a frame is waited for.
-    const std::size_t size = ZSTD_compress(p.packed.data(), bound, p.raw.data(), n, 1);
+    const std::size_t size = ZSTD_compress(p.packed.data(), bound, from.data(), n, 1);
     if (!ZSTD_isError(size) && size < n) {
       p.packed.resize(size);
       p.compression = wire::Compression::Zstd;
+      p.shuffle = from.data() == p.raw.data() ? 0 : static_cast<std::uint8_t>(p.lane);
       return;
     }
   }
@@ -92,9 +173,22 @@ void pack(Packed& p, Compression compression) {
   p.compression = wire::Compression::None;
 }
 
-// Decompresses (or copies) a layer's data into exactly raw.size() bytes.
-void unpack(const char* name, wire::Compression compression, std::span<const std::uint8_t> data,
+void decompress(const char* name, wire::Compression compression, std::span<const std::uint8_t> data,
+                std::span<std::uint8_t> raw);
+
+// Decompresses (or copies) a layer's data into exactly raw.size() bytes, and puts shuffled
+// bytes back in order (`shuffle`: the lanes, 0 for none; checked by the caller).
+void unpack(const char* name, wire::Compression compression, std::uint8_t shuffle, std::span<const std::uint8_t> data,
             std::span<std::uint8_t> raw) {
+  if (shuffle <= 1) return decompress(name, compression, data, raw);
+  const Staging staging(raw.size());
+  decompress(name, compression, data, staging.bytes());
+  unshuffle_bytes(staging.bytes(), shuffle, raw.data());
+}
+
+// Decompresses (or copies) a layer's data into exactly raw.size() bytes.
+void decompress(const char* name, wire::Compression compression, std::span<const std::uint8_t> data,
+                std::span<std::uint8_t> raw) {
   const std::size_t n = raw.size();
   std::uint8_t dummy;
   std::uint8_t* out = n > 0 ? raw.data() : &dummy;  // the codecs want a real pointer
@@ -204,6 +298,18 @@ void place(LayerIn& in, std::span<const T>& span, Storage& storage, bool in_plac
 
 }  // namespace
 
+// A layer's shuffle is none, or its scalars' width where it is compressed.
+void check_shuffle(const std::string& what, const wire::Layer& layer, Element element) {
+  const std::uint8_t k = layer.shuffle();
+  if (k == 0) return;
+  if (k != scalar_bytes(element) || k == 1 || layer.compression() == wire::Compression::None ||
+      layer.raw_bytes() % k != 0)
+    fail(Kind::Inconsistent, what + " is shuffled in lanes of " + std::to_string(k) + " bytes, which its " +
+                                 (layer.compression() == wire::Compression::None ? "uncompressed data"
+                                                                                  : "encoding") +
+                                 " does not allow");
+}
+
 namespace detail {
 
 PassMsg decode_pass(const wire::Pass& p, const Limits& limits) {
@@ -221,7 +327,8 @@ PassMsg decode_pass(const wire::Pass& p, const Limits& limits) {
   const std::span<const std::uint8_t> data =
       layer->data() ? std::span<const std::uint8_t>(layer->data()->data(), layer->data()->size())
                     : std::span<const std::uint8_t>();
-  unpack("radiance", layer->compression(), data,
+  check_shuffle("pass layer 'radiance'", *layer, Element::F32x3);
+  unpack("radiance", layer->compression(), layer->shuffle(), data,
          {reinterpret_cast<std::uint8_t*>(out.radiance.pixels().data()), pixels * sizeof(glm::vec3)});
   for (const glm::vec3& v : out.radiance.pixels())
     if (!std::isfinite(v.x) || !std::isfinite(v.y) || !std::isfinite(v.z))
@@ -271,6 +378,7 @@ FrameMsg decode_frame(const wire::Frame& f, const Limits& limits, std::shared_pt
     if (layer->compression() > wire::Compression::MAX)
       fail(Kind::Malformed, what + ": layer '" + name + "' has unknown compression " +
                                 std::to_string(static_cast<int>(layer->compression())));
+    check_shuffle(what + ": layer '" + name + "'", *layer, kGBufferLayers[index].element);
     const std::size_t expected = shape.bytes(index);
     if (layer->raw_bytes() != expected)
       fail(Kind::Inconsistent, what + ": layer '" + name + "' has raw_bytes " +
@@ -314,7 +422,9 @@ FrameMsg decode_frame(const wire::Frame& f, const Limits& limits, std::shared_pt
 
   // The big layers are independent: decompress them side by side.
   tbb::parallel_for(0, static_cast<int>(kLayerCount), [&](int i) {
-    if (in[i].dst) unpack(kGBufferLayers[i].name, in[i].layer->compression(), in[i].data, {in[i].dst, in[i].raw});
+    if (in[i].dst)
+      unpack(kGBufferLayers[i].name, in[i].layer->compression(), in[i].layer->shuffle(), in[i].data,
+             {in[i].dst, in[i].raw});
   });
 
   // Every offset, object id and light bit a later reader will use, and the trees' shape
@@ -430,13 +540,14 @@ std::vector<std::uint8_t> encode(const PassMsg& m, Compression compression) {
   const Image& img = m.radiance;
   Packed packed;
   packed.raw = as_bytes_of(std::span<const glm::vec3>(img.pixels()));
+  packed.lane = scalar_bytes(Element::F32x3);
   pack(packed, compression);
   fb::FlatBufferBuilder b(256 + packed.bytes().size());
   const auto name = b.CreateString("radiance");
   b.ForceVectorAlignment(packed.bytes().size(), 1, 16);
   const auto data = b.CreateVector(packed.bytes().data(), packed.bytes().size());
   const auto layer =
-      wire::CreateLayer(b, name, wire::Encoding::F32x3, packed.compression, packed.raw.size(), data);
+      wire::CreateLayer(b, name, wire::Encoding::F32x3, packed.compression, packed.raw.size(), data, packed.shuffle);
   const auto body = wire::CreatePass(b, m.rest_serial, m.view_id, m.sample, to_uint(img.width(), "pass width"),
                                      to_uint(img.height(), "pass height"), m.compute_ms, m.sent_ns, layer);
   return finish(b, wire::Body::Pass, body);
@@ -459,7 +570,10 @@ PackedFrame pack_frame(const GBuffer& g, Compression compression) {
   if (lights > static_cast<std::size_t>(kMaxLights) || !g.consistent())
     throw Error("cannot encode an inconsistent G-buffer (layer or tile sizes do not match its size)");
   PackedFrame out;
-  for (int i = 0; i < kLayerCount; ++i) out.layers[i].raw = g.layer_bytes(i);
+  for (int i = 0; i < kLayerCount; ++i) {
+    out.layers[i].raw = g.layer_bytes(i);
+    out.layers[i].lane = scalar_bytes(kGBufferLayers[i].element);
+  }
   tbb::parallel_for(0, static_cast<int>(kLayerCount), [&](int i) { pack(out.layers[i], compression); });
   for (const Packed& p : out.layers) out.bound += p.bytes().size() + 64;
   if (out.bound >= FLATBUFFERS_MAX_BUFFER_SIZE)
@@ -485,7 +599,8 @@ void build_frame(fb::FlatBufferBuilder& b, const GBuffer& g, const PackedFrame& 
     else if (!bytes.empty())
       std::memcpy(dst, bytes.data(), bytes.size());
     layers.push_back(wire::CreateLayer(b, name, encoding_of(kGBufferLayers[i].element),
-                                       packed.layers[i].compression, packed.layers[i].raw.size(), data));
+                                       packed.layers[i].compression, packed.layers[i].raw.size(), data,
+                                       packed.layers[i].shuffle));
   }
   const wire::Camera camera = to_wire(g.state.camera);
   const auto body = wire::CreateFrameDirect(

@@ -27,7 +27,7 @@
 namespace splitray::protocol {
 
 // Peers must speak the same version; Hello carries it.
-inline constexpr std::uint32_t kVersion = 6;
+inline constexpr std::uint32_t kVersion = 7;
 // The most views one ViewState may hold.
 inline constexpr std::size_t kMaxViews = 64;
 // The most candidate selections one Hints may name.

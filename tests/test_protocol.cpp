@@ -406,6 +406,7 @@ struct RawLayer {
   std::uint8_t compression = 0;  // None, Lz4, Zstd
   std::uint64_t raw_bytes = 0;
   Bytes data;
+  std::uint8_t shuffle = 0;      // lanes the bytes were transposed in before compression
 };
 
 struct RawFrame {
@@ -441,6 +442,7 @@ Bytes write_raw(const RawFrame& f) {
     b.AddElement<std::uint8_t>(slot(2), l.compression, 0);
     b.AddElement<std::uint64_t>(slot(3), l.raw_bytes, 0);
     b.AddOffset(slot(4), data);
+    b.AddElement<std::uint8_t>(slot(5), l.shuffle, 0);
     layers.push_back(flatbuffers::Offset<void>(b.EndTable(start)));
   }
   const auto layer_vector = b.CreateVector(layers);
@@ -548,6 +550,41 @@ TEST_F(ProtocolRaw, HandWrittenFrameDecodes) {
   RawFrame shuffled = good_;
   std::reverse(shuffled.layers.begin(), shuffled.layers.end());
   expect_same_layers(*g_, *std::get<FrameMsg>(decode(write_raw(shuffled), limits_)).gbuffer);
+}
+
+// A layer compressed after its bytes were transposed in lanes of its scalars' width (the
+// spec's "shuffle", written here by hand) decodes to the same layer; other lanes, and a
+// shuffle on uncompressed data, are refused.
+TEST_F(ProtocolRaw, ShuffledLayersDecodeAndOtherLanesAreRefused) {
+  auto shuffled = [](std::uint8_t lanes, std::uint8_t encoded_as) {
+    return [=](RawFrame& f) {
+      RawLayer& l = f.layer("primary_t");
+      const std::size_t m = l.data.size() / lanes;
+      Bytes t(l.data.size());
+      for (std::size_t i = 0; i < m; ++i)
+        for (std::size_t j = 0; j < lanes; ++j) t[j * m + i] = l.data[i * lanes + j];
+      Bytes packed(static_cast<std::size_t>(LZ4_compressBound(static_cast<int>(t.size()))));
+      const int size = LZ4_compress_default(reinterpret_cast<const char*>(t.data()), reinterpret_cast<char*>(packed.data()),
+                                            static_cast<int>(t.size()), static_cast<int>(packed.size()));
+      ASSERT_GT(size, 0);
+      packed.resize(static_cast<std::size_t>(size));
+      l.data = packed;
+      l.compression = 1;  // Lz4
+      l.shuffle = encoded_as;
+    };
+  };
+  RawFrame f = good_;
+  shuffled(4, 4)(f);
+  const Message m = decode(write_raw(f), limits_);
+  ASSERT_TRUE(std::holds_alternative<FrameMsg>(m));
+  expect_same_layers(*g_, *std::get<FrameMsg>(m).gbuffer);
+  // The encoder's own (it shuffles every compressed layer wider than bytes) come back the same.
+  for (const Compression c : {Compression::Lz4, Compression::Zstd})
+    expect_same_layers(*g_, *std::get<FrameMsg>(decode(encode_frame(*g_, 1, 0, c, 0.0f, 0), limits_)).gbuffer);
+  std::string why = refused(shuffled(4, 2), Kind::Inconsistent);
+  EXPECT_NE(why.find("shuffled in lanes of 2"), std::string::npos) << why;
+  refused([](RawFrame& f) { f.layer("primary_t").shuffle = 4; }, Kind::Inconsistent);  // uncompressed
+  refused([](RawFrame& f) { f.layer("children").shuffle = 1; }, Kind::Inconsistent);
 }
 
 TEST_F(ProtocolRaw, RefusesInconsistentFrames) {
