@@ -14,6 +14,7 @@ add_library(splitray_core
   gbuffer.cpp
   obj_loader.cpp
   precompute.cpp
+  row_bands.cpp
   split_update.cpp
   warp.cpp
   query.cpp

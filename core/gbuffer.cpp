@@ -84,7 +84,7 @@ bool ViewState::serves(const Scene& scene, const Camera& cam, int w, int h, int 
 }
 
 bool ViewState::serves_another_camera(const Scene& scene, int w, int h, int d, const std::vector<ObjectId>& sel) const {
-  if (width != w || height != h || depth != d || selection != sel) return false;
+  if (width != w || height != h || depth != d || selection != sel || view_height != 0) return false;
   if (transforms.size() != scene.object_count()) return false;
   for (ObjectId id = 0; id < scene.object_count(); ++id) {
     if (std::binary_search(selection.begin(), selection.end(), id)) continue;

@@ -90,6 +90,10 @@ struct ViewState {
   int width = 0, height = 0, depth = 1;
   std::vector<ObjectId> selection;     // O, sorted, no duplicates
   std::vector<glm::mat4> transforms;   // of every object at precompute time
+  // A band's (precompute over some tile rows): the whole view's height, and the view's
+  // pixel row where the band's `height` rows start. 0 and 0: the whole view. A band serves
+  // nothing alone; assemble_bands (core/row_bands.h) makes the view's G-buffer of them.
+  int view_height = 0, band_top = 0;
 
   // Whether a G-buffer of this state serves `scene` now, seen from `camera`.
   bool serves(const Scene& scene, const Camera& camera, int width, int height, int depth,

@@ -68,7 +68,11 @@ std::vector<ObjectId> normalise_selection(const Scene& scene, std::vector<Object
 }
 
 std::shared_ptr<GBuffer> precompute(Scene& scene, const Camera& camera, int width, int height, int depth,
-                                    std::vector<ObjectId> selection, RayCounts* counts, std::shared_ptr<GBuffer> recycle) {
+                                    std::vector<ObjectId> selection, RayCounts* counts, std::shared_ptr<GBuffer> recycle,
+                                    TileRows rows) {
+  if (!rows.valid(height))
+    throw Error("tile rows " + std::to_string(rows.first) + ".." + std::to_string(rows.end_of(height)) +
+                " are not a band of a view " + std::to_string(height) + " pixels high");
   if (depth < 0 || depth > kMaxDepth)
     throw Error("ray depth must be in 0.." + std::to_string(kMaxDepth) + ", got " + std::to_string(depth));
   if (scene.object_count() > GBuffer::kMaxObjects)
@@ -80,7 +84,14 @@ std::shared_ptr<GBuffer> precompute(Scene& scene, const Camera& camera, int widt
     g->layers = std::move(recycle->layers);
   else
     g->layers = std::make_shared<GBufferLayers>();
+  // The band's pixels are width x band_h from the view's row `top`; with every row, the view.
+  const int view_height = height, top = rows.top();
+  height = rows.pixel_rows(view_height);
   g->state = {camera, width, height, depth, selection, {}};
+  if (!rows.whole(view_height)) {
+    g->state.view_height = view_height;
+    g->state.band_top = top;
+  }
   for (ObjectId id = 0; id < scene.object_count(); ++id) g->state.transforms.push_back(scene.transform(id));
   g->tiles_x = tiles_along(width);
   g->tiles_y = tiles_along(height);
@@ -98,7 +109,7 @@ std::shared_ptr<GBuffer> precompute(Scene& scene, const Camera& camera, int widt
     if (!std::binary_search(selection.begin(), selection.end(), id)) rest.push_back(id);
   const InstanceSet& r_set = scene.make_set(rest);
   const Tracer tracer(scene, r_set, depth);
-  const CameraRays rays(camera, width, height);
+  const CameraRays rays(camera, width, view_height);
   const float margin = kCullEpsilons * scene.epsilon();
 
   // Each tile traces into its own list of nodes; the lists are then laid end to end.
@@ -115,7 +126,7 @@ std::shared_ptr<GBuffer> precompute(Scene& scene, const Camera& camera, int widt
     for (int y = y0; y < y1; ++y)
       for (int x = x0; x < x1; ++x) {
         const std::size_t p = static_cast<std::size_t>(y) * width + x;
-        const Ray ray = rays.primary(x, y);
+        const Ray ray = rays.primary(x, top + y);
         ++c.primary;
         RecordPixel record{scene, nodes, tile, out.primary_t[p]};
         out.radiance[p] = tracer.shade_node(ray, intersect(r_set.handle(), ray), 0, 0, c, record);

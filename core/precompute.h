@@ -14,9 +14,12 @@ namespace splitray {
 // `depth` (at most kMaxDepth). `selection` is sorted and made unique here.
 // `recycle`, a G-buffer nobody else holds any more, lends its memory to the new one:
 // fresh pages cost more than a tenth of the trace, and a session precomputes often.
+// `rows`, a band of the view's tile rows: only those are traced, into a G-buffer of the
+// band's size (width x rows.pixel_rows(height), state.view_height and band_top set) whose
+// pixels are the view's, ray for ray; the default is the whole view.
 std::shared_ptr<GBuffer> precompute(Scene& scene, const Camera& camera, int width, int height, int depth,
                                     std::vector<ObjectId> selection, RayCounts* counts = nullptr,
-                                    std::shared_ptr<GBuffer> recycle = nullptr);
+                                    std::shared_ptr<GBuffer> recycle = nullptr, TileRows rows = {});
 
 // Sorted, unique, checked against the scene; throws splitray::Error.
 std::vector<ObjectId> normalise_selection(const Scene& scene, std::vector<ObjectId> selection);

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cstddef>
+#include <vector>
 
 #include <tbb/blocked_range2d.h>
 #include <tbb/parallel_for.h>
@@ -39,6 +40,35 @@ inline constexpr TileRect tile_rect(int width, int height, std::size_t t) {
   return {x0, y0, std::min(x0 + kTileSize, width), y1,
           static_cast<std::size_t>(y0) * static_cast<std::size_t>(width) +
               static_cast<std::size_t>(x0) * static_cast<std::size_t>(y1 - y0)};
+}
+
+// A band of an image's tile rows, [first, end): what one of several precompute nodes
+// serving one view computes (sort-first, docs/walls.md). Tile rows are full image rows of
+// tiles, so a band's tiles are a contiguous run of the G-buffer's tile-major layout. The
+// default, end 0, is every row: the whole view is the band of all its rows.
+struct TileRows {
+  int first = 0, end = 0;
+
+  int end_of(int height) const { return end == 0 ? tiles_along(height) : end; }
+  bool whole(int height) const { return first == 0 && end_of(height) == tiles_along(height); }
+  // The band's first pixel row, and how many pixel rows it holds, in an image `height` high.
+  int top() const { return first * kTileSize; }
+  int pixel_rows(int height) const { return std::min(end_of(height) * kTileSize, height) - top(); }
+  bool valid(int height) const { return first >= 0 && first < end_of(height) && end_of(height) <= tiles_along(height); }
+  bool operator==(const TileRows&) const = default;
+};
+
+// An image's tile rows in `bands` bands, top first, their counts differing by one at most
+// (a band of no rows where there are more bands than tile rows is left out).
+inline std::vector<TileRows> split_rows(int height, int bands) {
+  const int rows = tiles_along(height);
+  std::vector<TileRows> out;
+  for (int b = 0, first = 0; b < bands; ++b) {
+    const int end = first + rows / bands + (b < rows % bands ? 1 : 0);
+    if (end > first) out.push_back({first, end});
+    first = end;
+  }
+  return out;
 }
 
 // Runs f(x0, y0, x1, y1) over the image's tiles in parallel. Each tile is computed by one

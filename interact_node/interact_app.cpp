@@ -236,6 +236,11 @@ void run_script(const InteractOptions& o, const std::string& script, std::size_t
                         {"passes_stale", c.passes_stale}, {"hints_sent", c.hints_sent},
                         {"candidates", c.candidates},   {"candidates_stale", c.candidates_stale},
                         {"candidates_used", c.candidates_used}};
+    // A view in row bands: G-buffers assembled of the bands' frames, the latest's time.
+    if (o.connect.find(',') != std::string::npos) {
+      link["assembled"] = c.assembled;
+      link["assemble_ms"] = c.assemble_ms;
+    }
     if (const auto& p = remote->peer_stats())
       link["precompute_node"] = {{"received", p->received},         {"dropped_invalid", p->dropped_invalid},
                                  {"frames_sent", p->frames_sent},   {"frames_skipped", p->frames_skipped},

@@ -116,8 +116,9 @@ void declare(CLI::App& app, InteractOptions& o) {
       ->default_str("split");
   app.add_option("--connect", o.connect,
                  "take R's G-buffers from a precompute node (tcp://HOST:PORT or ipc://PATH); until one for the "
-                 "current state arrives, frames are traced fully here: it never waits for the precompute node")
-      ->type_name("ENDPOINT");
+                 "current state arrives, frames are traced fully here: it never waits for the precompute node; "
+                 "several, EP1,EP2,...: one precompute node a band of the view's rows, top first (row bands)")
+      ->type_name("ENDPOINT[,ENDPOINT...]");
   app.add_option("--shm", o.shm,
                  "with --connect, on the same host: read frames from the precompute node's shared-memory ring NAME "
                  "(zero copy)")

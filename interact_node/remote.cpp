@@ -6,6 +6,7 @@
 
 #include "core/error.h"
 #include "core/precompute.h"
+#include "core/row_bands.h"
 #include "protocol/shm_ring.h"
 #include "protocol/zmq_link.h"
 
@@ -31,12 +32,45 @@ RemoteSource::RemoteSource(const Scene& scene, const std::string& endpoint, cons
   endpoint_ = endpoint;
 }
 
+RemoteSource::RemoteSource(const Scene& scene, const std::vector<std::string>& endpoints, std::ostream& log,
+                           const protocol::CurveClient* curve)
+    : scene_(scene), log_(log), link_kind_(protocol::link_transport(endpoints.front())),
+      version_((std::uint64_t{std::random_device{}()} | 1u) << 32), session_(Clock::now()),
+      said_(log, "interact_node") {
+  limits_ = protocol::limits_for(scene.desc());
+  hints_on_ = false;
+  for (const std::string& e : endpoints) {
+    bands_.push_back(std::make_unique<RemoteSource>(scene, e, "", log, curve));
+    bands_.back()->set_hints(false);
+  }
+  endpoint_ = endpoints.front();
+  for (std::size_t i = 1; i < endpoints.size(); ++i) endpoint_ += "," + endpoints[i];
+}
+
 RemoteSource::~RemoteSource() = default;
 
 void RemoteSource::set_state(const Camera& camera, int width, int height, int depth,
                              const std::vector<ObjectId>& selection) {
+  if (!bands_.empty()) {
+    // Each band's source sends its own state (and numbers it); a new one of any is a new
+    // state of the view. A view of fewer tile rows than nodes leaves the last nodes idle.
+    const std::vector<TileRows> rows = split_rows(height, static_cast<int>(bands_.size()));
+    std::vector<std::uint64_t> versions;
+    for (std::size_t i = 0; i < rows.size(); ++i) {
+      bands_[i]->rows_ = rows[i];
+      bands_[i]->set_state(camera, width, height, depth, selection);
+      versions.push_back(bands_[i]->version());
+    }
+    if (has_state_ && band_states_.back().second == versions) return;
+    has_state_ = true;
+    band_states_.emplace_back(++version_, std::move(versions));
+    if (band_states_.size() > kStatesKept) band_states_.pop_front();
+    current_.reset();
+    current_from_.clear();
+    return;
+  }
   protocol::ViewStateMsg s;
-  s.views.push_back({0, camera, width, height});
+  s.views.push_back({0, camera, width, height, rows_});
   s.selection = normalise_selection(scene_, selection);
   s.depth = depth;
   for (ObjectId id = 0; id < scene_.object_count(); ++id) s.transforms.push_back(scene_.transform(id));
@@ -127,6 +161,8 @@ void RemoteSource::use_candidate() {
 }
 
 void RemoteSource::rest(std::uint32_t samples) {
+  // Refinement passes are of the whole view: the top band's node traces them.
+  if (!bands_.empty()) return bands_.front()->rest(samples);
   if (!has_state_ || samples <= 1 || (rest_.samples == samples && rest_.state_version == version_)) return;
   passes_.clear();
   rest_ = {rest_.serial + 1, version_, {}, samples};
@@ -135,6 +171,7 @@ void RemoteSource::rest(std::uint32_t samples) {
 }
 
 void RemoteSource::end_rest() {
+  if (!bands_.empty()) return bands_.front()->end_rest();
   if (rest_.samples == 0) return;
   passes_.clear();
   rest_ = {rest_.serial + 1, version_, rest_.transforms, 0};
@@ -147,6 +184,7 @@ void RemoteSource::send_rest() {
 }
 
 const Image* RemoteSource::pass(std::uint32_t sample) const {
+  if (!bands_.empty()) return bands_.front()->pass(sample);
   const auto it = passes_.find(sample);
   return it == passes_.end() ? nullptr : &it->second.radiance;
 }
@@ -163,6 +201,26 @@ void RemoteSource::send_state() {
 }
 
 void RemoteSource::poll(std::chrono::milliseconds wait) {
+  if (!bands_.empty()) {
+    for (std::size_t i = 0; i < bands_.size(); ++i) bands_[i]->poll(i == 0 ? wait : std::chrono::milliseconds(0));
+    // The view's counters are its bands' together.
+    const RemoteCounters mine = counters_;
+    counters_ = {};
+    for (const auto& b : bands_) {
+      const RemoteCounters& c = b->counters();
+      counters_.received += c.received;
+      counters_.dropped_invalid += c.dropped_invalid;
+      counters_.frames += c.frames;
+      counters_.frames_stale += c.frames_stale;
+      counters_.states_sent += c.states_sent;
+      counters_.passes += c.passes;
+      counters_.passes_stale += c.passes_stale;
+    }
+    counters_.assembled = mine.assembled;
+    counters_.assemble_ms = mine.assemble_ms;
+    peer_stats_ = bands_.front()->peer_stats();
+    return assemble_bands_of();
+  }
   const auto now = Clock::now();
   // Until the precompute node has said hello, say ours again: a message to a peer that
   // is not connected yet is dropped, not queued.
@@ -178,7 +236,8 @@ void RemoteSource::poll(std::chrono::milliseconds wait) {
   // precompute of a large view on a loaded host takes more than a second. (Frames never
   // wait for it either way.)
   if (session_.gone(now))
-    log_ << "interact_node: the precompute node went silent; rendering on our own until it is back" << std::endl;
+    log_ << "interact_node: the precompute node went silent" << (rows_.end != 0 ? " (a row band, at " + endpoint_ + ")" : "")
+         << "; rendering on our own until it is back" << std::endl;
   for (int i = 0; i < 64; ++i) {
     auto r = link_->receive(i == 0 ? wait : std::chrono::milliseconds(0));
     if (!r) break;
@@ -236,10 +295,24 @@ void RemoteSource::handle(std::span<const std::uint8_t> bytes, std::shared_ptr<c
       ++counters_.frames_stale;
       return;
     }
+    // A band's frame holds the band's rows of the view, no more.
+    const protocol::View& asked = it->views.front();
+    if (asked.rows.end != 0 && (f->gbuffer->width() != asked.width ||
+                                f->gbuffer->height() != asked.rows.pixel_rows(asked.height))) {
+      ++counters_.frames_stale;
+      said_.say("band-size", "dropped a frame from the precompute node at " + endpoint_ + ": " +
+                                 std::to_string(f->gbuffer->width()) + "x" + std::to_string(f->gbuffer->height()) +
+                                 ", not the band asked for (did it ignore the band?)");
+      return;
+    }
     // The frame does not repeat the state it was computed for: fill it in from ours.
     auto g = std::make_shared<GBuffer>(*f->gbuffer);
     g->state.selection = it->selection;
     g->state.transforms = it->transforms;
+    if (asked.rows.end != 0) {
+      g->state.view_height = asked.height;
+      g->state.band_top = asked.rows.top();
+    }
     RemoteFrame frame{std::move(g), via, f->state_version, f->compute_ms, f->sent_ns};
     if (f->state_version != version_) {
       ++counters_.frames_stale;
@@ -295,12 +368,88 @@ void RemoteSource::poll_ring() {
   if (current_ && current_->gbuffer.get() != before) claim_ = claim;
 }
 
+// The bands' frames `parts` of one state, assembled into the view's; `from` remembers them,
+// so that the same bands are assembled once. None where a band contradicts the others.
+std::optional<RemoteFrame> RemoteSource::assembled(const std::vector<const RemoteFrame*>& parts,
+                                                   std::vector<std::shared_ptr<const GBuffer>>& from) {
+  std::vector<std::shared_ptr<const GBuffer>> gbuffers;
+  for (const RemoteFrame* p : parts) gbuffers.push_back(p->gbuffer);
+  from = gbuffers;
+  try {
+    const auto t0 = Clock::now();
+    RemoteFrame out{assemble_bands(gbuffers), parts.front()->via, 0, 0.0f, parts.front()->sent_ns};
+    // The view's frame is as old as its oldest band, and took as long as its slowest.
+    for (const RemoteFrame* p : parts) {
+      out.compute_ms = std::max(out.compute_ms, p->compute_ms);
+      out.sent_ns = std::min(out.sent_ns, p->sent_ns);
+    }
+    counters_.assemble_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+    ++counters_.assembled;
+    return out;
+  } catch (const Error& e) {
+    said_.say(std::string("assemble:") + e.what(), std::string("dropped a view's row bands: ") + e.what());
+    return std::nullopt;
+  }
+}
+
+void RemoteSource::assemble_bands_of() {
+  if (band_states_.empty()) return;
+  // The state whose every band's frame is `frame_of(band)` of it, newest first.
+  auto parts_of = [&](const std::vector<std::uint64_t>& versions, auto frame_of) {
+    std::vector<const RemoteFrame*> parts;
+    for (std::size_t i = 0; i < versions.size(); ++i) {
+      const RemoteFrame* f = frame_of(*bands_[i]);
+      if (!f || f->state_version != versions[i]) return std::vector<const RemoteFrame*>{};
+      parts.push_back(f);
+    }
+    return parts;
+  };
+  auto same = [](const std::vector<const RemoteFrame*>& parts, const std::vector<std::shared_ptr<const GBuffer>>& from) {
+    if (parts.size() != from.size()) return false;
+    for (std::size_t i = 0; i < parts.size(); ++i)
+      if (parts[i]->gbuffer != from[i]) return false;
+    return true;
+  };
+  const auto& [version, versions] = band_states_.back();
+  if (const auto parts = parts_of(versions, [](const RemoteSource& b) { return b.current(); });
+      !parts.empty() && !same(parts, current_from_)) {
+    if (auto f = assembled(parts, current_from_)) {
+      f->state_version = version;
+      current_ = std::move(f);
+      newest_.reset();
+    }
+  }
+  if (current_) return;
+  // An earlier state's bands, all arrived (the camera moved on meanwhile): to warp.
+  for (auto it = std::next(band_states_.rbegin()); it != band_states_.rend(); ++it) {
+    if (newest_ && newest_->state_version >= it->first) break;
+    auto frame_of = [&](const RemoteSource& b) {
+      const RemoteFrame* c = b.current();
+      return c ? c : b.newest_earlier();
+    };
+    const auto parts = parts_of(it->second, frame_of);
+    if (parts.empty() || same(parts, newest_from_)) continue;
+    if (auto f = assembled(parts, newest_from_)) {
+      f->state_version = it->first;
+      newest_ = std::move(f);
+    }
+    break;
+  }
+}
+
 bool RemoteSource::still_valid(const RemoteFrame& frame) const {
   if (frame.via != protocol::Transport::Shm || !ring_ || !claim_) return true;
   return ring_->still_valid(*claim_);
 }
 
 void RemoteSource::reject_current(const std::string& why) {
+  if (!bands_.empty()) {
+    // Each band's frame goes too: the same bands would be assembled again.
+    for (auto& b : bands_) b->reject_current(why);
+    current_.reset();
+    newest_.reset();
+    return;
+  }
   ++counters_.dropped_invalid;
   said_.say("reject:" + why, "dropped a frame from the precompute node: " + why);
   current_.reset();
@@ -314,6 +463,17 @@ void RemoteSource::reject_current(const std::string& why) {
   }
 }
 
+std::vector<std::string> split_endpoints(const std::string& connect) {
+  std::vector<std::string> out;
+  for (std::size_t begin = 0;;) {
+    const std::size_t end = connect.find(',', begin);
+    out.push_back(connect.substr(begin, end == std::string::npos ? std::string::npos : end - begin));
+    if (out.back().empty()) throw Error("--connect '" + connect + "' has an empty endpoint");
+    if (end == std::string::npos) return out;
+    begin = end + 1;
+  }
+}
+
 std::unique_ptr<RemoteSource> connect_remote(const RemoteConfig& o, const Scene& scene, std::ostream& log) {
   // The combinations of options are checked where they are parsed; what needs files or
   // names, here.
@@ -322,6 +482,10 @@ std::unique_ptr<RemoteSource> connect_remote(const RemoteConfig& o, const Scene&
   if (!o.curve_server.empty()) curve = protocol::load_curve_client(o.curve_keys, o.curve_server);
   if (o.connect.empty()) return nullptr;
   // The link takes the keys when it is made: `curve` need not outlive it.
+  if (const std::vector<std::string> endpoints = split_endpoints(o.connect); endpoints.size() > 1) {
+    if (!o.shm.empty()) throw Error("--shm reads one precompute node's ring; a view in row bands takes its bands over tcp or ipc");
+    return std::make_unique<RemoteSource>(scene, endpoints, log, curve ? &*curve : nullptr);
+  }
   auto remote = std::make_unique<RemoteSource>(scene, o.connect, o.shm, log, curve ? &*curve : nullptr);
   remote->set_hints(o.hints);
   return remote;
@@ -331,6 +495,9 @@ const RemoteFrame* RemoteSource::current() const { return current_ ? &*current_ 
 
 const RemoteFrame* RemoteSource::newest_earlier() const { return newest_ ? &*newest_ : nullptr; }
 
-bool RemoteSource::connected() const { return session_.is_open(); }
+bool RemoteSource::connected() const {
+  if (bands_.empty()) return session_.is_open();
+  return std::all_of(bands_.begin(), bands_.end(), [](const auto& b) { return b->connected(); });
+}
 
 }  // namespace splitray

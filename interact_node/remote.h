@@ -44,16 +44,28 @@ inline constexpr std::size_t kCandidatesKept = 4;
 
 struct RemoteCounters {
   std::uint64_t received = 0, dropped_invalid = 0, frames = 0, frames_stale = 0, torn = 0, states_sent = 0;
+  // A view served in row bands: G-buffers assembled of its bands' frames, and how long
+  // the latest assembly took.
+  std::uint64_t assembled = 0;
+  double assemble_ms = 0.0;
   std::uint64_t passes = 0, passes_stale = 0;  // refinement passes received, and of those for an old rest
   std::uint64_t hints_sent = 0;
   std::uint64_t candidates = 0, candidates_stale = 0;  // candidate frames received, and of those for old hints
   std::uint64_t candidates_used = 0;                   // selection changes served by one at once
 };
 
+// With several precompute nodes (row bands, docs/walls.md), one RemoteSource per node
+// asks it for a band of the view's tile rows, and the RemoteSource of the view assembles
+// each state's G-buffer of its bands' frames (core/row_bands.h): what current() and
+// newest_earlier() give is then the whole view's, exactly as one node's would be.
 class RemoteSource {
  public:
   // With `curve`, the link is authenticated and encrypted.
   RemoteSource(const Scene& scene, const std::string& endpoint, const std::string& shm_name, std::ostream& log,
+               const protocol::CurveClient* curve = nullptr);
+  // The view in row bands, one a node at `endpoints` (two or more), top first. No shared
+  // memory, no hints: a candidate or a ring serves a whole view from one node.
+  RemoteSource(const Scene& scene, const std::vector<std::string>& endpoints, std::ostream& log,
                const protocol::CurveClient* curve = nullptr);
   ~RemoteSource();
 
@@ -112,6 +124,11 @@ class RemoteSource {
   void handle(std::span<const std::uint8_t> bytes, std::shared_ptr<const void> owner,
               protocol::Transport via);
   void poll_ring();
+  // Row bands: the newest state's G-buffer (and an earlier one's) once every band's frame
+  // of it has arrived.
+  void assemble_bands_of();
+  std::optional<RemoteFrame> assembled(const std::vector<const RemoteFrame*>& parts,
+                                       std::vector<std::shared_ptr<const GBuffer>>& from);
 
   const Scene& scene_;
   std::ostream& log_;
@@ -143,16 +160,28 @@ class RemoteSource {
   RemoteCounters counters_;
   std::optional<protocol::Stats> peer_stats_;
   protocol::SaidOnce said_;
+
+  // Row bands: a source a band (the view's when bands_ is empty); the bands' sources; for
+  // recent states (version_, newest last) the version each band's source gave it; and the
+  // bands the current and earlier frames were assembled of.
+  TileRows rows_;
+  std::vector<std::unique_ptr<RemoteSource>> bands_;
+  std::deque<std::pair<std::uint64_t, std::vector<std::uint64_t>>> band_states_;
+  std::vector<std::shared_ptr<const GBuffer>> current_from_, newest_from_;
 };
 
 // What connect_remote takes from the command line (the app fills it in from its options).
 struct RemoteConfig {
-  std::string connect;       // --connect: the precompute node's endpoint; empty: none
+  std::string connect;       // --connect: the precompute node's endpoint, or several (EP1,EP2: row bands); empty: none
   std::string shm;           // --shm: read its frames from this shared-memory ring
   std::string curve_keys;    // --curve-keys: this node's key pair
   std::string curve_server;  // --curve-server: the precompute node's public key file
   bool hints = true;         // --no-hints: false
 };
+
+// --connect's endpoints: one, or several separated by commas (a view in row bands, one
+// precompute node a band, top first). Empty ones are an error (throws splitray::Error).
+std::vector<std::string> split_endpoints(const std::string& connect);
 
 // The precompute node's link as `config` says, or null without a connect endpoint. Throws
 // splitray::Error, in one line, on a bad ring name or key files that cannot be read.

@@ -158,7 +158,7 @@ class Service {
   std::string state_refusal(const protocol::ViewStateMsg& s) const {
     const int lights = static_cast<int>(desc_.lights.size());
     for (const auto& view : s.views) {
-      const std::size_t frame = protocol::frame_bytes(view.width, view.height, s.depth, lights);
+      const std::size_t frame = protocol::frame_bytes(view.width, view.rows.pixel_rows(view.height), s.depth, lights);
       if (frame > limits_.max_message_bytes)
         return "a view of " + std::to_string(view.width) + "x" + std::to_string(view.height) + " at depth " +
                std::to_string(s.depth) + " makes frames of " + std::to_string(frame >> 20) + " MiB, more than the " +
@@ -168,7 +168,7 @@ class Service {
     // The G-buffers and their encoded frames: the state's views must fit the budget.
     std::size_t bytes = 0;
     for (const auto& view : s.views)
-      bytes += static_cast<std::size_t>(view.width) * view.height * gbuffer_bytes_per_pixel(s.depth) * 2;
+      bytes += static_cast<std::size_t>(view.width) * view.rows.pixel_rows(view.height) * gbuffer_bytes_per_pixel(s.depth) * 2;
     if (bytes > kMaxStateBytes)
       return "its views need about " + std::to_string(bytes >> 20) + " MiB, more than the " +
              std::to_string(kMaxStateBytes >> 20) + " MiB a precompute node holds";
@@ -324,7 +324,9 @@ class Service {
       const auto t0 = Clock::now();
       scene_.set_eye(view.camera.eye);  // headlights follow each view's eye
       auto& recycle = peer.recycle[view.id];
-      recycle = precompute(scene_, view.camera, view.width, view.height, s.depth, s.selection, nullptr, std::move(recycle));
+      // A band of the view's rows where the peer asked for one (one of several nodes serving it).
+      recycle = precompute(scene_, view.camera, view.width, view.height, s.depth, s.selection, nullptr, std::move(recycle),
+                           view.rows);
       const float ms = std::chrono::duration<float, std::milli>(Clock::now() - t0).count();
       last_compute_ms_ = ms;
       Ready& ready = peer.ready[view.id];

@@ -152,6 +152,13 @@ ViewStateMsg decode_view_state(const wire::ViewState& v, const Limits& limits) {
       check_size(view->width(), view->height(), limits, what);
       o.width = static_cast<int>(view->width());
       o.height = static_cast<int>(view->height());
+      if (view->end_tile_row() > static_cast<std::uint32_t>(tiles_along(o.height)) ||
+          (view->end_tile_row() != 0 && view->first_tile_row() >= view->end_tile_row()) ||
+          (view->end_tile_row() == 0 && view->first_tile_row() != 0))
+        fail(Kind::Inconsistent, what + ": tile rows " + std::to_string(view->first_tile_row()) + ".." +
+                                     std::to_string(view->end_tile_row()) + " are not a band of its " +
+                                     std::to_string(tiles_along(o.height)) + " tile rows");
+      o.rows = {static_cast<int>(view->first_tile_row()), static_cast<int>(view->end_tile_row())};
       for (const View& earlier : out.views)
         if (earlier.id == o.id)
           fail(Kind::Inconsistent, "view state names view " + std::to_string(o.id) + " twice");
@@ -238,7 +245,8 @@ std::vector<std::uint8_t> encode(const ViewStateMsg& m) {
   for (const View& v : m.views) {
     const wire::Camera camera = to_wire(v.camera);
     views.push_back(
-        wire::CreateView(b, v.id, &camera, to_uint(v.width, "view width"), to_uint(v.height, "view height")));
+        wire::CreateView(b, v.id, &camera, to_uint(v.width, "view width"), to_uint(v.height, "view height"),
+                         to_uint(v.rows.first, "first tile row"), to_uint(v.rows.end, "end tile row")));
   }
   const std::vector<wire::Mat4> transforms = to_wire(m.transforms);
   const auto body =

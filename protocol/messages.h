@@ -27,7 +27,7 @@
 namespace splitray::protocol {
 
 // Peers must speak the same version; Hello carries it.
-inline constexpr std::uint32_t kVersion = 6;
+inline constexpr std::uint32_t kVersion = 7;
 // The most views one ViewState may hold.
 inline constexpr std::size_t kMaxViews = 64;
 // The most candidate selections one Hints may name.
@@ -54,6 +54,7 @@ struct View {
   std::uint32_t id = 0;
   Camera camera;
   int width = 0, height = 0;
+  TileRows rows;  // the band of tile rows asked for; the default: the whole view
 
   bool operator==(const View&) const = default;
 };

@@ -17,7 +17,7 @@ import flatbuffers
 import zmq
 
 # protocol/messages.h kVersion: peers of another version refuse each other.
-PROTOCOL_VERSION = 6
+PROTOCOL_VERSION = 7
 
 
 def fail(why):

@@ -174,6 +174,14 @@ TEST(ProtocolMessages, RefusesWrongHelloAndBadViewStates) {
   refused([](ViewStateMsg& v) { v.views[0].camera.up = v.views[0].camera.target - v.views[0].camera.eye; },
           Kind::Inconsistent);
   refused([](ViewStateMsg& v) { v.views.resize(kMaxViews + 1, v.views[0]); }, Kind::Oversized);
+  // A band of tile rows: inside the view's, not empty; both 0 is the whole view.
+  const int rows = tiles_along(good.views[0].height);
+  refused([&](ViewStateMsg& v) { v.views[0].rows = {0, rows + 1}; }, Kind::Inconsistent);
+  refused([](ViewStateMsg& v) { v.views[0].rows = {2, 2}; }, Kind::Inconsistent);
+  refused([](ViewStateMsg& v) { v.views[0].rows = {1, 0}; }, Kind::Inconsistent);
+  ViewStateMsg band = good;
+  band.views[0].rows = {1, rows};
+  EXPECT_EQ(std::get<ViewStateMsg>(decode(encode(band), limits)), band);
 }
 
 // ---- Frames ----

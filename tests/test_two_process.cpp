@@ -59,9 +59,10 @@ int count_source(const nlohmann::json& stats, const std::string& source) {
 
 // Runs the script fully (the reference) and compares every exact frame of `dir` with it:
 // the split frames and the full traces (warped frames, while the camera waits for its
-// precompute, approximate; their error is the warp benchmark's business).
+// precompute, approximate; their error is the warp benchmark's business). More than half
+// of them must be exact, or more than `least_exact` where given.
 void expect_frames_exact(const test::TempDir& tmp, const std::string& script, const std::string& dir, int frames,
-                         const std::string& depth = {}) {
+                         const std::string& depth = {}, int least_exact = -1) {
   const std::string full = tmp.file("full");
   std::vector<std::string> args = {kInteract, "--headless", "--size", kSize, "--script", script, "--out", full,
                                    "--mode", "full", "--max-spp", "1"};
@@ -75,7 +76,7 @@ void expect_frames_exact(const test::TempDir& tmp, const std::string& script, co
     ++exact;
     EXPECT_LE(max_abs_diff(read_exr(frame_file(dir, i)), read_exr(frame_file(full, i))), 1e-4f) << "frame " << i;
   }
-  EXPECT_GT(exact, frames / 2);
+  EXPECT_GT(exact, least_exact < 0 ? frames / 2 : least_exact);
 }
 
 std::vector<std::string> precompute_args(const std::string& endpoint, const std::string& shm = {}) {
@@ -226,6 +227,54 @@ TEST(TwoProcess, PrecomputeNodeKilledAndRestartedMidScript) {
   for (std::size_t i = frames.size() - 20; i < frames.size(); ++i) late_tcp += frames[i]["source"] == "tcp";
   EXPECT_GT(late_tcp, 5) << stats.dump();
   expect_frames_exact(tmp, script, out, static_cast<int>(frames.size()));
+}
+
+// Row bands: one view served by two precompute nodes, each a band of its tile rows; the
+// G-buffers assembled of their frames serve the split path exactly as one node's.
+TEST(TwoProcess, RowBandsFromTwoNodesEqualTheFullTrace) {
+  test::TempDir tmp;
+  const std::string script = tmp.file("s.json"), out = tmp.file("bands");
+  test::write_text(script, door_script(12));
+  const std::string top = "tcp://127.0.0.1:" + std::to_string(test::free_port());
+  const std::string bottom = "tcp://127.0.0.1:" + std::to_string(test::free_port());
+  test::Background pre_top(precompute_args(top)), pre_bottom(precompute_args(bottom));
+  const auto r = test::run_process(interact_args(top + "," + bottom, script, out, 40));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  stop(pre_top);
+  stop(pre_bottom);
+  const auto stats = stats_of(out);
+  EXPECT_GT(count_source(stats, "tcp"), 10) << stats.dump();
+  EXPECT_GT(stats["link"]["assembled"].get<int>(), 0) << stats["link"].dump();
+  EXPECT_EQ(stats["link"]["dropped_invalid"], 0);
+  expect_frames_exact(tmp, script, out, static_cast<int>(stats["frames"].size()));
+  // Each node computed frames, of its band (a frame of another size is dropped and said).
+  for (const auto* p : {&pre_top, &pre_bottom}) EXPECT_NE(p->err().find("joined"), std::string::npos) << p->err();
+  EXPECT_EQ(r.err.find("not the band asked for"), std::string::npos) << r.err;
+}
+
+// A band's node that dies: the view falls back as with its one node gone (warped or traced
+// here, exact where not warped), and says so once.
+TEST(TwoProcess, ARowBandNodeKilledMidScript) {
+  test::TempDir tmp;
+  const std::string script = tmp.file("s.json"), out = tmp.file("o");
+  test::write_text(script, door_script(30));
+  const std::string top = "tcp://127.0.0.1:" + std::to_string(test::free_port());
+  const std::string bottom = "tcp://127.0.0.1:" + std::to_string(test::free_port());
+  test::Background pre_top(precompute_args(top));
+  auto pre_bottom = std::make_unique<test::Background>(precompute_args(bottom));
+  test::Background inter(interact_args(top + "," + bottom, script, out, 60));
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  pre_bottom->signal(SIGKILL);
+  EXPECT_EQ(pre_bottom->wait(5.0), -1);
+  ASSERT_EQ(inter.wait(120.0), 0) << inter.err();
+  stop(pre_top);
+  const std::string err = inter.err();
+  const std::string said = "went silent (a row band, at " + bottom + ")";
+  ASSERT_NE(err.find(said), std::string::npos) << err;
+  EXPECT_EQ(err.find(said), err.rfind(said)) << err;
+  // After the camera moves the last assembled G-buffer is warped, as with one node gone.
+  const auto stats = stats_of(out);
+  expect_frames_exact(tmp, script, out, static_cast<int>(stats["frames"].size()), {}, 20);
 }
 
 TEST(TwoProcess, InteractNodeRestartsAgainstARunningPrecomputeNode) {
