@@ -147,9 +147,8 @@ TEST(Deploy, ABadWallConfigIsOneLine) {
         {"precompute", {{{"listen", "tcp://127.0.0.1:2"}, {"views", {"front.left"}}}}}},
        "no precompute node serves front.right"},
       {{{"mode", "wall"}, {"wall", wall}, {"views", nlohmann::json::object()}, {"owner", {{"publish", "tcp://127.0.0.1:1"}}},
-        {"precompute", {{{"listen", "tcp://127.0.0.1:2"}, {"views", {"front.left", "front.right"}}},
-                        {{"listen", "tcp://127.0.0.1:3"}, {"views", {"front.left"}}}}}},
-       "view 'front.left' is served by two precompute nodes"},
+        {"precompute", {{{"listen", "tcp://127.0.0.1:2"}, {"views", {"front.left", "front.right", "front.left"}}}}}},
+       "view 'front.left' is listed twice by the precompute node on tcp://127.0.0.1:2"},
       {{{"mode", "wall"}, {"wall", wall}, {"views", nlohmann::json::object()}, {"owner", {{"publish", "tcp://127.0.0.1:1"}}},
         {"precompute", {{"listen", "tcp://127.0.0.1:2"}}}},
        "as a list of nodes"},
@@ -165,6 +164,23 @@ TEST(Deploy, ABadWallConfigIsOneLine) {
     EXPECT_NE(r.err.find(bad[i].second), std::string::npos) << r.err;
     EXPECT_EQ(r.err.find('\n'), r.err.size() - 1) << r.err;
   }
+}
+
+// A view that two precompute nodes list is served in row bands: its node connects to both,
+// in the order the nodes are listed (the top band first).
+TEST(Deploy, AViewListedByTwoNodesIsServedInRowBands) {
+  test::TempDir tmp;
+  test::write_text(tmp.file("w.json"), R"({"screens": [{"name": "front", "lower_left": [-1, 0, 0],
+    "lower_right": [1, 0, 0], "upper_left": [-1, 1, 0]}], "head": {"position": [0, 0.5, 2]}})");
+  const nlohmann::json cfg = {
+      {"mode", "wall"}, {"wall", tmp.file("w.json")}, {"views", nlohmann::json::object()},
+      {"owner", {{"publish", "tcp://127.0.0.1:1"}}},
+      {"precompute", {{{"listen", "tcp://127.0.0.1:2"}, {"views", {"front"}}},
+                      {{"listen", "tcp://127.0.0.1:3"}, {"views", {"front"}}}}}};
+  test::write_text(tmp.file("c.json"), cfg.dump());
+  const auto r = launch({tmp.file("c.json"), "--bin", tmp.file("nothing-built"), "--check"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("--view front --connect tcp://127.0.0.1:2,tcp://127.0.0.1:3"), std::string::npos) << r.out;
 }
 
 // The node's pid from the launcher's "started ... (pid N)" line; 0 if not there (yet).
