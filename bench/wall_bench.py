@@ -111,7 +111,8 @@ def run(build, size, views, seconds, warmup, threads, motion, tmp, nodes="shared
             result.append({
                 "view": s["view"],
                 "measured_s": round(served["seconds"], 2),
-                "precompute_rate_hz": round(link.get("frames", 0) / s["seconds"], 2),
+                # The view's G-buffers: in row bands, those assembled of its bands' frames.
+                "precompute_rate_hz": round(link.get("assembled", link.get("frames", 0)) / s["seconds"], 2),
                 "interaction_rate_hz": round(served["renders"] / served["seconds"], 2) if served["seconds"] else 0.0,
                 "render_ms_mean": round(s["render_ms_mean"], 2),
                 "renders_by_mode": s["renders_by_mode"],

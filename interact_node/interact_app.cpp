@@ -237,7 +237,7 @@ void run_script(const InteractOptions& o, const std::string& script, std::size_t
                         {"candidates", c.candidates},   {"candidates_stale", c.candidates_stale},
                         {"candidates_used", c.candidates_used}};
     // A view in row bands: G-buffers assembled of the bands' frames, the latest's time.
-    if (o.connect.find(',') != std::string::npos) {
+    if (remote->bands() > 0) {
       link["assembled"] = c.assembled;
       link["assemble_ms"] = c.assemble_ms;
     }

@@ -51,24 +51,6 @@ RemoteSource::~RemoteSource() = default;
 
 void RemoteSource::set_state(const Camera& camera, int width, int height, int depth,
                              const std::vector<ObjectId>& selection) {
-  if (!bands_.empty()) {
-    // Each band's source sends its own state (and numbers it); a new one of any is a new
-    // state of the view. A view of fewer tile rows than nodes leaves the last nodes idle.
-    const std::vector<TileRows> rows = split_rows(height, static_cast<int>(bands_.size()));
-    std::vector<std::uint64_t> versions;
-    for (std::size_t i = 0; i < rows.size(); ++i) {
-      bands_[i]->rows_ = rows[i];
-      bands_[i]->set_state(camera, width, height, depth, selection);
-      versions.push_back(bands_[i]->version());
-    }
-    if (has_state_ && band_states_.back().second == versions) return;
-    has_state_ = true;
-    band_states_.emplace_back(++version_, std::move(versions));
-    if (band_states_.size() > kStatesKept) band_states_.pop_front();
-    current_.reset();
-    current_from_.clear();
-    return;
-  }
   protocol::ViewStateMsg s;
   s.views.push_back({0, camera, width, height, rows_});
   s.selection = normalise_selection(scene_, selection);
@@ -85,6 +67,13 @@ void RemoteSource::set_state(const Camera& camera, int width, int height, int de
   };
   if (has_state_ && same_for_r(state_)) return;
   has_state_ = true;
+  if (!bands_.empty()) {
+    // The view's state; its bands are asked for it when the round in flight is done.
+    s.version = ++version_;
+    state_ = std::move(s);
+    current_.reset();
+    return start_round();
+  }
   end_rest();
   s.version = ++version_;
   state_ = s;
@@ -368,16 +357,20 @@ void RemoteSource::poll_ring() {
   if (current_ && current_->gbuffer.get() != before) claim_ = claim;
 }
 
-// The bands' frames `parts` of one state, assembled into the view's; `from` remembers them,
-// so that the same bands are assembled once. None where a band contradicts the others.
-std::optional<RemoteFrame> RemoteSource::assembled(const std::vector<const RemoteFrame*>& parts,
-                                                   std::vector<std::shared_ptr<const GBuffer>>& from) {
+// The bands' frames `parts` of one state, assembled into the view's. None where a band
+// contradicts the others.
+std::optional<RemoteFrame> RemoteSource::assembled(const std::vector<const RemoteFrame*>& parts) {
   std::vector<std::shared_ptr<const GBuffer>> gbuffers;
   for (const RemoteFrame* p : parts) gbuffers.push_back(p->gbuffer);
-  from = gbuffers;
   try {
     const auto t0 = Clock::now();
-    RemoteFrame out{assemble_bands(gbuffers), parts.front()->via, 0, 0.0f, parts.front()->sent_ns};
+    // Into the memory of an assembled G-buffer that nothing else holds any more.
+    auto slot = std::find_if(assembly_pool_.begin(), assembly_pool_.end(),
+                             [](const auto& g) { return !g || g.use_count() == 1; });
+    std::shared_ptr<GBuffer> g =
+        assemble_bands(gbuffers, slot == assembly_pool_.end() ? nullptr : std::move(*slot));
+    if (slot != assembly_pool_.end()) *slot = g;
+    RemoteFrame out{std::move(g), parts.front()->via, 0, 0.0f, parts.front()->sent_ns};
     // The view's frame is as old as its oldest band, and took as long as its slowest.
     for (const RemoteFrame* p : parts) {
       out.compute_ms = std::max(out.compute_ms, p->compute_ms);
@@ -392,49 +385,46 @@ std::optional<RemoteFrame> RemoteSource::assembled(const std::vector<const Remot
   }
 }
 
+void RemoteSource::start_round() {
+  const bool done = round_.versions.empty() || std::all_of(round_.frames.begin(), round_.frames.end(),
+                                                           [](const auto& f) { return f != nullptr; });
+  if (round_.version == version_ || (!done && Clock::now() - round_.started < protocol::kPeerSilence)) return;
+  // Each band's source sends its own state (and numbers it). A view of fewer tile rows
+  // than nodes leaves the last nodes idle.
+  const protocol::View& view = state_.views.front();
+  const std::vector<TileRows> rows = split_rows(view.height, static_cast<int>(bands_.size()));
+  round_ = {version_, {}, std::vector<std::shared_ptr<const GBuffer>>(rows.size()), Clock::now()};
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    bands_[i]->rows_ = rows[i];
+    bands_[i]->set_state(view.camera, view.width, view.height, state_.depth, state_.selection);
+    round_.versions.push_back(bands_[i]->version());
+  }
+}
+
 void RemoteSource::assemble_bands_of() {
-  if (band_states_.empty()) return;
-  // The state whose every band's frame is `frame_of(band)` of it, newest first.
-  auto parts_of = [&](const std::vector<std::uint64_t>& versions, auto frame_of) {
-    std::vector<const RemoteFrame*> parts;
-    for (std::size_t i = 0; i < versions.size(); ++i) {
-      const RemoteFrame* f = frame_of(*bands_[i]);
-      if (!f || f->state_version != versions[i]) return std::vector<const RemoteFrame*>{};
+  if (round_.versions.empty()) return;
+  std::vector<const RemoteFrame*> parts;
+  for (std::size_t i = 0; i < round_.versions.size(); ++i) {
+    const RemoteFrame* f = bands_[i]->current();
+    if (f && f->state_version == round_.versions[i]) {
+      round_.frames[i] = f->gbuffer;
       parts.push_back(f);
     }
-    return parts;
-  };
-  auto same = [](const std::vector<const RemoteFrame*>& parts, const std::vector<std::shared_ptr<const GBuffer>>& from) {
-    if (parts.size() != from.size()) return false;
-    for (std::size_t i = 0; i < parts.size(); ++i)
-      if (parts[i]->gbuffer != from[i]) return false;
-    return true;
-  };
-  const auto& [version, versions] = band_states_.back();
-  if (const auto parts = parts_of(versions, [](const RemoteSource& b) { return b.current(); });
-      !parts.empty() && !same(parts, current_from_)) {
-    if (auto f = assembled(parts, current_from_)) {
-      f->state_version = version;
-      current_ = std::move(f);
-      newest_.reset();
+  }
+  if (parts.size() == round_.versions.size() && round_.assembled != round_.version) {
+    round_.assembled = round_.version;
+    if (auto f = assembled(parts)) {
+      f->state_version = round_.version;
+      // The view's state, or one it has moved on from: then the frame to warp.
+      if (round_.version == version_) {
+        current_ = std::move(f);
+        newest_.reset();
+      } else if (!newest_ || newest_->state_version < round_.version) {
+        newest_ = std::move(f);
+      }
     }
   }
-  if (current_) return;
-  // An earlier state's bands, all arrived (the camera moved on meanwhile): to warp.
-  for (auto it = std::next(band_states_.rbegin()); it != band_states_.rend(); ++it) {
-    if (newest_ && newest_->state_version >= it->first) break;
-    auto frame_of = [&](const RemoteSource& b) {
-      const RemoteFrame* c = b.current();
-      return c ? c : b.newest_earlier();
-    };
-    const auto parts = parts_of(it->second, frame_of);
-    if (parts.empty() || same(parts, newest_from_)) continue;
-    if (auto f = assembled(parts, newest_from_)) {
-      f->state_version = it->first;
-      newest_ = std::move(f);
-    }
-    break;
-  }
+  start_round();
 }
 
 bool RemoteSource::still_valid(const RemoteFrame& frame) const {

@@ -104,6 +104,8 @@ class RemoteSource {
   void reject_current(const std::string& why);
   // Heard from the precompute node within the last second.
   bool connected() const;
+  // The precompute nodes serving the view in row bands; 0: one node, the whole view.
+  std::size_t bands() const { return bands_.size(); }
   // Tcp or Ipc: the link's kind.
   protocol::Transport link_kind() const { return link_kind_; }
   const RemoteCounters& counters() const { return counters_; }
@@ -124,11 +126,13 @@ class RemoteSource {
   void handle(std::span<const std::uint8_t> bytes, std::shared_ptr<const void> owner,
               protocol::Transport via);
   void poll_ring();
-  // Row bands: the newest state's G-buffer (and an earlier one's) once every band's frame
-  // of it has arrived.
+  // Row bands: the bands are asked for the view's newest state once every band's frame of
+  // the state asked for before has come (or kPeerSilence has passed: a node is gone), so
+  // that all compute the same states, as one node would; each such round's G-buffer is
+  // assembled once its frames are all there.
+  void start_round();
   void assemble_bands_of();
-  std::optional<RemoteFrame> assembled(const std::vector<const RemoteFrame*>& parts,
-                                       std::vector<std::shared_ptr<const GBuffer>>& from);
+  std::optional<RemoteFrame> assembled(const std::vector<const RemoteFrame*>& parts);
 
   const Scene& scene_;
   std::ostream& log_;
@@ -161,13 +165,20 @@ class RemoteSource {
   std::optional<protocol::Stats> peer_stats_;
   protocol::SaidOnce said_;
 
-  // Row bands: a source a band (the view's when bands_ is empty); the bands' sources; for
-  // recent states (version_, newest last) the version each band's source gave it; and the
-  // bands the current and earlier frames were assembled of.
+  // Row bands: a source's band (the whole view where bands_ is empty); the bands' sources;
+  // and the round in flight: the view's state version asked for, the version each band's
+  // source gave it, the bands' frames of it come so far, and whether it was assembled.
   TileRows rows_;
   std::vector<std::unique_ptr<RemoteSource>> bands_;
-  std::deque<std::pair<std::uint64_t, std::vector<std::uint64_t>>> band_states_;
-  std::vector<std::shared_ptr<const GBuffer>> current_from_, newest_from_;
+  struct Round {
+    std::uint64_t version = 0;
+    std::vector<std::uint64_t> versions;
+    std::vector<std::shared_ptr<const GBuffer>> frames;
+    std::chrono::steady_clock::time_point started;
+    std::uint64_t assembled = 0;
+  } round_;
+  // The memory of assembled G-buffers (the current, the newest earlier, and the one in use).
+  std::array<std::shared_ptr<GBuffer>, 3> assembly_pool_;
 };
 
 // What connect_remote takes from the command line (the app fills it in from its options).

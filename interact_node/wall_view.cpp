@@ -260,6 +260,12 @@ nlohmann::json WallViewNode::report() const {
   const Eye& e = eyes_.front();
   if (e.remote) {
     report["link"] = {{"frames", e.remote->counters().frames}, {"frames_stale", e.remote->counters().frames_stale}};
+    // In row bands, frames are the bands' together; assembled, the view's G-buffers.
+    if (e.remote->bands() > 0) {
+      report["link"]["bands"] = e.remote->bands();
+      report["link"]["assembled"] = e.remote->counters().assembled;
+      report["link"]["assemble_ms"] = e.remote->counters().assemble_ms;
+    }
     if (const auto& p = e.remote->peer_stats())
       report["link"]["precompute_node"] = {{"precomputes", p->precomputes}, {"frames_sent", p->frames_sent},
                                            {"frames_skipped", p->frames_skipped},
