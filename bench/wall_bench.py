@@ -113,7 +113,9 @@ def run(build, size, views, seconds, warmup, threads, motion, tmp, nodes="shared
                 "measured_s": round(served["seconds"], 2),
                 # The view's G-buffers: in row bands, those assembled of its bands' frames.
                 "precompute_rate_hz": round(link.get("assembled", link.get("frames", 0)) / s["seconds"], 2),
-                "interaction_rate_hz": round(served["renders"] / served["seconds"], 2) if served["seconds"] else 0.0,
+                # None where the first received G-buffer came too late to time a rate.
+                "interaction_rate_hz": (round(served["renders"] / served["seconds"], 2)
+                                        if served["seconds"] >= 0.5 else None),
                 "render_ms_mean": round(s["render_ms_mean"], 2),
                 "renders_by_mode": s["renders_by_mode"],
                 # With bands: the top band's node's.
