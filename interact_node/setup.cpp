@@ -37,6 +37,13 @@ nlohmann::json link_report(const RemoteSource& remote) {
                       {"passes_stale", c.passes_stale}, {"hints_sent", c.hints_sent},
                       {"candidates", c.candidates},   {"candidates_stale", c.candidates_stale},
                       {"candidates_used", c.candidates_used}};
+  // A view in row bands: its frames are the bands' together; assembled, the view's
+  // G-buffers, and the latest assembly's time.
+  if (remote.bands() > 0) {
+    link["bands"] = remote.bands();
+    link["assembled"] = c.assembled;
+    link["assemble_ms"] = c.assemble_ms;
+  }
   if (const auto& p = remote.peer_stats())
     link["precompute_node"] = {{"received", p->received},         {"dropped_invalid", p->dropped_invalid},
                                {"frames_sent", p->frames_sent},   {"frames_skipped", p->frames_skipped},

@@ -54,6 +54,7 @@ struct View {
   std::uint32_t id = 0;
   Camera camera;
   int width = 0, height = 0;
+  TileRows rows;  // the band of tile rows asked for; the default: the whole view
 
   bool operator==(const View&) const = default;
 };
