@@ -42,6 +42,14 @@ const char* kScript = R"({"frames": [
   {"rotate": {"object": "door", "axis": [0, 1, 0], "deg": 25, "pivot": [0.7, 0.4, 0.9]}},
   {"head": {"position": [0.7, 1.6, 4.1], "right": [0.98, 0, 0.2]}}]})";
 constexpr std::uint64_t kLast = 4;  // the wall file's state, then one a script frame
+// How long the owner shows each version where every view must show every one: a view
+// under a sanitizer may take longer than 500 ms to open its window and render its first
+// frame, and a view that is late takes the newest version, skipping the one before.
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+constexpr int kEveryVersionPaceMs = 2000;
+#else
+constexpr int kEveryVersionPaceMs = 500;
+#endif
 
 std::string xvfb_run() {
   const std::string path = SPLITRAY_XVFB_RUN;
@@ -104,7 +112,7 @@ TEST(WallWindow, TwoScreensInStereoShowEveryVersionExactlyAndTogether) {
   const OwnedWall w("side-by-side", "top-bottom");
   const test::TempDir& tmp = w.tmp;
   const std::string &bus = w.bus, &barrier = w.barrier;
-  test::Background owner(w.owner(500));
+  test::Background owner(w.owner(kEveryVersionPaceMs));
   // Full screen (no --size) on each X server's one monitor: both eyes of a screen.
   std::vector<std::unique_ptr<test::Background>> views;
   for (const char* name : {"front", "left"}) {
