@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <atomic>
+#include <bit>
 #include <cmath>
 #include <cstring>
 #include <functional>
@@ -436,15 +437,23 @@ FrameMsg decode_frame(const wire::Frame& f, const Limits& limits, std::shared_pt
                                  std::to_string(shape.nodes));
   const std::uint32_t lights_mask = (1u << shape.lights) - 1u;
   const std::size_t objects = std::min(limits.object_count, GBuffer::kMaxObjects);
-  // Each node alone, in one flat pass the compiler vectorises: its object in range (or a
-  // miss), no light bits beyond the scene's, a children mask of the two child bits at
-  // most, and none below a miss.
-  auto node_bad = [&](std::size_t n) {
-    const std::uint16_t obj = g->object[n];
-    const std::uint8_t kids = g->children[n];
-    const bool miss = obj == GBuffer::kMiss;
-    return (obj >= objects && !miss) | ((g->visible[n] & ~lights_mask) != 0) |
-           (kids > (kReflectedChild | kRefractedChild)) | (kids != 0 && miss);
+  // Each node alone, in one flat pass over raw 16-bit lanes that the compiler vectorises:
+  // its object in range (or a miss), no light bits beyond the scene's, a children mask of
+  // the two child bits at most, and none below a miss.
+  const std::uint16_t object_end = static_cast<std::uint16_t>(objects);  // <= kMaxObjects
+  const std::uint16_t other_lights = static_cast<std::uint16_t>(~lights_mask);
+  const std::uint16_t* objs = g->object.data();
+  const std::uint16_t* vis = g->visible.data();
+  const std::uint8_t* masks = g->children.data();
+  auto nodes_bad = [=](std::size_t begin, std::size_t end) {
+    std::uint16_t any = 0;
+    for (std::size_t n = begin; n < end; ++n) {
+      const std::uint16_t obj = objs[n], kids = masks[n];
+      const std::uint16_t miss = obj == GBuffer::kMiss;
+      any |= ((obj >= object_end) & !miss) | ((vis[n] & other_lights) != 0) |
+             (kids > (kReflectedChild | kRefractedChild)) | ((kids != 0) & miss);
+    }
+    return any != 0;
   };
   auto node_problem = [&](std::size_t n) -> std::string {
     const std::uint16_t obj = g->object[n];
@@ -459,11 +468,9 @@ FrameMsg decode_frame(const wire::Frame& f, const Limits& limits, std::shared_pt
   std::atomic<std::size_t> bad_node{std::numeric_limits<std::size_t>::max()};
   tbb::parallel_for(std::size_t{0}, (shape.nodes + kChunk - 1) / kChunk, [&](std::size_t c) {
     const std::size_t begin = c * kChunk, end = std::min(shape.nodes, begin + kChunk);
-    bool any = false;
-    for (std::size_t n = begin; n < end; ++n) any |= node_bad(n);
-    if (!any) return;
+    if (!nodes_bad(begin, end)) return;
     std::size_t n = begin;
-    while (!node_bad(n)) ++n;
+    while (!nodes_bad(n, n + 1)) ++n;
     std::size_t seen = bad_node.load();
     while (n < seen && !bad_node.compare_exchange_weak(seen, n)) {
     }
@@ -478,25 +485,24 @@ FrameMsg decode_frame(const wire::Frame& f, const Limits& limits, std::shared_pt
     if (end < begin || end > shape.nodes) return "its node range " + std::to_string(begin) + ".." + std::to_string(end) + " is out of order";
     const TileRect r = tile_rect(width, height, t);
     if (end - begin < r.pixels()) return std::to_string(end - begin) + " nodes for " + std::to_string(r.pixels()) + " pixels";
-    const std::uint8_t* children = g->children.data();
-    int open[kMaxDepth + 1];  // children still to come, per level of the tree being read
+    // Read in node order as the precompute wrote it: a node, then its children's subtrees.
+    // A node's children are one level down; after a leaf, reading goes on at the deepest
+    // level with a second child still to come (a bit of `pending`), or the pixel is done.
     std::size_t node = begin;
-    for (std::size_t px = 0; px < r.pixels(); ++px) {
-      int top = 0;
-      open[top++] = 1;
-      while (top > 0) {
-        if (open[top - 1] == 0) {
-          --top;
+    for (std::size_t px = 0; px < r.pixels(); ++px)
+      for (std::uint32_t level = 0, pending = 0;;) {
+        if (node >= end) return "children past the tile's last node";
+        const std::uint8_t kids = masks[node++];
+        if (kids != 0) {
+          if (level >= static_cast<std::uint32_t>(depth)) return "children below the depth limit";
+          ++level;
+          pending |= static_cast<std::uint32_t>(child_count(kids) == 2) << level;
           continue;
         }
-        --open[top - 1];
-        if (node >= end) return "children past the tile's last node";
-        const std::uint8_t kids = children[node++];
-        if (kids == 0) continue;
-        if (top - 1 >= depth) return "children below the depth limit";
-        open[top++] = child_count(kids);
+        if (pending == 0) break;
+        level = static_cast<std::uint32_t>(std::bit_width(pending)) - 1u;
+        pending &= ~(1u << level);
       }
-    }
     if (node != end) return std::to_string(end - node) + " nodes that no pixel's tree holds";
     return {};
   };
