@@ -116,6 +116,49 @@ float schlick(float cos_theta, float n1, float n2) {
   return r0 + (1.0f - r0) * m * m * m * m * m;
 }
 
+// The geometry of a hit's children: what the surface's shape, the ray and the material's
+// index decide, and nothing of its colours. shade_local() weighs these rays; the split
+// path builds them alone (reflected_ray, refracted_ray), the same bit for bit.
+float incidence_cosine(const SurfaceHit& hit, const glm::vec3& d) {
+  return std::min(1.0f, std::max(0.0f, glm::dot(hit.normal, -d)));
+}
+
+// A child ray from a hit: it goes on from the footprint there, as off a flat mirror.
+Ray child_ray(const SurfaceHit& hit, const glm::vec3& org, const glm::vec3& dir) {
+  Ray r;
+  r.org = org;
+  r.dir = dir;
+  r.cone_width = hit.footprint;
+  r.cone_spread = hit.cone_spread;
+  return r;
+}
+
+Ray mirror_ray(const Scene& scene, const SurfaceHit& hit, const glm::vec3& d, float cos_i) {
+  return child_ray(hit, hit.position + scene.epsilon() * hit.geom_normal, glm::normalize(d + 2.0f * cos_i * hit.normal));
+}
+
+Ray straight_ray(const Scene& scene, const SurfaceHit& hit, const glm::vec3& d) {
+  return child_ray(hit, hit.position - scene.epsilon() * hit.geom_normal, d);
+}
+
+struct Snell {
+  float eta;        // n1 / n2
+  bool total;       // total internal reflection: no refracted ray
+  float cos_t = 0;  // of the refracted ray, unless total
+};
+
+Snell snell_at(const Material& mat, const SurfaceHit& hit, float cos_i) {
+  const float eta = hit.entering ? 1.0f / mat.ior : mat.ior;
+  const float sin2_t = eta * eta * (1.0f - cos_i * cos_i);
+  if (sin2_t >= 1.0f) return {eta, true};
+  return {eta, false, std::sqrt(1.0f - sin2_t)};
+}
+
+Ray snell_ray(const Scene& scene, const SurfaceHit& hit, const glm::vec3& d, float cos_i, const Snell& snell) {
+  return child_ray(hit, hit.position - scene.epsilon() * hit.geom_normal,
+                   glm::normalize(snell.eta * d + (snell.eta * cos_i - snell.cos_t) * hit.normal));
+}
+
 }  // namespace
 
 Surface surface_of(const Scene& scene, const SurfaceHit& hit) {
@@ -177,7 +220,6 @@ LocalShading shade_local(const Scene& scene, const SurfaceHit& hit, const glm::v
   const SceneDesc& desc = scene.desc();
   const glm::vec3 n = hit.normal;
   const glm::vec3 v = -d;
-  const float eps = scene.epsilon();
 
   LocalShading s;
   s.base = m.emission + m.occlusion * desc.ambient * m.diffuse;
@@ -210,40 +252,46 @@ LocalShading shade_local(const Scene& scene, const SurfaceHit& hit, const glm::v
     s.lit |= LightMask{1} << l;
   }
 
-  const float cos_i = std::min(1.0f, std::max(0.0f, glm::dot(n, v)));
+  const float cos_i = incidence_cosine(hit, d);
   glm::vec3 reflect_weight = m.reflectance;
   // A clear coat: a dielectric film (ior 1.5) over the surface, mirroring by Fresnel.
   if (m.clearcoat > 0.0f && hit.entering) reflect_weight += glm::vec3(m.clearcoat * schlick(cos_i, 1.0f, 1.5f));
   if (m.straight && has_weight(m.transmission)) {
     // Blended: the light the surface does not cover goes on as if it were not there.
     s.refract_weight = m.transmission;
-    s.refracted.org = hit.position - eps * hit.geom_normal;
-    s.refracted.dir = d;
+    s.refracted = straight_ray(scene, hit, d);
   } else if (has_weight(m.transmission)) {
     // Fresnel (Schlick) splits the transmitted share between reflection and refraction.
-    const float eta = hit.entering ? 1.0f / mat.ior : mat.ior;  // n1 / n2
-    const float sin2_t = eta * eta * (1.0f - cos_i * cos_i);
-    if (sin2_t >= 1.0f) {
+    const Snell snell = snell_at(mat, hit, cos_i);
+    if (snell.total) {
       reflect_weight += m.transmission;  // total internal reflection
     } else {
-      const float cos_t = std::sqrt(1.0f - sin2_t);
       const float n1 = hit.entering ? 1.0f : mat.ior, n2 = hit.entering ? mat.ior : 1.0f;
-      const float f = schlick(n1 <= n2 ? cos_i : cos_t, n1, n2);
+      const float f = schlick(n1 <= n2 ? cos_i : snell.cos_t, n1, n2);
       reflect_weight += m.transmission * f;
       s.refract_weight = m.transmission * (1.0f - f);
-      s.refracted.org = hit.position - eps * hit.geom_normal;
-      s.refracted.dir = glm::normalize(eta * d + (eta * cos_i - cos_t) * n);
+      s.refracted = snell_ray(scene, hit, d, cos_i, snell);
     }
   }
   if (has_weight(reflect_weight)) {
     s.reflect_weight = reflect_weight;
-    s.reflected.org = hit.position + eps * hit.geom_normal;
-    s.reflected.dir = glm::normalize(d + 2.0f * cos_i * n);
+    s.reflected = mirror_ray(scene, hit, d, cos_i);
   }
-  // The children's cones go on from the footprint here, as off a flat mirror.
-  s.reflected.cone_width = s.refracted.cone_width = hit.footprint;
-  s.reflected.cone_spread = s.refracted.cone_spread = hit.cone_spread;
   return s;
+}
+
+Ray reflected_ray(const Scene& scene, const SurfaceHit& hit, const glm::vec3& d) {
+  return mirror_ray(scene, hit, d, incidence_cosine(hit, d));
+}
+
+std::optional<Ray> refracted_ray(const Scene& scene, const SurfaceHit& hit, const glm::vec3& d) {
+  // What surface_of() makes of the material: a blended one's transmission goes straight on.
+  const Material& mat = scene.material(hit.material);
+  if (mat.alpha_mode == AlphaMode::Blend) return straight_ray(scene, hit, d);
+  const float cos_i = incidence_cosine(hit, d);
+  const Snell snell = snell_at(mat, hit, cos_i);
+  if (snell.total) return std::nullopt;
+  return snell_ray(scene, hit, d, cos_i, snell);
 }
 
 glm::vec3 shadow_origin(const Scene& scene, const SurfaceHit& hit) {

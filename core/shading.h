@@ -5,6 +5,7 @@
 
 #include <array>
 #include <cstdint>
+#include <optional>
 
 #include <glm/glm.hpp>
 
@@ -70,6 +71,12 @@ struct Surface {
 Surface surface_of(const Scene& scene, const SurfaceHit& hit);
 
 LocalShading shade_local(const Scene& scene, const SurfaceHit& hit, const glm::vec3& ray_dir);
+
+// The rays of a hit's children alone, without shading it: what only the surface's shape,
+// the ray and the material's index decide. Bit for bit the rays shade_local() spawns,
+// where it spawns them; refracted_ray has none on total internal reflection.
+Ray reflected_ray(const Scene& scene, const SurfaceHit& hit, const glm::vec3& ray_dir);
+std::optional<Ray> refracted_ray(const Scene& scene, const SurfaceHit& hit, const glm::vec3& ray_dir);
 
 // The shadow ray from a hit to light l, and the point every shadow ray of a hit starts at.
 Ray shadow_ray(const Scene& scene, const SurfaceHit& hit, int light);

@@ -2,6 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
+#include <string>
+#include <vector>
 
 #include <tbb/enumerable_thread_specific.h>
 
@@ -35,6 +38,34 @@ void count_kind(RayCounts& c, int node) {
     ++c.refracted;
 }
 
+// O's bounds, for culling: their union, and each object's where O has few. A door and its
+// handle: the union holds a slab of empty air along the door's face, which rays that
+// graze the face cross.
+struct OBounds {
+  static constexpr std::size_t kMaxParts = 8;  // beyond: the union alone, lest tests multiply
+  Bounds all;
+  std::vector<Bounds> parts;  // empty: the union alone
+
+  OBounds(const Scene& scene, const std::vector<ObjectId>& selection) {
+    const float by = kCullEpsilons * scene.epsilon();
+    for (ObjectId id : selection) {
+      const Bounds b = expanded(scene.world_bounds(id), by);
+      all.add(b);
+      if (!b.empty()) parts.push_back(b);
+    }
+    if (parts.size() < 2 || parts.size() > kMaxParts) parts.clear();
+  }
+  // Whether `may_hit(box)` holds for the union and for one part.
+  template <class Test>
+  bool may(Test&& may_hit) const {
+    if (!may_hit(all)) return false;
+    if (parts.empty()) return true;
+    for (const Bounds& b : parts)
+      if (may_hit(b)) return true;
+    return false;
+  }
+};
+
 // Which of a pixel's stored rays O may meet: the reflected and refracted segments, and the
 // shadow rays to each light. First from the tile's beams, then from the block's.
 struct Reach {
@@ -43,29 +74,29 @@ struct Reach {
   bool any() const { return segments || shadows != 0; }
 };
 
-Reach beams_reach(std::span<const Beam> beams, const Bounds& o_box, const Reach& within) {
+Reach beams_reach(std::span<const Beam> beams, const OBounds& o, const Reach& within) {
   Reach r;
-  r.segments = within.segments && beams[0].may_hit(o_box);
+  auto beam_may_hit = [&](const Beam& beam) { return o.may([&](const Bounds& b) { return beam.may_hit(b); }); };
+  r.segments = within.segments && beam_may_hit(beams[0]);
   for (std::size_t l = 1; l < beams.size(); ++l)
-    if (((within.shadows >> (l - 1)) & 1u) && beams[l].may_hit(o_box)) r.shadows |= LightMask{1} << (l - 1);
+    if (((within.shadows >> (l - 1)) & 1u) && beam_may_hit(beams[l])) r.shadows |= LightMask{1} << (l - 1);
   return r;
 }
 
 constexpr Reach kReachAll{true, ~LightMask{0}};
 
 // Calls f(beam, org, dir, smax, position_margin, dir_margin) for each approximate stored
-// ray of a pixel's tree that O could change, of the kinds `reach` allows, widened by the
-// cull margins (beam 0: a reflected or refracted segment; 1 + l: a shadow ray to light
-// l); stops and returns true as soon as f does. The one description of a stored tree's
-// rays for culling: the per-pixel test and the blocks' bounds both walk it.
+// ray of a pixel's tree that O could change, widened by the cull margins (beam 0: a
+// reflected or refracted segment; 1 + l: a shadow ray to light l). The one description of
+// a stored tree's rays for culling: the blocks' bounds and each pixel's decoded rays
+// (TileBlocks) come from it.
 template <class F>
-bool for_each_stored_ray(const Scene& scene, const GBuffer& g, const TreeAt& at, const Ray& primary, const Reach& reach,
-                         F&& f) {
-  if (g.object[at.first] == GBuffer::kMiss) return false;
+void for_each_stored_ray(const Scene& scene, const GBuffer& g, const TreeAt& at, const Ray& primary, F&& f) {
+  if (g.object[at.first] == GBuffer::kMiss) return;
   const float eps = kCullEpsilons * scene.epsilon();
   const auto& lights = scene.lights();
   auto shadows = [&](std::size_t node, const glm::vec3& pos, float path) {
-    const LightMask visible = g.visible[node] & scene.shadowed_lights() & reach.shadows;
+    const LightMask visible = g.visible[node] & scene.shadowed_lights();
     for (int l = 0; visible >> l; ++l) {
       if (!((visible >> l) & 1u)) continue;
       // To a point light the direction is light - origin, as uncertain as the origin; a
@@ -74,9 +105,8 @@ bool for_each_stored_ray(const Scene& scene, const GBuffer& g, const TreeAt& at,
       const Light& light = lights[l];
       const bool point = light.type == Light::Type::Point;
       const glm::vec3 dir = point ? light.position - pos : -glm::normalize(light.direction);
-      if (f(1 + l, pos, dir, point ? 1.0f : kInf, m, point ? m : 1e-6f)) return true;
+      f(1 + l, pos, dir, point ? 1.0f : kInf, m, point ? m : 1e-6f);
     }
-    return false;
   };
   // The nodes whose children are still to come, depth-first: at most one a level.
   struct Open {
@@ -90,7 +120,7 @@ bool for_each_stored_ray(const Scene& scene, const GBuffer& g, const TreeAt& at,
   // only the approximate segments after it add to a position's uncertainty (`path`).
   const float t0 = g.primary_t[at.pixel];
   open[top++] = {primary.org + t0 * primary.dir, 0.0f, child_count(g.children[at.first])};
-  if (shadows(at.first, open[0].pos, 0.0f)) return true;
+  shadows(at.first, open[0].pos, 0.0f);
   for (std::size_t node = at.first + 1; top > 0;) {
     if (open[top - 1].pending == 0) {
       --top;
@@ -102,25 +132,14 @@ bool for_each_stored_ray(const Scene& scene, const GBuffer& g, const TreeAt& at,
     const glm::vec3 dir = decode_oct(g.dir_oct[node - at.shift]);
     const float t = obj == GBuffer::kMiss ? kInf : decode_half(g.t_half[node - at.shift]);
     const float length = parent.path + (std::isinf(t) ? 0.0f : t);
-    if (reach.segments && f(0, parent.pos, dir, t, kCullMargin * length + eps, kDirMargin)) return true;
+    f(0, parent.pos, dir, t, kCullMargin * length + eps, kDirMargin);
     if (obj != GBuffer::kMiss) {
       const glm::vec3 pos = parent.pos + t * dir;
-      if (shadows(node, pos, length)) return true;
+      shadows(node, pos, length);
       if (g.children[node]) open[top++] = {pos, length, child_count(g.children[node])};
     }
     ++node;
   }
-  return false;
-}
-
-// May O change anything of a pixel's stored tree, besides its primary ray? Every stored
-// ray tested as a Beam of the one segment with its margins would be (segment_may_hit).
-bool tree_may_change(const Scene& scene, const GBuffer& g, const TreeAt& at, const Ray& primary,
-                     const Bounds& target, const Reach& reach) {
-  return for_each_stored_ray(scene, g, at, primary, reach,
-                             [&](int, const glm::vec3& org, const glm::vec3& dir, float smax, float pm, float dm) {
-                               return segment_may_hit(org, dir, smax, pm, dm, target);
-                             });
 }
 
 // A tile's pixels in blocks of 4x4: the bounds of a block's stored rays are far tighter
@@ -137,83 +156,160 @@ void build_blocks(const Scene& scene, const GBuffer& g, const CameraRays& rays, 
   const TileRect r = tile_rect(g.width(), g.height(), tile);
   const int per_block = g.beams_per_tile();
   out.first.clear();
+  out.ray_start.clear();
+  out.rays.clear();
   out.beams.assign(static_cast<std::size_t>(kBlocksPerTile * per_block), Beam{});
   g.for_each_tree(tile, [&](const TreeAt& at) {
     out.first.push_back(static_cast<std::uint32_t>(at.first));
+    out.ray_start.push_back(static_cast<std::uint32_t>(out.rays.size()));
     Beam* block = &out.beams[static_cast<std::size_t>(block_of(at.x - r.x0, at.y - r.y0) * per_block)];
-    for_each_stored_ray(scene, g, at, rays.primary(at.x, at.y), kReachAll,
+    for_each_stored_ray(scene, g, at, rays.primary(at.x, at.y),
                         [&](int beam, const glm::vec3& org, const glm::vec3& dir, float smax, float pm, float dm) {
                           block[beam].add_segment(org, dir, smax, pm, dm);
-                          return false;
+                          out.rays.push_back({org, dir, smax, pm, dm, beam});
                         });
   });
+  out.ray_start.push_back(static_cast<std::uint32_t>(out.rays.size()));
   out.built = true;
 }
 
-// Rebuilds one pixel's tree exactly: R's hits from their objects alone, every segment and
-// R-visible shadow ray tested against O, subtrees that O cuts re-traced against the
-// whole scene. Sums in the same order as the full trace.
+// Which kinds of pixel i's stored rays O may meet (of those `within` allows), besides its
+// primary: each stored ray tested as a Beam of the one segment with its margins would be
+// (segment_may_hit). What it rules out, no exact ray of the pixel's tree meets either.
+Reach stored_reach(const SplitFrame::TileBlocks& blocks, std::size_t i, const Reach& within, const OBounds& o) {
+  Reach r;
+  for (std::uint32_t k = blocks.ray_start[i]; k < blocks.ray_start[i + 1]; ++k) {
+    const SplitFrame::StoredRay& ray = blocks.rays[k];
+    auto may_hit = [&](const Bounds& target) {
+      return segment_may_hit(ray.org, ray.dir, ray.smax, ray.position_margin, ray.dir_margin, target);
+    };
+    if (ray.beam == 0) {
+      if (within.segments && !r.segments) r.segments = o.may(may_hit);
+      continue;
+    }
+    const LightMask bit = LightMask{1} << (ray.beam - 1);
+    if ((within.shadows & ~r.shadows & bit) && o.may(may_hit)) r.shadows |= bit;
+  }
+  return r;
+}
+
+// Rebuilds one pixel's tree exactly, in two passes. The probe follows the stored tree:
+// R's hits from their objects alone, each segment and R-visible shadow ray tested against
+// O, with the child rays built from the hit's shape alone (reflected_ray, refracted_ray:
+// the shading's own rays, bit for bit). Most pixels whose stored rays O's bounds touch
+// come out unchanged, and cost no shading. Where O cuts a segment or blocks a shadow ray,
+// the shade pass sums the probed nodes as the full trace does, in the same order: subtrees
+// that O cuts re-traced against the whole scene.
 struct Evaluator {
   const Scene& scene;
   const GBuffer& g;
   const InstanceSet& o;
   const Tracer& full;
-  const Bounds& o_box;
+  const OBounds& o_bounds;
   UpdateStats& stats;
+
+  // One stored node as probed, in node order (O cuts a subtree: none of it follows).
+  struct Probed {
+    Ray ray;
+    std::optional<Hit> hit;  // O's where it cuts the ray, else R's (none: a miss)
+    bool cut = false;
+    SurfaceHit surface;      // R's hit, unless cut or a miss
+    LightMask blocked = 0;   // R-visible lights whose shadow rays O blocks
+    std::size_t node = 0;
+    int heap = 0, level = 0;
+  };
+  std::vector<Probed> probed;
   bool changed = false;
 
-  bool o_may_meet(const Ray& ray, float tfar) const { return ray_may_hit(ray.org, ray.dir, ray.tnear, tfar, o_box); }
+  bool o_may_meet(const Ray& ray, float tfar) const {
+    return o_bounds.may([&](const Bounds& b) { return ray_may_hit(ray.org, ray.dir, ray.tnear, tfar, b); });
+  }
 
-  // The radiance of stored node `node` (heap number `heap`, for the ray counts), along
-  // `ray`; `next` becomes the node after its subtree.
-  glm::vec3 eval(std::size_t node, int heap, const Ray& ray, int level, const std::optional<Hit>* o_hit_known,
-                 std::size_t& next) {
+  [[noreturn]] static void stale(const std::string& why) { throw Error(why + ": stale G-buffer"); }
+
+  // Probes stored node `node` (heap number `heap`, for the ray counts) along `ray`, and
+  // its subtree; returns the node after it.
+  std::size_t probe(std::size_t node, int heap, const Ray& ray, int level, const std::optional<Hit>* o_hit_known,
+                    const Reach& may) {
     const std::uint16_t obj = g.object[node];
     std::optional<Hit> r_hit;
     if (obj != GBuffer::kMiss) {
       ++stats.rebuilt;
       r_hit = intersect(scene.solo(obj).handle(), ray);
       // A frame from elsewhere may disagree with the scene where decoding could not tell.
-      if (!r_hit) throw Error("a stored ray no longer hits object " + std::to_string(obj) + ": stale G-buffer");
+      if (!r_hit) stale("a stored ray no longer hits object " + std::to_string(obj));
     }
     const float t_r = r_hit ? r_hit->t : kInf;
     std::optional<Hit> o_hit;
     if (o_hit_known) {
       o_hit = *o_hit_known;
-    } else if (o_may_meet(ray, t_r)) {
+    } else if (may.segments && o_may_meet(ray, t_r)) {
       count_kind(stats.o_tests, heap);
       o_hit = intersect(o.handle(), ray);
     }
+    const std::size_t at = probed.size();
+    probed.push_back({ray, r_hit, false, {}, 0, node, heap, level});
     if (o_hit && o_hit->t < t_r) {
       changed = true;
-      next = g.subtree_end(node);
-      NoVisit none;
-      return full.shade_node(ray, o_hit, level, heap, stats.retraced, none);
+      probed[at].hit = o_hit;
+      probed[at].cut = true;
+      return g.subtree_end(node);
     }
-    next = node + 1;
-    if (!r_hit) return background_radiance(scene.desc(), ray.dir);
+    if (!r_hit) return node + 1;
 
     const SurfaceHit sh = surface_hit(scene, ray, *r_hit);
-    const LocalShading s = shade_local(scene, sh, ray.dir);
-    LightMask visible = g.visible[node] & s.lit;
-    const LightMask testable = visible & scene.shadowed_lights();  // O cannot block the others
+    // O cannot block lights without shadows, nor those culling rules out.
+    const LightMask testable = g.visible[node] & scene.shadowed_lights() & may.shadows;
+    LightMask blocked = 0;
     for (int l = 0; testable >> l; ++l) {
       if (!((testable >> l) & 1u)) continue;
       const Ray shadow = shadow_ray(scene, sh, l);
       if (!o_may_meet(shadow, shadow.tfar)) continue;
       ++stats.o_tests.shadow;
-      if (occluded(o.handle(), shadow)) {
-        visible &= ~(LightMask{1} << l);
-        changed = true;
-      }
+      if (occluded(o.handle(), shadow)) blocked |= LightMask{1} << l;
     }
-    const std::uint8_t spawned = full.children(s, level);
-    if (spawned != g.children[node])
-      throw Error("the G-buffer's tree does not branch where the shading does: stale G-buffer");
+    if (blocked) changed = true;
+    probed[at].surface = sh;
+    probed[at].blocked = blocked;
+    std::size_t next = node + 1;
+    const std::uint8_t kids = g.children[node];
+    if (kids & kReflectedChild) next = probe(next, 2 * heap + 1, reflected_ray(scene, sh, ray.dir), level + 1, nullptr, may);
+    if (kids & kRefractedChild) {
+      const std::optional<Ray> refracted = refracted_ray(scene, sh, ray.dir);
+      if (!refracted) stale("the G-buffer refracts a ray that reflects totally");
+      next = probe(next, 2 * heap + 2, *refracted, level + 1, nullptr, may);
+    }
+    return next;
+  }
+
+  // The radiance of probed node `i`; `i` becomes the probed node after its subtree.
+  glm::vec3 shade(std::size_t& i) {
+    const Probed& p = probed[i++];
+    if (p.cut) {
+      NoVisit none;
+      return full.shade_node(p.ray, p.hit, p.level, p.heap, stats.retraced, none);
+    }
+    if (!p.hit) return background_radiance(scene.desc(), p.ray.dir);
+    const LocalShading s = shade_local(scene, p.surface, p.ray.dir);
+    const LightMask visible = g.visible[p.node] & s.lit & ~p.blocked;
+    const std::uint8_t spawned = full.children(s, p.level);
+    if (spawned != g.children[p.node]) stale("the G-buffer's tree does not branch where the shading does");
     glm::vec3 reflected{0.0f}, refracted{0.0f};
-    if (spawned & kReflectedChild) reflected = eval(next, 2 * heap + 1, s.reflected, level + 1, nullptr, next);
-    if (spawned & kRefractedChild) refracted = eval(next, 2 * heap + 2, s.refracted, level + 1, nullptr, next);
+    if (spawned & kReflectedChild) reflected = shade(i);
+    if (spawned & kRefractedChild) refracted = shade(i);
     return combine(s, visible, reflected, refracted);
+  }
+
+  // The pixel's radiance with O where it is now, if O changes it (its primary's O hit
+  // known: none where O's bounds miss the ray; `may`: which of its other rays O may meet).
+  std::optional<glm::vec3> pixel(const TreeAt& at, const Ray& primary, const std::optional<Hit>& o_hit,
+                                 const Reach& may) {
+    probed.clear();
+    changed = false;
+    probe(at.first, 0, primary, 0, &o_hit, may);
+    if (!changed) return std::nullopt;
+    std::size_t i = 0;
+    return shade(i);
   }
 };
 
@@ -251,13 +347,11 @@ UpdateStats SplitFrame::update() {
   if (!st.serves(scene_, st.camera, st.width, st.height, st.depth, st.selection))
     throw Error("the G-buffer was computed for another state of R: precompute again");
 
-  Bounds o_box;
-  for (ObjectId id : st.selection) o_box.add(scene_.world_bounds(id));
-  o_box = expanded(o_box, kCullEpsilons * scene_.epsilon());
+  const OBounds o(scene_, st.selection);
 
   const CameraRays rays(st.camera, st.width, st.height);
   // O's rectangle on screen; all of it if O reaches behind the eye.
-  const PixelRect o_rect = screen_rect(rays, o_box);
+  const PixelRect o_rect = screen_rect(rays, o.all);
 
   const Tracer full(scene_, st.depth);
   tbb::enumerable_thread_specific<UpdateStats> local;
@@ -269,39 +363,42 @@ UpdateStats SplitFrame::update() {
       classes_[p] = PixelClass::Reused;
     }
     dirty_[tile].clear();
-    if (o_box.empty()) return;
+    if (o.all.empty()) return;
 
     const bool in_rect = x0 < o_rect.x1 && x1 > o_rect.x0 && y0 < o_rect.y1 && y1 > o_rect.y0;
-    const Reach reach = beams_reach(g.tile(tile), o_box, kReachAll);
+    const Reach reach = beams_reach(g.tile(tile), o, kReachAll);
     if (!in_rect && !reach.any()) return;
     ++stats.tiles_tested;
 
     // Which of each block's stored rays O may meet; none where the tile's cannot.
     Reach block_reach[kBlocksPerTile] = {};
-    const std::uint32_t* first = nullptr;  // each pixel's first node, in tile order
+    TileBlocks& blocks = blocks_[tile];
     if (reach.any()) {
-      TileBlocks& blocks = blocks_[tile];
       if (!blocks.built) build_blocks(scene_, g, rays, tile, blocks);
       const std::span<const Beam> beams = blocks.beams;
       const std::size_t per_block = static_cast<std::size_t>(g.beams_per_tile());
       for (int b = 0; b < kBlocksPerTile; ++b)
-        block_reach[b] = beams_reach(beams.subspan(b * per_block, per_block), o_box, reach);
-      first = blocks.first.data();
+        block_reach[b] = beams_reach(beams.subspan(b * per_block, per_block), o, reach);
     }
 
-    Evaluator ev{scene_, g, *o_set_, full, o_box, stats};
+    Evaluator ev{scene_, g, *o_set_, full, o, stats, {}};
     const TileRect r = tile_rect(st.width, st.height, tile);
     std::size_t i = 0;  // the pixel's place in the tile
     for (int y = y0; y < y1; ++y)
       for (int x = x0; x < x1; ++x, ++i) {
-        const Reach& may = block_reach[block_of(x - x0, y - y0)];
+        const Reach& block = block_reach[block_of(x - x0, y - y0)];
         const bool in_o_rect = o_rect.contains(x, y);
-        if (!in_o_rect && !may.any()) continue;
+        if (!in_o_rect && !block.any()) continue;
+        // Which of the pixel's stored rays O may meet, ray by ray: outside O's rectangle
+        // before the primary ray is even built.
+        auto pixel_reach = [&] { return block.any() ? stored_reach(blocks, i, block, o) : Reach{}; };
+        std::optional<Reach> may;
+        if (!in_o_rect && !(may = pixel_reach())->any()) continue;
         const std::size_t p = static_cast<std::size_t>(y) * st.width + x;
         const Ray ray = rays.primary(x, y);
         const float t_r = g.primary_t[p];
         std::optional<Hit> o_hit;
-        if (in_o_rect && ray_may_hit(ray.org, ray.dir, ray.tnear, t_r, o_box)) {
+        if (in_o_rect && o.may([&](const Bounds& b) { return ray_may_hit(ray.org, ray.dir, ray.tnear, t_r, b); })) {
           ++stats.o_tests.primary;
           o_hit = intersect(o_set_->handle(), ray);
           if (o_hit && o_hit->t < t_r) {
@@ -313,15 +410,13 @@ UpdateStats SplitFrame::update() {
             continue;
           }
         }
-        if (!may.any()) continue;
-        const TreeAt at{x, y, p, first[i], r.first_pixel + i + 1};
-        if (!tree_may_change(scene_, g, at, ray, o_box, may)) continue;
+        if (!may) may = pixel_reach();
+        if (!may->any()) continue;
+        const TreeAt at{x, y, p, blocks.first[i], r.first_pixel + i + 1};
         ++stats.tested_pixels;
-        ev.changed = false;
-        std::size_t next = 0;
-        const glm::vec3 value = ev.eval(at.first, 0, ray, 0, &o_hit, next);
-        if (!ev.changed) continue;
-        frame_.pixels()[p] = value;
+        const std::optional<glm::vec3> value = ev.pixel(at, ray, o_hit, *may);
+        if (!value) continue;
+        frame_.pixels()[p] = *value;
         classes_[p] = PixelClass::Updated;
         dirty_[tile].push_back(static_cast<std::uint32_t>(p));
         ++stats.updated_pixels;

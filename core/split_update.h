@@ -50,12 +50,23 @@ class SplitFrame {
   // The figure 3a view: O's pixels, R's updated pixels, R's reused pixels in three colours.
   Image debug_image() const;
 
+  // A stored ray as culling sees it: a segment from `org` along `dir` for s in [0, smax],
+  // widened by its margins, of beam `beam` (0: reflected or refracted; 1 + l: a shadow ray
+  // to light l).
+  struct StoredRay {
+    glm::vec3 org, dir;
+    float smax, position_margin, dir_margin;
+    int beam;
+  };
   // A tile's culling aid, built from the G-buffer the first time a frame tests the tile's
-  // stored rays and kept until the next reset: each pixel's first node, and for each 4x4
-  // block of pixels the bounds of its stored rays (beams laid out as the tile's).
+  // stored rays and kept until the next reset: each pixel's first node and its stored rays
+  // decoded (pixel i's are rays[ray_start[i] .. ray_start[i + 1]]), and for each 4x4 block
+  // of pixels the bounds of its stored rays (beams laid out as the tile's).
   struct TileBlocks {
     bool built = false;
     std::vector<std::uint32_t> first;
+    std::vector<std::uint32_t> ray_start;
+    std::vector<StoredRay> rays;
     std::vector<Beam> beams;
   };
 
