@@ -6,7 +6,9 @@
 #include <string>
 #include <vector>
 
+#include <tbb/blocked_range.h>
 #include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
 
 #include "core/camera.h"
 #include "core/culling.h"
@@ -66,13 +68,8 @@ struct OBounds {
   }
 };
 
-// Which of a pixel's stored rays O may meet: the reflected and refracted segments, and the
-// shadow rays to each light. First from the tile's beams, then from the block's.
-struct Reach {
-  bool segments = false;
-  LightMask shadows = 0;
-  bool any() const { return segments || shadows != 0; }
-};
+// First from the tile's beams, then from the block's, then from each of the pixel's rays.
+using Reach = SplitFrame::Reach;
 
 Reach beams_reach(std::span<const Beam> beams, const OBounds& o, const Reach& within) {
   Reach r;
@@ -144,7 +141,8 @@ void for_each_stored_ray(const Scene& scene, const GBuffer& g, const TreeAt& at,
 
 // A tile's pixels in blocks of 4x4: the bounds of a block's stored rays are far tighter
 // than its tile's (one reflection's directions, one patch of surface under the sun), so
-// most pixels of a tile that O's bounds touch are passed over without a test.
+// most pixels of a tile that O's bounds touch are passed over without a test. (Quads of
+// 2x2 within them cost more to test than they spare.)
 constexpr int kBlockSize = 4;
 constexpr int kBlocksAlong = kTileSize / kBlockSize;
 constexpr int kBlocksPerTile = kBlocksAlong * kBlocksAlong;
@@ -353,21 +351,38 @@ UpdateStats SplitFrame::update() {
   // O's rectangle on screen; all of it if O reaches behind the eye.
   const PixelRect o_rect = screen_rect(rays, o.all);
 
+  // Every tile: last frame's changes undone, and whether O may change anything of it (O's
+  // rectangle covers some of it, or its stored rays' bounds reach O's).
+  const std::size_t tiles = g.tiles();
+  tile_reach_.resize(tiles);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, tiles, 64), [&](const tbb::blocked_range<std::size_t>& range) {
+    for (std::size_t tile = range.begin(); tile != range.end(); ++tile) {
+      for (std::uint32_t p : dirty_[tile]) {
+        frame_.pixels()[p] = g.radiance[p];
+        classes_[p] = PixelClass::Reused;
+      }
+      dirty_[tile].clear();
+      const TileRect r = tile_rect(st.width, st.height, tile);
+      const bool in_rect = r.x0 < o_rect.x1 && r.x1 > o_rect.x0 && r.y0 < o_rect.y1 && r.y1 > o_rect.y0;
+      const Reach reach = o.all.empty() ? Reach{} : beams_reach(g.tile(tile), o, kReachAll);
+      tile_reach_[tile] = {in_rect && !o.all.empty(), reach};
+    }
+  });
+  // The tiles to test, each a task of its own: O's work lies in a few of them, which a
+  // split of the whole image in ranges would leave to one thread.
+  tested_.clear();
+  for (std::size_t tile = 0; tile < tiles; ++tile)
+    if (tile_reach_[tile].in_rect || tile_reach_[tile].reach.any())
+      tested_.push_back(static_cast<std::uint32_t>(tile));
+
   const Tracer full(scene_, st.depth);
   tbb::enumerable_thread_specific<UpdateStats> local;
-  for_each_tile(st.width, st.height, [&](int x0, int y0, int x1, int y1) {
+  tbb::parallel_for(std::size_t{0}, tested_.size(), [&](std::size_t k) {
     UpdateStats& stats = local.local();
-    const std::size_t tile = tile_index(st.width, x0, y0);
-    for (std::uint32_t p : dirty_[tile]) {
-      frame_.pixels()[p] = g.radiance[p];
-      classes_[p] = PixelClass::Reused;
-    }
-    dirty_[tile].clear();
-    if (o.all.empty()) return;
-
-    const bool in_rect = x0 < o_rect.x1 && x1 > o_rect.x0 && y0 < o_rect.y1 && y1 > o_rect.y0;
-    const Reach reach = beams_reach(g.tile(tile), o, kReachAll);
-    if (!in_rect && !reach.any()) return;
+    const std::size_t tile = tested_[k];
+    const TileRect r = tile_rect(st.width, st.height, tile);
+    const int x0 = r.x0, y0 = r.y0, x1 = r.x1, y1 = r.y1;
+    const Reach& reach = tile_reach_[tile].reach;
     ++stats.tiles_tested;
 
     // Which of each block's stored rays O may meet; none where the tile's cannot.
@@ -382,7 +397,6 @@ UpdateStats SplitFrame::update() {
     }
 
     Evaluator ev{scene_, g, *o_set_, full, o, stats, {}};
-    const TileRect r = tile_rect(st.width, st.height, tile);
     std::size_t i = 0;  // the pixel's place in the tile
     for (int y = y0; y < y1; ++y)
       for (int x = x0; x < x1; ++x, ++i) {

@@ -50,6 +50,13 @@ class SplitFrame {
   // The figure 3a view: O's pixels, R's updated pixels, R's reused pixels in three colours.
   Image debug_image() const;
 
+  // Which of some pixels' stored rays O may meet: the reflected and refracted segments,
+  // and the shadow rays to each light (a bit each).
+  struct Reach {
+    bool segments = false;
+    LightMask shadows = 0;
+    bool any() const { return segments || shadows != 0; }
+  };
   // A stored ray as culling sees it: a segment from `org` along `dir` for s in [0, smax],
   // widened by its margins, of beam `beam` (0: reflected or refracted; 1 + l: a shadow ray
   // to light l).
@@ -78,6 +85,14 @@ class SplitFrame {
   std::vector<PixelClass> classes_;
   std::vector<std::vector<std::uint32_t>> dirty_;  // per tile: pixels changed last frame
   std::vector<TileBlocks> blocks_;                 // per tile, built when first tested
+  // This frame's, per tile: whether O's rectangle covers some of it, and which of its
+  // stored rays' bounds reach O's.
+  struct TileReach {
+    bool in_rect = false;
+    Reach reach;
+  };
+  std::vector<TileReach> tile_reach_;
+  std::vector<std::uint32_t> tested_;  // the tiles whose pixels this frame tests
 };
 
 }  // namespace splitray
