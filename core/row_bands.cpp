@@ -1,6 +1,8 @@
 #include "core/row_bands.h"
 
 #include <algorithm>
+#include <array>
+#include <cstring>
 #include <limits>
 #include <string>
 
@@ -28,11 +30,6 @@ std::string band_problem(const GBuffer& first, const GBuffer& b, int top) {
     return "bands of different states";
   if (!b.consistent()) return "a band whose layers do not match its size";
   return {};
-}
-
-template <class T>
-void append(std::span<const T> from, Layer<T>& to, std::size_t at) {
-  std::copy(from.begin(), from.end(), to.begin() + static_cast<std::ptrdiff_t>(at));
 }
 
 }  // namespace
@@ -71,35 +68,30 @@ std::shared_ptr<GBuffer> assemble_bands(std::span<const std::shared_ptr<const GB
   g->tiles_x = tiles_along(g->state.width);
   g->tiles_y = tiles_along(top);
   g->light_count = first.light_count;
-  const At all = at.back();
-  GBufferLayers& out = *g->layers;
-  out.radiance.resize(all.pixels);
-  out.primary_t.resize(all.pixels);
-  out.tile_start.resize(all.tiles + 1);
-  out.object.resize(all.nodes);
-  out.visible.resize(all.nodes);
-  out.children.resize(all.nodes);
-  out.dir_oct.resize(all.nodes - all.pixels);
-  out.t_half.resize(all.nodes - all.pixels);
-  out.tile_beams.resize(all.tiles * g->beams_per_tile());
-  // A band's secondary nodes follow the secondary nodes of those above it.
+  // The view's layers, sized by the layout's table; a band's part of each starts where the
+  // bands above it end, which is their shape's size in bytes.
+  const std::size_t lights = static_cast<std::size_t>(g->light_count);
+  auto shape_of = [&](const At& a) { return LayerShape{a.pixels, a.nodes, a.tiles, lights}; };
+  const LayerShape shape = shape_of(at.back());
+  std::array<std::uint8_t*, kLayerCount> dst{};
+  visit_layers(*g, *g->layers, [&](int layer, auto& view, auto& storage) {
+    storage.resize(shape.elements(layer));
+    dst[layer] = reinterpret_cast<std::uint8_t*>(storage.data());
+    view = storage;
+  });
+  std::uint32_t* tile_start = g->layers->tile_start.data();
   tbb::parallel_for(std::size_t{0}, bands.size(), [&](std::size_t i) {
     const GBuffer& b = *bands[i];
-    const At& a = at[i];
-    const std::size_t secondary = a.nodes - a.pixels;
-    append(b.radiance, out.radiance, a.pixels);
-    append(b.primary_t, out.primary_t, a.pixels);
+    const LayerShape above = shape_of(at[i]);
+    for (int layer = 0; layer < kLayerCount; ++layer) {
+      if (layer == kTileStart) continue;  // node numbers, made the view's below
+      const std::span<const std::uint8_t> bytes = b.layer_bytes(layer);
+      if (!bytes.empty()) std::memcpy(dst[layer] + above.bytes(layer), bytes.data(), bytes.size());
+    }
     for (std::size_t t = 0; t < b.tiles(); ++t)
-      out.tile_start[a.tiles + t] = static_cast<std::uint32_t>(a.nodes + b.tile_start[t]);
-    append(b.object, out.object, a.nodes);
-    append(b.visible, out.visible, a.nodes);
-    append(b.children, out.children, a.nodes);
-    append(b.dir_oct, out.dir_oct, secondary);
-    append(b.t_half, out.t_half, secondary);
-    append(b.tile_beams, out.tile_beams, a.tiles * g->beams_per_tile());
+      tile_start[at[i].tiles + t] = static_cast<std::uint32_t>(at[i].nodes + b.tile_start[t]);
   });
-  out.tile_start[all.tiles] = static_cast<std::uint32_t>(all.nodes);
-  visit_layers(*g, out, [](int, auto& view, auto& storage) { view = storage; });
+  tile_start[shape.tiles] = static_cast<std::uint32_t>(shape.nodes);
   return g;
 }
 

@@ -192,21 +192,12 @@ void RemoteSource::send_state() {
 void RemoteSource::poll(std::chrono::milliseconds wait) {
   if (!bands_.empty()) {
     for (std::size_t i = 0; i < bands_.size(); ++i) bands_[i]->poll(i == 0 ? wait : std::chrono::milliseconds(0));
-    // The view's counters are its bands' together.
-    const RemoteCounters mine = counters_;
-    counters_ = {};
-    for (const auto& b : bands_) {
-      const RemoteCounters& c = b->counters();
-      counters_.received += c.received;
-      counters_.dropped_invalid += c.dropped_invalid;
-      counters_.frames += c.frames;
-      counters_.frames_stale += c.frames_stale;
-      counters_.states_sent += c.states_sent;
-      counters_.passes += c.passes;
-      counters_.passes_stale += c.passes_stale;
-    }
-    counters_.assembled = mine.assembled;
-    counters_.assemble_ms = mine.assemble_ms;
+    // The view's counters are its bands' links' together, and its own assemblies.
+    RemoteCounters sum;
+    sum.assembled = counters_.assembled;
+    sum.assemble_ms = counters_.assemble_ms;
+    for (const auto& b : bands_) sum += b->counters();
+    counters_ = sum;
     peer_stats_ = bands_.front()->peer_stats();
     return assemble_bands_of();
   }

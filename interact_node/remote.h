@@ -52,6 +52,24 @@ struct RemoteCounters {
   std::uint64_t hints_sent = 0;
   std::uint64_t candidates = 0, candidates_stale = 0;  // candidate frames received, and of those for old hints
   std::uint64_t candidates_used = 0;                   // selection changes served by one at once
+
+  // Adds the counts of `o` (another link's: a band's of a view); the assembly time stays.
+  RemoteCounters& operator+=(const RemoteCounters& o) {
+    received += o.received;
+    dropped_invalid += o.dropped_invalid;
+    frames += o.frames;
+    frames_stale += o.frames_stale;
+    torn += o.torn;
+    states_sent += o.states_sent;
+    assembled += o.assembled;
+    passes += o.passes;
+    passes_stale += o.passes_stale;
+    hints_sent += o.hints_sent;
+    candidates += o.candidates;
+    candidates_stale += o.candidates_stale;
+    candidates_used += o.candidates_used;
+    return *this;
+  }
 };
 
 // With several precompute nodes (row bands, docs/walls.md), one RemoteSource per node
