@@ -70,20 +70,38 @@ inline bool ray_may_hit(const glm::vec3& org, const glm::vec3& dir, float tnear,
 }
 
 // May a ray from some origin within pos_margin (per axis) of `org`, with some direction
-// within dir_margin (per axis) of `dir`, meet `box` at a parameter s in [0, smax] (smax may
+// within dir_margin (per axis) of `dir`, meet a box at a parameter s in [0, smax] (smax may
 // be infinite)? What Beam::may_hit answers for one segment widened so, without building
 // the beam: a finite segment's points o' + s d' lie within pos_margin + s dir_margin of
-// its box on every axis, which must meet `box` first; then the interval test of the beam.
+// its box on every axis, which must meet the box first; then the interval test of the
+// beam. Set up once for a segment tested against several boxes.
+class SegmentTest {
+ public:
+  SegmentTest(const glm::vec3& org, const glm::vec3& dir, float smax, float pos_margin, float dir_margin)
+      : origins_{org - pos_margin, org + pos_margin}, dirs_{dir - dir_margin, dir + dir_margin}, smax_(smax),
+        finite_(std::isfinite(smax)) {
+    if (finite_) {
+      const glm::vec3 end = org + smax * dir;
+      const float grow = pos_margin + smax * dir_margin;
+      box_ = {glm::min(org, end) - grow, glm::max(org, end) + grow};
+    }
+  }
+  bool may_hit(const Bounds& box) const {
+    if (box.empty()) return false;
+    if (finite_ && !overlaps(box_, box)) return false;
+    return beam_may_hit(origins_, dirs_, smax_, box);
+  }
+
+ private:
+  Bounds origins_, dirs_;
+  float smax_;
+  bool finite_;
+  Bounds box_;
+};
+
 inline bool segment_may_hit(const glm::vec3& org, const glm::vec3& dir, float smax, float pos_margin,
                             float dir_margin, const Bounds& box) {
-  if (box.empty()) return false;
-  if (std::isfinite(smax)) {
-    const glm::vec3 end = org + smax * dir;
-    const float grow = pos_margin + smax * dir_margin;
-    const Bounds seg{glm::min(org, end) - grow, glm::max(org, end) + grow};
-    if (!overlaps(seg, box)) return false;
-  }
-  return beam_may_hit({org - pos_margin, org + pos_margin}, {dir - dir_margin, dir + dir_margin}, smax, box);
+  return SegmentTest(org, dir, smax, pos_margin, dir_margin).may_hit(box);
 }
 
 }  // namespace splitray

@@ -178,15 +178,14 @@ Reach stored_reach(const SplitFrame::TileBlocks& blocks, std::size_t i, const Re
   Reach r;
   for (std::uint32_t k = blocks.ray_start[i]; k < blocks.ray_start[i + 1]; ++k) {
     const SplitFrame::StoredRay& ray = blocks.rays[k];
-    auto may_hit = [&](const Bounds& target) {
-      return segment_may_hit(ray.org, ray.dir, ray.smax, ray.position_margin, ray.dir_margin, target);
-    };
-    if (ray.beam == 0) {
-      if (within.segments && !r.segments) r.segments = o.may(may_hit);
-      continue;
-    }
-    const LightMask bit = LightMask{1} << (ray.beam - 1);
-    if ((within.shadows & ~r.shadows & bit) && o.may(may_hit)) r.shadows |= bit;
+    const LightMask bit = ray.beam == 0 ? 0 : LightMask{1} << (ray.beam - 1);
+    if (ray.beam == 0 ? !within.segments || r.segments : !(within.shadows & ~r.shadows & bit)) continue;
+    const SegmentTest test(ray.org, ray.dir, ray.smax, ray.position_margin, ray.dir_margin);
+    if (!o.may([&](const Bounds& target) { return test.may_hit(target); })) continue;
+    if (ray.beam == 0)
+      r.segments = true;
+    else
+      r.shadows |= bit;
   }
   return r;
 }
