@@ -1,6 +1,7 @@
 #include "core/camera.h"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <limits>
 
@@ -27,6 +28,37 @@ glm::vec2 sample_offset(std::uint32_t k) {
 namespace {
 
 bool finite(const glm::vec3& v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); }
+
+// What CameraRays::project takes from the camera, in scalars.
+struct Projection {
+  float ex, ey, ez;  // the eye
+  float fx, fy, fz;  // forward
+  float ax, ay, az;  // to_x
+  float bx, by, bz;  // to_y
+  float offset_x, offset_y;
+};
+
+// CameraRays::project of many points. Its own function: GCC honours __restrict (that the
+// arrays do not overlap, so the loop runs in SIMD lanes) on parameters only.
+void project_points(const Projection& k, const float* __restrict xs, const float* __restrict ys,
+                    const float* __restrict zs, std::size_t n, float* __restrict ox, float* __restrict oy,
+                    float* __restrict oz) {
+  const Projection c = k;
+  // Every lane computes all of it (no early return behind the eye) and selects at the end;
+  // glm::dot sums (x + y) + z, as here.
+  for (std::size_t i = 0; i < n; ++i) {
+    const float dx = xs[i] - c.ex, dy = ys[i] - c.ey, dz = zs[i] - c.ez;
+    const float depth = dx * c.fx + dy * c.fy + dz * c.fz;
+    const float inv = 1.0f / depth;
+    const float sx = (dx * c.ax + dy * c.ay + dz * c.az) * inv - c.offset_x;
+    const float sy = (dx * c.bx + dy * c.by + dz * c.bz) * inv - c.offset_y;
+    // 0 behind the eye, by a bit mask: a branch would keep the division from SIMD lanes.
+    const std::uint32_t keep = depth <= 0.0f ? 0u : ~0u;
+    ox[i] = std::bit_cast<float>(std::bit_cast<std::uint32_t>(sx) & keep);
+    oy[i] = std::bit_cast<float>(std::bit_cast<std::uint32_t>(sy) & keep);
+    oz[i] = depth;
+  }
+}
 
 }  // namespace
 
@@ -85,6 +117,16 @@ CameraRays::CameraRays(const Camera& c, int width, int height) : width_(width), 
   to_y_ = dv_ * (distance / glm::dot(dv_, dv_));
   offset_x_ = glm::dot(corner_, du_) / glm::dot(du_, du_);
   offset_y_ = glm::dot(corner_, dv_) / glm::dot(dv_, dv_);
+}
+
+void CameraRays::project(std::span<const float> x, std::span<const float> y, std::span<const float> z,
+                         std::span<float> px, std::span<float> py, std::span<float> pz) const {
+  const std::size_t n = x.size();
+  if (y.size() != n || z.size() != n || px.size() != n || py.size() != n || pz.size() != n)
+    throw Error("project: coordinate arrays of different lengths");
+  const Projection k{eye_.x,  eye_.y,  eye_.z,  forward_.x, forward_.y, forward_.z, to_x_.x,
+                     to_x_.y, to_x_.z, to_y_.x, to_y_.y,    to_y_.z,    offset_x_,  offset_y_};
+  project_points(k, x.data(), y.data(), z.data(), n, px.data(), py.data(), pz.data());
 }
 
 PixelRect screen_rect(const CameraRays& rays, const Bounds& box) {

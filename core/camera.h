@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstdint>
+#include <span>
 #include <string>
 
 #include <glm/glm.hpp>
@@ -48,6 +49,11 @@ class CameraRays {
     const float inv = 1.0f / z;
     return {glm::dot(d, to_x_) * inv - offset_x_, glm::dot(d, to_y_) * inv - offset_y_, z};
   }
+  // project() of many points given as coordinate arrays (structure of arrays, so that the
+  // loop runs in SIMD lanes): the same arithmetic in the same order, the same bits. Pixel
+  // coordinates into `px`, `py` and depths into `pz`, each as long as `x`.
+  void project(std::span<const float> x, std::span<const float> y, std::span<const float> z,
+               std::span<float> px, std::span<float> py, std::span<float> pz) const;
   // The unit normal of the image plane, away from the eye: depths are measured along it.
   const glm::vec3& forward() const { return forward_; }
 

@@ -1,6 +1,7 @@
 #include "core/warp.h"
 
 #include <algorithm>
+#include <atomic>
 #include <bit>
 #include <cmath>
 #include <limits>
@@ -24,13 +25,51 @@ std::uint64_t key(float depth, std::uint32_t source) {
   return (static_cast<std::uint64_t>(std::bit_cast<std::uint32_t>(depth)) << 32) | source;
 }
 
-void atomic_min(std::atomic<std::uint64_t>& a, std::uint64_t v) {
+void atomic_min(std::uint64_t& z, std::uint64_t v) {
+  std::atomic_ref<std::uint64_t> a(z);
   std::uint64_t cur = a.load(std::memory_order_relaxed);
   while (v < cur && !a.compare_exchange_weak(cur, v, std::memory_order_relaxed)) {
   }
 }
 
 constexpr std::uint32_t kNoSource = ~std::uint32_t{0};
+
+// Whether a projected sample lands on a w x h screen, in front of the eye. With & rather
+// than &&: no branches, so that the loops over a row that test it run in SIMD lanes.
+inline bool lands(float sx, float sy, float sz, float w, float h) {
+  return (sz > 0.0f) & (sx >= 0.0f) & (sx < w) & (sy >= 0.0f) & (sy < h);
+}
+
+// The splat's bands of source rows, and each band's window of target rows: those of a
+// band b are [b B - B/2, b B + 3B/2), so that the windows of the bands of one parity are
+// apart. A small turn or move lands a band's samples in its window.
+constexpr int kSplatBandRows = 32;
+
+// What targets() gives a sample: where it does not land (or is O's), and the bit that it
+// lands outside its band's window (then the rest is its target pixel).
+constexpr std::uint32_t kNoTarget = ~std::uint32_t{0};
+constexpr std::uint32_t kOutsideWindow = std::uint32_t{1} << 31;
+
+// The target pixel that each projected sample of a source row lands in, with
+// kOutsideWindow where its row is not in [window_lo, window_hi); kNoTarget where it does
+// not land or is O's. Branch-free, so that it runs in SIMD lanes: a sample that does not
+// land is converted as 0 (a float out of an int's range may not be).
+void targets(const float* __restrict sx, const float* __restrict sy, const float* __restrict sz,
+             const PixelClass* __restrict classes, std::size_t n, int w, int h, int window_lo, int window_hi,
+             std::uint32_t* __restrict out) {
+  const float fw = static_cast<float>(w), fh = static_cast<float>(h);
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::uint32_t counts = lands(sx[i], sy[i], sz[i], fw, fh) & (classes[i] != PixelClass::Object);
+    const std::uint32_t mask = 0u - counts;  // all ones where it counts
+    const float x = std::bit_cast<float>(std::bit_cast<std::uint32_t>(sx[i]) & mask);
+    const float y = std::bit_cast<float>(std::bit_cast<std::uint32_t>(sy[i]) & mask);
+    const int row = static_cast<int>(y);
+    const std::uint32_t inside = (row >= window_lo) & (row < window_hi);
+    const auto q =
+        static_cast<std::uint32_t>(row * w + static_cast<int>(x)) | (kOutsideWindow & (inside - 1u));
+    out[i] = (q & mask) | ~mask;
+  }
+}
 
 struct Basis {
   glm::vec3 right, up, forward;
@@ -106,8 +145,7 @@ WarpStats Warper::warp(const GBuffer& g, const Image& source, std::span<const Pi
   if (out.width() != w || out.height() != h) out = Image(w, h);
   if (zbuffer_.size() != n) {
     // Empty from here on: each warp empties it again as it finishes (the fill pass).
-    zbuffer_ = std::vector<std::atomic<std::uint64_t>>(n);
-    for (auto& z : zbuffer_) z.store(kEmpty, std::memory_order_relaxed);
+    zbuffer_.assign(n, kEmpty);
   }
   const CameraRays from(g.state.camera, w, h), to(camera, w, h);
   // Rays that left the scene are splatted as points very far along them.
@@ -118,8 +156,10 @@ WarpStats Warper::warp(const GBuffer& g, const Image& source, std::span<const Pi
 
   const ViewState& was = positions_state_;
   if (positions_of_ != &g || !(was.camera == g.state.camera) || was.selection != g.state.selection ||
-      was.transforms != g.state.transforms || was.depth != g.state.depth || positions_.size() != n) {
-    positions_.resize(n);
+      was.transforms != g.state.transforms || was.depth != g.state.depth || positions_.x.size() != n) {
+    positions_.x.resize(n);
+    positions_.y.resize(n);
+    positions_.z.resize(n);
     objects_.resize(n);
     visible_.resize(n);
     shadow_uniform_.resize(n);
@@ -135,7 +175,10 @@ WarpStats Warper::warp(const GBuffer& g, const Image& source, std::span<const Pi
         for (int x = 0; x < w; ++x) {
           const std::size_t p = static_cast<std::size_t>(y) * w + x;
           const Ray ray = from.primary(x, y);
-          positions_[p] = ray.org + (std::isfinite(g.primary_t[p]) ? g.primary_t[p] : far) * ray.dir;
+          const glm::vec3 at = ray.org + (std::isfinite(g.primary_t[p]) ? g.primary_t[p] : far) * ray.dir;
+          positions_.x[p] = at.x;
+          positions_.y[p] = at.y;
+          positions_.z[p] = at.z;
           // Away from R's shadow edges (the 8 neighbours on the same object, lit by the
           // same lights) a point nearby has the source's R-shadows.
           bool uniform = true;
@@ -152,19 +195,48 @@ WarpStats Warper::warp(const GBuffer& g, const Image& source, std::span<const Pi
     positions_state_ = g.state;
   }
 
-  // 1. Forward splat with a z-test, each source pixel to the target pixel it lands in.
-  tbb::parallel_for(tbb::blocked_range<int>(0, h, 8), [&](const tbb::blocked_range<int>& rows) {
-    for (int y = rows.begin(); y != rows.end(); ++y)
+  // 1. Forward splat with a z-test, each source pixel to the target pixel it lands in: a
+  // row projected at a time (in SIMD lanes), then its samples z-tested one by one. An
+  // atomic minimum would cost most of the splat: instead the bands of source rows of one
+  // parity are splatted side by side, each with plain loads and stores into its window of
+  // target rows, which no other band of that parity reaches; then the other parity's.
+  // Samples that land outside their band's window (a larger turn or move) are kept and
+  // z-tested last, with atomic minima. The minimum, and so the frame, is the same.
+  const int bands = (h + kSplatBandRows - 1) / kSplatBandRows;
+  no_classes_.resize(w);  // a row of no pixel of O, where the frame has no classes
+  for (auto& outside : outside_window_) outside.clear();
+  auto splat_band = [&](int b) {
+    std::vector<float> projected(3 * static_cast<std::size_t>(w));
+    std::vector<std::uint32_t> target(w);
+    std::vector<Sample>& outside = outside_window_.local();
+    const float *sx = projected.data(), *sy = sx + w, *sz = sy + w;
+    const int window_lo = b * kSplatBandRows - kSplatBandRows / 2, window_hi = window_lo + 2 * kSplatBandRows;
+    for (int y = b * kSplatBandRows; y < std::min(h, (b + 1) * kSplatBandRows); ++y) {
+      const std::size_t row = static_cast<std::size_t>(y) * w;
+      auto of_row = [&](const std::vector<float>& v) { return std::span<const float>(v.data() + row, w); };
+      const std::span<float> all(projected);
+      to.project(of_row(positions_.x), of_row(positions_.y), of_row(positions_.z), all.first(w),
+                 all.subspan(w, w), all.last(w));
+      targets(sx, sy, sz, classes.empty() ? no_classes_.data() : classes.data() + row, w, w, h, window_lo,
+              window_hi, target.data());
       for (int x = 0; x < w; ++x) {
-        const std::size_t p = static_cast<std::size_t>(y) * w + x;
-        if (!classes.empty() && classes[p] == PixelClass::Object) continue;
-        const glm::vec3 s = to.project(positions_[p]);
-        if (!(s.z > 0.0f) || !(s.x >= 0.0f && s.x < static_cast<float>(w) && s.y >= 0.0f && s.y < static_cast<float>(h)))
-          continue;
-        const std::size_t q = static_cast<std::size_t>(s.y) * w + static_cast<std::size_t>(s.x);
-        atomic_min(zbuffer_[q], key(s.z, static_cast<std::uint32_t>(p)));
+        const std::uint32_t t = target[x];
+        if (t == kNoTarget) continue;
+        const std::uint64_t k = key(sz[x], static_cast<std::uint32_t>(row + x));
+        if (t & kOutsideWindow)
+          outside.push_back({k, t & ~kOutsideWindow});
+        else
+          zbuffer_[t] = std::min(zbuffer_[t], k);  // this band alone writes this row now
       }
-  });
+    }
+  };
+  for (int parity = 0; parity < 2; ++parity)
+    tbb::parallel_for(0, (bands - parity + 1) / 2, [&](int i) { splat_band(parity + 2 * i); });
+  for (const std::vector<Sample>& outside : outside_window_)
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, outside.size(), 4096), [&](const auto& r) {
+      for (std::size_t i = r.begin(); i != r.end(); ++i)
+        atomic_min(zbuffer_[outside[i].target], outside[i].key);
+    });
 
   // 2. Resolve, and fill cracks: an empty pixel between two samples of one surface
   // (left and right, or above and below, at depths within 5%) takes their mean.
@@ -175,21 +247,33 @@ WarpStats Warper::warp(const GBuffer& g, const Image& source, std::span<const Pi
   tbb::enumerable_thread_specific<WarpStats> local;
   hole_.resize(n);
   source_of_.resize(n);
+  row_holes_.resize(h);
   std::vector<std::uint8_t>& hole = hole_;
+  // Only a re-shade reads which source pixel a target pixel shows.
+  const bool keep_sources = options_.reshade;
   tbb::parallel_for(tbb::blocked_range<int>(0, h, 8), [&](const tbb::blocked_range<int>& rows) {
     WarpStats& st = local.local();
-    for (int y = rows.begin(); y != rows.end(); ++y)
+    // In locals: the stores of bytes (hole) could otherwise alias anything and reload them.
+    const std::uint64_t* const z = zbuffer_.data();
+    std::uint8_t* const holes = hole.data();
+    std::uint32_t* const sources = source_of_.data();
+    glm::vec3* const pixels = out.pixels().data();
+    const glm::vec3* const from_pixels = source.pixels().data();
+    std::uint64_t warped = 0;
+    for (int y = rows.begin(); y != rows.end(); ++y) {
+      std::vector<std::uint32_t>& row_holes = row_holes_[y];
+      row_holes.clear();
       for (int x = 0; x < w; ++x) {
         const std::size_t q = static_cast<std::size_t>(y) * w + x;
-        const std::uint64_t k = zbuffer_[q].load(std::memory_order_relaxed);
-        hole[q] = 0;
-        source_of_[q] = kNoSource;
+        const std::uint64_t k = z[q];
+        holes[q] = 0;
         if (k != kEmpty) {
-          source_of_[q] = static_cast<std::uint32_t>(k);
-          out.pixels()[q] = source.pixels()[source_of_[q]];
-          ++st.warped;
+          if (keep_sources) sources[q] = static_cast<std::uint32_t>(k);
+          pixels[q] = from_pixels[static_cast<std::uint32_t>(k)];
+          ++warped;
           continue;
         }
+        if (keep_sources) sources[q] = kNoSource;
         // A crack: at least three of the eight neighbours are covered, and the front-most
         // of them lie on one surface (within 5% in depth): the mean of those fills it.
         // Where neighbours differ in depth (a disocclusion) it stays a hole.
@@ -203,7 +287,7 @@ WarpStats Warper::warp(const GBuffer& g, const Image& source, std::span<const Pi
               const std::size_t a = static_cast<std::size_t>(y + dy) * w + (x + dx);
               if (depth_of(a) < front) {
                 front = depth_of(a);
-                front_source = static_cast<std::uint32_t>(zbuffer_[a].load(std::memory_order_relaxed));
+                front_source = static_cast<std::uint32_t>(zbuffer_[a]);
               }
             }
         bool crack = false;
@@ -223,11 +307,14 @@ WarpStats Warper::warp(const GBuffer& g, const Image& source, std::span<const Pi
         }
         if (crack) {
           ++st.cracks;
-          source_of_[q] = front_source;
+          if (keep_sources) sources[q] = front_source;
         } else {
-          hole[q] = 1;
+          holes[q] = 1;
+          row_holes.push_back(static_cast<std::uint32_t>(q));
         }
       }
+    }
+    st.warped += warped;
   });
 
   // 3. O at the current camera, composited by depth against the warped samples; where O
@@ -249,7 +336,7 @@ WarpStats Warper::warp(const GBuffer& g, const Image& source, std::span<const Pi
           const std::optional<Hit> hit = intersect(o.handle(), ray);
           if (!hit) continue;
           // The warped sample's distance along this ray (its view depth over the cosine).
-          const std::uint64_t k = zbuffer_[q].load(std::memory_order_relaxed);
+          const std::uint64_t k = zbuffer_[q];
           const float behind = k == kEmpty ? kInf : depth_of(q) / glm::dot(ray.dir, to.forward());
           if (hit->t >= behind) continue;
           out.pixels()[q] = full_.shade(ray, hit, 0, st.rays);
@@ -258,9 +345,11 @@ WarpStats Warper::warp(const GBuffer& g, const Image& source, std::span<const Pi
         }
     });
   }
+  // The holes in order, less those O covers.
   holes_.clear();
-  for (std::size_t q = 0; q < n; ++q)
-    if (hole[q] == 1) holes_.push_back(static_cast<std::uint32_t>(q));
+  for (const std::vector<std::uint32_t>& row : row_holes_)
+    for (std::uint32_t q : row)
+      if (hole[q] == 1) holes_.push_back(q);
   // Holes are traced at the full resolution where the budget covers them; else at the
   // finest reduced one that it covers (one ray for each block of scale x scale pixels
   // with holes, its colour for the block's holes), else at the coarsest, spread.
@@ -268,14 +357,18 @@ WarpStats Warper::warp(const GBuffer& g, const Image& source, std::span<const Pi
   for (int s : kHoleScales) {
     if (s > 1 && !options_.coarse_holes) break;
     scale = s;
-    const int bw = (w + s - 1) / s;
-    block_rep_.assign(static_cast<std::size_t>(bw) * ((h + s - 1) / s), kNoSource);
-    reps_.clear();
-    for (std::uint32_t q : holes_) {
-      std::uint32_t& rep = block_rep_[static_cast<std::size_t>(q / w / s) * bw + (q % w) / s];
-      if (rep == kNoSource) {
-        rep = q;
-        reps_.push_back(q);
+    if (s == 1) {
+      reps_ = holes_;  // each hole its own block: no block map to fill
+    } else {
+      const int bw = (w + s - 1) / s;
+      block_rep_.assign(static_cast<std::size_t>(bw) * ((h + s - 1) / s), kNoSource);
+      reps_.clear();
+      for (std::uint32_t q : holes_) {
+        std::uint32_t& rep = block_rep_[static_cast<std::size_t>(q / w / s) * bw + (q % w) / s];
+        if (rep == kNoSource) {
+          rep = q;
+          reps_.push_back(q);
+        }
       }
     }
     if (reps_.size() <= budget_) break;
@@ -289,7 +382,7 @@ WarpStats Warper::warp(const GBuffer& g, const Image& source, std::span<const Pi
   if (options_.refuse && fill > kMaxWarpFillFraction * static_cast<double>(n)) {
     total.refused = "holes beyond the budget";
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096), [&](const auto& r) {
-      for (std::size_t q = r.begin(); q != r.end(); ++q) zbuffer_[q].store(kEmpty, std::memory_order_relaxed);
+      for (std::size_t q = r.begin(); q != r.end(); ++q) zbuffer_[q] = kEmpty;
     });
     return total;
   }
@@ -326,10 +419,12 @@ WarpStats Warper::warp(const GBuffer& g, const Image& source, std::span<const Pi
           // R's shadows are the source point's where the re-hit is that point, give or
           // take the warp's resampling, and no shadow edge is near it; elsewhere traced.
           const glm::vec3 at = ray.org + hit->t * ray.dir;
-          const bool near = shadow_uniform_[source_of_[q]] &&
-                            glm::length(at - positions_[source_of_[q]]) <= kReuseShadowPixels * ray.cone_spread * hit->t;
+          const std::uint32_t sp = source_of_[q];
+          const glm::vec3 source_at(positions_.x[sp], positions_.y[sp], positions_.z[sp]);
+          const bool near = shadow_uniform_[sp] &&
+                            glm::length(at - source_at) <= kReuseShadowPixels * ray.cone_spread * hit->t;
           out.pixels()[q] =
-              reshade(ray, *hit, near ? std::optional<LightMask>(visible_[source_of_[q]]) : std::nullopt, o, o_box, st.rays);
+              reshade(ray, *hit, near ? std::optional<LightMask>(visible_[sp]) : std::nullopt, o, o_box, st.rays);
           st.shadows_traced += !near;
           ++st.reshaded;
         }
@@ -368,7 +463,7 @@ WarpStats Warper::warp(const GBuffer& g, const Image& source, std::span<const Pi
     std::uint64_t count = 0;
     for (int y = rows.begin(); y != rows.end(); ++y) {
       const std::size_t row = static_cast<std::size_t>(y) * w;
-      for (int x = 0; x < w; ++x) zbuffer_[row + x].store(kEmpty, std::memory_order_relaxed);
+      for (int x = 0; x < w; ++x) zbuffer_[row + x] = kEmpty;
       int last = -1;
       for (int x = 0; x < w; ++x) {
         if (hole[row + x] != 1) {

@@ -9,11 +9,12 @@
 // against the full trace.
 #pragma once
 
-#include <atomic>
 #include <cstdint>
 #include <memory>
 #include <span>
 #include <vector>
+
+#include <tbb/enumerable_thread_specific.h>
 
 #include "core/gbuffer.h"
 #include "core/split_update.h"
@@ -110,15 +111,28 @@ class Warper {
   WarpOptions options_;
   std::vector<std::uint8_t> object_view_dependent_;  // per object: any of its materials is
   std::vector<std::uint8_t> material_view_dependent_;
-  std::vector<std::uint32_t> source_of_;  // per target pixel: the source pixel it shows (cracks: a neighbour's)
-  std::vector<std::atomic<std::uint64_t>> zbuffer_;  // per target pixel: depth bits << 32 | source pixel
+  // Per target pixel: the source pixel it shows (cracks: a neighbour's); kept to re-shade.
+  std::vector<std::uint32_t> source_of_;
+  // Per target pixel: depth bits << 32 | source pixel. Written through std::atomic_ref
+  // where bands of the splat may meet, with plain stores where they do not.
+  std::vector<std::uint64_t> zbuffer_;
+  struct Sample {
+    std::uint64_t key;     // as in zbuffer_
+    std::uint32_t target;  // the target pixel
+  };
+  // Per thread: the samples of the splat that land outside their band's window of rows.
+  tbb::enumerable_thread_specific<std::vector<Sample>> outside_window_;
+  std::vector<PixelClass> no_classes_;  // a row of PixelClass::Reused
   std::vector<std::uint32_t> holes_;
+  std::vector<std::vector<std::uint32_t>> row_holes_;  // per target row: the resolve's holes, in order
   std::vector<std::uint32_t> reps_;       // the holes traced for their blocks (all holes at scale 1)
   std::vector<std::uint32_t> block_rep_;  // per block of the hole scale: its representative hole
   std::vector<std::uint8_t> hole_;  // per target pixel: 0 covered, 1 hole, 2 traced, 3 O, 4 a traced block's
   // The source's world positions and what the re-shade takes from its G-buffer, computed
   // once per source (a camera motion warps the same source many times).
-  std::vector<glm::vec3> positions_;
+  struct Points {
+    std::vector<float> x, y, z;  // structure of arrays: the splat projects a row at a time
+  } positions_;
   std::vector<std::uint16_t> objects_;  // the source's primary objects (GBuffer::kMiss: none)
   std::vector<std::uint16_t> visible_;  // and their R-visible lights (GBuffer::visible)
   std::vector<std::uint8_t> shadow_uniform_;  // 1: the 8 neighbours have the same object and lights

@@ -1,7 +1,10 @@
 // The camera's rays against independent constructions: the pinhole against its textbook
 // formula, an off-axis view against the screen point each pixel must look through.
+#include <bit>
 #include <cmath>
+#include <cstdint>
 #include <limits>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -63,6 +66,34 @@ TEST(Camera, ASymmetricScreenIsThePinhole) {
   const CameraRays a(pinhole, kW, kH), b(wall, kW, kH);
   for (int y = 0; y < kH; y += 5)
     for (int x = 0; x < kW; x += 5) EXPECT_LT(distance(a.primary(x, y).dir, b.primary(x, y).dir), 1e-6f);
+}
+
+// The warp's splat projects rows of points at once; it must land them where project()
+// does, bit for bit, or a warped pixel could take another source pixel than it would.
+TEST(Camera, ProjectingManyPointsGivesProjectsBits) {
+  const Camera c{.eye = {1, 2, 3}, .target = {-1, 0.5f, -2}, .up = {0, 1, 0}, .fov_deg = 50};
+  const CameraRays rays(c, kW, kH);
+  std::vector<float> x, y, z;
+  for (int i = 0; i < 1000; ++i) {
+    // Points in front, beside, behind and in the eye's plane, some very far.
+    const glm::vec3 p = c.eye + glm::vec3(std::sin(i * 0.37f), std::cos(i * 0.91f), std::sin(i * 1.3f)) *
+                                    (i % 7 == 0 ? 1e5f : static_cast<float>(1 + i % 13));
+    x.push_back(p.x), y.push_back(p.y), z.push_back(p.z);
+  }
+  x.push_back(c.eye.x), y.push_back(c.eye.y), z.push_back(c.eye.z);
+  const std::size_t n = x.size();
+  std::vector<float> px(n), py(n), pz(n);
+  rays.project(x, y, z, px, py, pz);
+  int behind = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const glm::vec3 want = rays.project({x[i], y[i], z[i]});
+    behind += want.z <= 0.0f;
+    EXPECT_EQ(std::bit_cast<std::uint32_t>(px[i]), std::bit_cast<std::uint32_t>(want.x)) << i;
+    EXPECT_EQ(std::bit_cast<std::uint32_t>(py[i]), std::bit_cast<std::uint32_t>(want.y)) << i;
+    EXPECT_EQ(std::bit_cast<std::uint32_t>(pz[i]), std::bit_cast<std::uint32_t>(want.z)) << i;
+  }
+  EXPECT_GT(behind, 100);
+  EXPECT_THROW(rays.project(x, y, std::span<const float>(z).first(3), px, py, pz), Error);
 }
 
 TEST(Camera, RefusesScreensThatCannotBeViews) {

@@ -144,5 +144,52 @@ TEST(Warp, HolesBeyondTheBudgetAreTracedAtAReducedResolution) {
   EXPECT_GE(psnr(out, Tracer(f.scene, 1).render(c, kW, kH)), 30.0);
 }
 
+// Every warped pixel shows the nearest source sample that lands in it (the lowest source
+// pixel of equal depth), however the splat spreads its z-tests over threads: a small turn
+// lands each band of rows near itself, a roll and a sideways move far from it. A source
+// image that is its own pixel numbers names the sample each pixel took.
+TEST(Warp, EachPixelShowsTheNearestSampleThatLandsInIt) {
+  constexpr int w = 320, h = 180;
+  Scene scene{demo_scene()};
+  const Camera c0 = scene.camera();
+  const std::shared_ptr<GBuffer> g = precompute(scene, c0, w, h, 1, {});
+  Image numbers(w, h);
+  for (int p = 0; p < w * h; ++p) numbers.pixels()[p] = glm::vec3(static_cast<float>(p), 0.0f, 0.0f);
+  Camera rolled = c0;
+  rolled.up = glm::vec3(glm::rotate(glm::mat4(1.0f), glm::radians(25.0f), c0.target - c0.eye) *
+                        glm::vec4(c0.up, 0.0f));
+  Camera moved = c0;
+  const glm::vec3 side = 0.05f * scene_size(scene) * glm::normalize(glm::cross(c0.target - c0.eye, c0.up));
+  moved.eye += side, moved.target += side;
+  const InstanceSet& none = scene.make_set({});
+  Warper warper(scene, 1, 0, {.reshade = false, .refuse = false, .coarse_holes = false});
+  const CameraRays from(c0, w, h);
+  for (const Camera& c : {turned(c0, 1.0f), rolled, moved, turned(c0, 40.0f)}) {
+    // The z-test, one sample after another, of the samples at a finite distance.
+    const CameraRays to(c, w, h);
+    std::vector<std::pair<float, int>> nearest(static_cast<std::size_t>(w) * h, {0.0f, -1});
+    for (int p = 0; p < w * h; ++p) {
+      if (!std::isfinite(g->primary_t[p])) continue;
+      const Ray ray = from.primary(p % w, p / w);
+      const glm::vec3 s = to.project(ray.org + g->primary_t[p] * ray.dir);
+      if (!(s.z > 0.0f && s.x >= 0.0f && s.x < w && s.y >= 0.0f && s.y < h)) continue;
+      auto& [depth, source] = nearest[static_cast<std::size_t>(s.y) * w + static_cast<std::size_t>(s.x)];
+      if (source < 0 || s.z < depth) depth = s.z, source = p;
+    }
+    Image out;
+    const WarpStats st = warper.warp(*g, numbers, {}, none, c, out);
+    std::uint64_t covered = 0, wrong = 0;
+    for (std::size_t q = 0; q < nearest.size(); ++q) {
+      if (nearest[q].second < 0) continue;  // none, or only samples of rays that left the scene
+      ++covered;
+      wrong += out.pixels()[q] != glm::vec3(static_cast<float>(nearest[q].second), 0.0f, 0.0f);
+    }
+    EXPECT_GT(covered, static_cast<std::uint64_t>(w * h / 10));
+    EXPECT_GE(st.warped, covered);
+    EXPECT_EQ(wrong, 0u) << "of " << covered;
+  }
+  scene.release_set(none);
+}
+
 }  // namespace
 }  // namespace splitray
