@@ -350,8 +350,8 @@ UpdateStats SplitFrame::update() {
   // O's rectangle on screen; all of it if O reaches behind the eye.
   const PixelRect o_rect = screen_rect(rays, o.all);
 
-  // Every tile: last frame's changes undone, and whether O may change anything of it (O's
-  // rectangle covers some of it, or its stored rays' bounds reach O's).
+  // Every tile: last frame's changes undone, and which of its stored rays' bounds reach
+  // O's. O may change a tile that they reach or that O's rectangle covers.
   const std::size_t tiles = g.tiles();
   tile_reach_.resize(tiles);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, tiles, 64), [&](const tbb::blocked_range<std::size_t>& range) {
@@ -361,18 +361,18 @@ UpdateStats SplitFrame::update() {
         classes_[p] = PixelClass::Reused;
       }
       dirty_[tile].clear();
-      const TileRect r = tile_rect(st.width, st.height, tile);
-      const bool in_rect = r.x0 < o_rect.x1 && r.x1 > o_rect.x0 && r.y0 < o_rect.y1 && r.y1 > o_rect.y0;
-      const Reach reach = o.all.empty() ? Reach{} : beams_reach(g.tile(tile), o, kReachAll);
-      tile_reach_[tile] = {in_rect && !o.all.empty(), reach};
+      tile_reach_[tile] = o.all.empty() ? Reach{} : beams_reach(g.tile(tile), o, kReachAll);
     }
   });
   // The tiles to test, each a task of its own: O's work lies in a few of them, which a
   // split of the whole image in ranges would leave to one thread.
+  auto in_o_rect = [&](std::size_t tile) {
+    const TileRect r = tile_rect(st.width, st.height, tile);
+    return !o.all.empty() && r.x0 < o_rect.x1 && r.x1 > o_rect.x0 && r.y0 < o_rect.y1 && r.y1 > o_rect.y0;
+  };
   tested_.clear();
   for (std::size_t tile = 0; tile < tiles; ++tile)
-    if (tile_reach_[tile].in_rect || tile_reach_[tile].reach.any())
-      tested_.push_back(static_cast<std::uint32_t>(tile));
+    if (in_o_rect(tile) || tile_reach_[tile].any()) tested_.push_back(static_cast<std::uint32_t>(tile));
 
   const Tracer full(scene_, st.depth);
   tbb::enumerable_thread_specific<UpdateStats> local;
@@ -381,7 +381,7 @@ UpdateStats SplitFrame::update() {
     const std::size_t tile = tested_[k];
     const TileRect r = tile_rect(st.width, st.height, tile);
     const int x0 = r.x0, y0 = r.y0, x1 = r.x1, y1 = r.y1;
-    const Reach& reach = tile_reach_[tile].reach;
+    const Reach& reach = tile_reach_[tile];
     ++stats.tiles_tested;
 
     // Which of each block's stored rays O may meet; none where the tile's cannot.

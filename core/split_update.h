@@ -85,13 +85,7 @@ class SplitFrame {
   std::vector<PixelClass> classes_;
   std::vector<std::vector<std::uint32_t>> dirty_;  // per tile: pixels changed last frame
   std::vector<TileBlocks> blocks_;                 // per tile, built when first tested
-  // This frame's, per tile: whether O's rectangle covers some of it, and which of its
-  // stored rays' bounds reach O's.
-  struct TileReach {
-    bool in_rect = false;
-    Reach reach;
-  };
-  std::vector<TileReach> tile_reach_;
+  std::vector<Reach> tile_reach_;      // this frame's, per tile: which of its stored rays' bounds reach O's
   std::vector<std::uint32_t> tested_;  // the tiles whose pixels this frame tests
 };
 
