@@ -22,32 +22,42 @@ inline bool overlaps(const Bounds& a, const Bounds& b) {
          a.lo.z <= b.hi.z && b.lo.z <= a.hi.z;
 }
 
-// May a ray from some origin in `origins`, with some direction in `dirs`, meet `box` at a
-// parameter s in [0, smax]? Interval arithmetic per axis: a + s d for s >= 0 ranges over
-// [origins.lo + s dirs.lo, origins.hi + s dirs.hi]; each axis bounds s on one side.
+// x, y and z in three lanes of a vector of four (GCC's and Clang's vector extensions), so
+// that the tests below run their three axes at once, without a branch per axis: culling
+// runs them for every stored ray that a block's bounds let through, and branches on the
+// signs of scattered directions are mispredicted about half the time. Lane 3 is ignored.
+using Lanes = float __attribute__((vector_size(16)));
+inline Lanes lanes(const glm::vec3& v) { return Lanes{v.x, v.y, v.z, 0.0f}; }
+
+// Whether boxes [alo, ahi] and [blo, bhi] are apart on some axis.
+inline bool apart(Lanes alo, Lanes ahi, Lanes blo, Lanes bhi) {
+  const auto out = (alo > bhi) | (blo > ahi);
+  return out[0] | out[1] | out[2];
+}
+
+// May a ray from some origin in [olo, ohi], with some direction in [dlo, dhi], meet box
+// [blo, bhi] at a parameter s in [0, smax]? Interval arithmetic per axis: a + s d for s >= 0
+// ranges over [olo + s dlo, ohi + s dhi]; each axis bounds s on one side, or rules the box
+// out where a direction bound is 0.
+inline bool beam_may_hit(Lanes olo, Lanes ohi, Lanes dlo, Lanes dhi, float smax, Lanes blo, Lanes bhi) {
+  const Lanes zero{}, inf = zero + std::numeric_limits<float>::infinity();
+  // olo + s dlo <= bhi: s <= q1 where dlo > 0, s >= q1 where dlo < 0.
+  const Lanes c1 = bhi - olo, q1 = c1 / dlo;
+  // ohi + s dhi >= blo: s >= q2 where dhi > 0, s <= q2 where dhi < 0.
+  const Lanes c2 = blo - ohi, q2 = c2 / dhi;
+  const Lanes up1 = dlo > zero ? q1 : inf, up2 = dhi < zero ? q2 : inf;
+  const Lanes low1 = dlo < zero ? q1 : -inf, low2 = dhi > zero ? q2 : -inf;
+  const Lanes up = up1 < up2 ? up1 : up2, low = low1 > low2 ? low1 : low2;
+  const auto stuck = ((dlo == zero) & (c1 < zero)) | ((dhi == zero) & (c2 > zero));
+  if (stuck[0] | stuck[1] | stuck[2]) return false;
+  return std::max({0.0f, low[0], low[1], low[2]}) <= std::min({smax, up[0], up[1], up[2]});
+}
+
+// The same for boxes of origins and directions.
 inline bool beam_may_hit(const Bounds& origins, const Bounds& dirs, float smax, const Bounds& box) {
   if (origins.empty() || box.empty()) return false;
-  float s0 = 0.0f, s1 = smax;
-  for (int i = 0; i < 3; ++i) {
-    // origins.lo + s dirs.lo <= box.hi
-    const float c1 = box.hi[i] - origins.lo[i], k1 = dirs.lo[i];
-    if (k1 > 0.0f)
-      s1 = std::min(s1, c1 / k1);
-    else if (k1 < 0.0f)
-      s0 = std::max(s0, c1 / k1);
-    else if (c1 < 0.0f)
-      return false;
-    // origins.hi + s dirs.hi >= box.lo
-    const float c2 = box.lo[i] - origins.hi[i], k2 = dirs.hi[i];
-    if (k2 > 0.0f)
-      s0 = std::max(s0, c2 / k2);
-    else if (k2 < 0.0f)
-      s1 = std::min(s1, c2 / k2);
-    else if (c2 > 0.0f)
-      return false;
-    if (s0 > s1) return false;
-  }
-  return true;
+  return beam_may_hit(lanes(origins.lo), lanes(origins.hi), lanes(dirs.lo), lanes(dirs.hi), smax, lanes(box.lo),
+                      lanes(box.hi));
 }
 
 // The exact slab test of one ray against a box, for t in [tnear, tfar].
@@ -78,25 +88,31 @@ inline bool ray_may_hit(const glm::vec3& org, const glm::vec3& dir, float tnear,
 class SegmentTest {
  public:
   SegmentTest(const glm::vec3& org, const glm::vec3& dir, float smax, float pos_margin, float dir_margin)
-      : origins_{org - pos_margin, org + pos_margin}, dirs_{dir - dir_margin, dir + dir_margin}, smax_(smax),
-        finite_(std::isfinite(smax)) {
+      : smax_(smax), finite_(std::isfinite(smax)) {
+    const Lanes o = lanes(org), d = lanes(dir);
+    olo_ = o - pos_margin;
+    ohi_ = o + pos_margin;
+    dlo_ = d - dir_margin;
+    dhi_ = d + dir_margin;
     if (finite_) {
-      const glm::vec3 end = org + smax * dir;
+      const Lanes end = o + smax * d;
       const float grow = pos_margin + smax * dir_margin;
-      box_ = {glm::min(org, end) - grow, glm::max(org, end) + grow};
+      blo_ = (o < end ? o : end) - grow;
+      bhi_ = (o > end ? o : end) + grow;
     }
   }
   bool may_hit(const Bounds& box) const {
     if (box.empty()) return false;
-    if (finite_ && !overlaps(box_, box)) return false;
-    return beam_may_hit(origins_, dirs_, smax_, box);
+    const Lanes lo = lanes(box.lo), hi = lanes(box.hi);
+    if (finite_ && apart(blo_, bhi_, lo, hi)) return false;
+    return beam_may_hit(olo_, ohi_, dlo_, dhi_, smax_, lo, hi);
   }
 
  private:
-  Bounds origins_, dirs_;
+  Lanes olo_, ohi_, dlo_, dhi_;
   float smax_;
   bool finite_;
-  Bounds box_;
+  Lanes blo_{}, bhi_{};
 };
 
 inline bool segment_may_hit(const glm::vec3& org, const glm::vec3& dir, float smax, float pos_margin,

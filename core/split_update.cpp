@@ -142,32 +142,57 @@ void for_each_stored_ray(const Scene& scene, const GBuffer& g, const TreeAt& at,
 // A tile's pixels in blocks of 4x4: the bounds of a block's stored rays are far tighter
 // than its tile's (one reflection's directions, one patch of surface under the sun), so
 // most pixels of a tile that O's bounds touch are passed over without a test. (Quads of
-// 2x2 within them cost more to test than they spare.)
+// 2x2 within them cost more to test than they spare.) A block's pixels are tested
+// together, and their decoded rays lie together: a block that O may reach is read in one
+// sweep, one that it cannot is skipped whole.
 constexpr int kBlockSize = 4;
 constexpr int kBlocksAlong = kTileSize / kBlockSize;
 constexpr int kBlocksPerTile = kBlocksAlong * kBlocksAlong;
+constexpr int kBlockPixels = kBlockSize * kBlockSize;
 static_assert(kTileSize % kBlockSize == 0);
 constexpr int block_of(int dx, int dy) { return dy / kBlockSize * kBlocksAlong + dx / kBlockSize; }
+// A pixel's place in the tile's blocks, block by block, each in row order.
+constexpr int block_order(int dx, int dy) {
+  return block_of(dx, dy) * kBlockPixels + dy % kBlockSize * kBlockSize + dx % kBlockSize;
+}
 
 void build_blocks(const Scene& scene, const GBuffer& g, const CameraRays& rays, std::size_t tile,
                   SplitFrame::TileBlocks& out) {
   const TileRect r = tile_rect(g.width(), g.height(), tile);
   const int per_block = g.beams_per_tile();
-  out.first.clear();
-  out.ray_start.clear();
-  out.rays.clear();
+  constexpr std::size_t kPixels = kBlocksPerTile * kBlockPixels;
+  // The trees come in row order; their rays are gathered so, then laid out block by block.
+  thread_local std::vector<SplitFrame::StoredRay> row_rays;
+  std::uint32_t row_start[kPixels + 1];
+  row_rays.clear();
+  out.first.assign(kPixels, 0);
   out.beams.assign(static_cast<std::size_t>(kBlocksPerTile * per_block), Beam{});
+  std::size_t i = 0;
   g.for_each_tree(tile, [&](const TreeAt& at) {
-    out.first.push_back(static_cast<std::uint32_t>(at.first));
-    out.ray_start.push_back(static_cast<std::uint32_t>(out.rays.size()));
-    Beam* block = &out.beams[static_cast<std::size_t>(block_of(at.x - r.x0, at.y - r.y0) * per_block)];
+    const int dx = at.x - r.x0, dy = at.y - r.y0;
+    out.first[static_cast<std::size_t>(block_order(dx, dy))] = static_cast<std::uint32_t>(at.first);
+    row_start[i++] = static_cast<std::uint32_t>(row_rays.size());
+    Beam* block = &out.beams[static_cast<std::size_t>(block_of(dx, dy) * per_block)];
     for_each_stored_ray(scene, g, at, rays.primary(at.x, at.y),
                         [&](int beam, const glm::vec3& org, const glm::vec3& dir, float smax, float pm, float dm) {
                           block[beam].add_segment(org, dir, smax, pm, dm);
-                          out.rays.push_back({org, dir, smax, pm, dm, beam});
+                          row_rays.push_back({org, dir, smax, pm, dm, beam});
                         });
   });
-  out.ray_start.push_back(static_cast<std::uint32_t>(out.rays.size()));
+  row_start[i] = static_cast<std::uint32_t>(row_rays.size());
+  // Block order; a place outside the image (an edge tile's) holds no rays.
+  const int w = r.x1 - r.x0, h = r.y1 - r.y0;
+  out.ray_start.assign(kPixels + 1, 0);
+  out.rays.clear();
+  for (std::size_t j = 0; j < kPixels; ++j) {
+    const int b = static_cast<int>(j) / kBlockPixels, k = static_cast<int>(j) % kBlockPixels;
+    const int dx = b % kBlocksAlong * kBlockSize + k % kBlockSize, dy = b / kBlocksAlong * kBlockSize + k / kBlockSize;
+    out.ray_start[j] = static_cast<std::uint32_t>(out.rays.size());
+    if (dx >= w || dy >= h) continue;
+    const std::size_t row = static_cast<std::size_t>(dy * w + dx);
+    out.rays.insert(out.rays.end(), row_rays.begin() + row_start[row], row_rays.begin() + row_start[row + 1]);
+  }
+  out.ray_start[kPixels] = static_cast<std::uint32_t>(out.rays.size());
   out.built = true;
 }
 
@@ -186,6 +211,7 @@ Reach stored_reach(const SplitFrame::TileBlocks& blocks, std::size_t i, const Re
       r.segments = true;
     else
       r.shadows |= bit;
+    if (r.segments == within.segments && r.shadows == within.shadows) break;
   }
   return r;
 }
@@ -396,44 +422,51 @@ UpdateStats SplitFrame::update() {
     }
 
     Evaluator ev{scene_, g, *o_set_, full, o, stats, {}};
-    std::size_t i = 0;  // the pixel's place in the tile
-    for (int y = y0; y < y1; ++y)
-      for (int x = x0; x < x1; ++x, ++i) {
-        const Reach& block = block_reach[block_of(x - x0, y - y0)];
-        const bool in_o_rect = o_rect.contains(x, y);
-        if (!in_o_rect && !block.any()) continue;
-        // Which of the pixel's stored rays O may meet, ray by ray: outside O's rectangle
-        // before the primary ray is even built.
-        auto pixel_reach = [&] { return block.any() ? stored_reach(blocks, i, block, o) : Reach{}; };
-        std::optional<Reach> may;
-        if (!in_o_rect && !(may = pixel_reach())->any()) continue;
-        const std::size_t p = static_cast<std::size_t>(y) * st.width + x;
-        const Ray ray = rays.primary(x, y);
-        const float t_r = g.primary_t[p];
-        std::optional<Hit> o_hit;
-        if (in_o_rect && o.may([&](const Bounds& b) { return ray_may_hit(ray.org, ray.dir, ray.tnear, t_r, b); })) {
-          ++stats.o_tests.primary;
-          o_hit = intersect(o_set_->handle(), ray);
-          if (o_hit && o_hit->t < t_r) {
-            NoVisit none;
-            frame_.pixels()[p] = full.shade_node(ray, o_hit, 0, 0, stats.retraced, none);
-            classes_[p] = PixelClass::Object;
-            dirty_[tile].push_back(static_cast<std::uint32_t>(p));
-            ++stats.o_pixels;
-            continue;
+    const int w = x1 - x0;
+    for (int b = 0; b < kBlocksPerTile; ++b) {
+      const Reach& block = block_reach[b];
+      const int bx0 = x0 + b % kBlocksAlong * kBlockSize, by0 = y0 + b / kBlocksAlong * kBlockSize;
+      const int bx1 = std::min(bx0 + kBlockSize, x1), by1 = std::min(by0 + kBlockSize, y1);
+      const bool meets_o_rect = bx0 < o_rect.x1 && bx1 > o_rect.x0 && by0 < o_rect.y1 && by1 > o_rect.y0;
+      if (bx0 >= bx1 || by0 >= by1 || (!meets_o_rect && !block.any())) continue;
+      for (int y = by0; y < by1; ++y)
+        for (int x = bx0; x < bx1; ++x) {
+          const std::size_t j = static_cast<std::size_t>(block_order(x - x0, y - y0));
+          const bool in_o_rect = o_rect.contains(x, y);
+          // Which of the pixel's stored rays O may meet, ray by ray: outside O's rectangle
+          // before the primary ray is even built.
+          auto pixel_reach = [&] { return block.any() ? stored_reach(blocks, j, block, o) : Reach{}; };
+          std::optional<Reach> may;
+          if (!in_o_rect && !(may = pixel_reach())->any()) continue;
+          const std::size_t p = static_cast<std::size_t>(y) * st.width + x;
+          const Ray ray = rays.primary(x, y);
+          const float t_r = g.primary_t[p];
+          std::optional<Hit> o_hit;
+          if (in_o_rect && o.may([&](const Bounds& bb) { return ray_may_hit(ray.org, ray.dir, ray.tnear, t_r, bb); })) {
+            ++stats.o_tests.primary;
+            o_hit = intersect(o_set_->handle(), ray);
+            if (o_hit && o_hit->t < t_r) {
+              NoVisit none;
+              frame_.pixels()[p] = full.shade_node(ray, o_hit, 0, 0, stats.retraced, none);
+              classes_[p] = PixelClass::Object;
+              dirty_[tile].push_back(static_cast<std::uint32_t>(p));
+              ++stats.o_pixels;
+              continue;
+            }
           }
+          if (!may) may = pixel_reach();
+          if (!may->any()) continue;
+          const std::size_t i = static_cast<std::size_t>((y - y0) * w + (x - x0));  // the pixel's place in row order
+          const TreeAt at{x, y, p, blocks.first[j], r.first_pixel + i + 1};
+          ++stats.tested_pixels;
+          const std::optional<glm::vec3> value = ev.pixel(at, ray, o_hit, *may);
+          if (!value) continue;
+          frame_.pixels()[p] = *value;
+          classes_[p] = PixelClass::Updated;
+          dirty_[tile].push_back(static_cast<std::uint32_t>(p));
+          ++stats.updated_pixels;
         }
-        if (!may) may = pixel_reach();
-        if (!may->any()) continue;
-        const TreeAt at{x, y, p, blocks.first[i], r.first_pixel + i + 1};
-        ++stats.tested_pixels;
-        const std::optional<glm::vec3> value = ev.pixel(at, ray, o_hit, *may);
-        if (!value) continue;
-        frame_.pixels()[p] = *value;
-        classes_[p] = PixelClass::Updated;
-        dirty_[tile].push_back(static_cast<std::uint32_t>(p));
-        ++stats.updated_pixels;
-      }
+    }
   });
   UpdateStats total;
   for (const UpdateStats& s : local) total += s;

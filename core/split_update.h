@@ -67,8 +67,9 @@ class SplitFrame {
   };
   // A tile's culling aid, built from the G-buffer the first time a frame tests the tile's
   // stored rays and kept until the next reset: each pixel's first node and its stored rays
-  // decoded (pixel i's are rays[ray_start[i] .. ray_start[i + 1]]), and for each 4x4 block
-  // of pixels the bounds of its stored rays (beams laid out as the tile's).
+  // decoded, the pixels in the order of their 4x4 blocks (pixel j's rays are
+  // rays[ray_start[j] .. ray_start[j + 1]]), and for each block the bounds of its stored
+  // rays (beams laid out as the tile's).
   struct TileBlocks {
     bool built = false;
     std::vector<std::uint32_t> first;

@@ -380,6 +380,8 @@ TEST(Culling, BeamTestIsConservative) {
       ASSERT_TRUE(b.may_hit(box)) << i;
       b.widen(0.01f, 0.01f);
       ASSERT_TRUE(b.may_hit(box)) << i;
+      ASSERT_TRUE(segment_may_hit(org, dir, len, 0.0f, 0.0f, box)) << i;
+      ASSERT_TRUE(segment_may_hit(org, dir, len, 0.01f, 0.01f, box)) << i;
     }
   }
   EXPECT_GT(hits, 1000);
@@ -393,6 +395,10 @@ TEST(Culling, BeamTestIsConservative) {
   Beam away;
   away.add({0, 0, 0}, {-1, 0, 0}, std::numeric_limits<float>::infinity());
   EXPECT_FALSE(away.may_hit(far));
+  EXPECT_FALSE(segment_may_hit({0, 0, 0}, {1, 0, 0}, 1.0f, 0.01f, 0.01f, far));
+  EXPECT_FALSE(segment_may_hit({0, 0, 0}, {-1, 0, 0}, std::numeric_limits<float>::infinity(), 0.01f, 0.01f, far));
+  EXPECT_FALSE(segment_may_hit({0, 0, 0}, {0, 1, 0}, std::numeric_limits<float>::infinity(), 0.01f, 0.0f, far));
+  EXPECT_TRUE(segment_may_hit({0, 0, 0}, {1, 0, 0}, 2.5f, 0.01f, 0.01f, far));
 }
 
 TEST(Culling, ABlocksBeamPassesWhateverOneOfItsSegmentsMay) {
