@@ -82,9 +82,10 @@ Reach beams_reach(std::span<const Beam> beams, const OBounds& o, const Reach& wi
 
 constexpr Reach kReachAll{true, ~LightMask{0}};
 
-// Calls f(beam, org, dir, smax, position_margin, dir_margin) for each approximate stored
-// ray of a pixel's tree that O could change, widened by the cull margins (beam 0: a
-// reflected or refracted segment; 1 + l: a shadow ray to light l). The one description of
+// Calls f(beam, deep, org, dir, smax, position_margin, dir_margin) for each approximate
+// stored ray of a pixel's tree that O could change, widened by the cull margins (beam 0: a
+// reflected or refracted segment; 1 + l: a shadow ray to light l; deep: from a hit after the
+// primary's). The one description of
 // a stored tree's rays for culling: the blocks' bounds and each pixel's decoded rays
 // (TileBlocks) come from it.
 template <class F>
@@ -92,7 +93,7 @@ void for_each_stored_ray(const Scene& scene, const GBuffer& g, const TreeAt& at,
   if (g.object[at.first] == GBuffer::kMiss) return;
   const float eps = kCullEpsilons * scene.epsilon();
   const auto& lights = scene.lights();
-  auto shadows = [&](std::size_t node, const glm::vec3& pos, float path) {
+  auto shadows = [&](std::size_t node, const glm::vec3& pos, float path, bool deep) {
     const LightMask visible = g.visible[node] & scene.shadowed_lights();
     for (int l = 0; visible >> l; ++l) {
       if (!((visible >> l) & 1u)) continue;
@@ -102,7 +103,7 @@ void for_each_stored_ray(const Scene& scene, const GBuffer& g, const TreeAt& at,
       const Light& light = lights[l];
       const bool point = light.type == Light::Type::Point;
       const glm::vec3 dir = point ? light.position - pos : -glm::normalize(light.direction);
-      f(1 + l, pos, dir, point ? 1.0f : kInf, m, point ? m : 1e-6f);
+      f(1 + l, deep, pos, dir, point ? 1.0f : kInf, m, point ? m : 1e-6f);
     }
   };
   // The nodes whose children are still to come, depth-first: at most one a level.
@@ -117,7 +118,7 @@ void for_each_stored_ray(const Scene& scene, const GBuffer& g, const TreeAt& at,
   // only the approximate segments after it add to a position's uncertainty (`path`).
   const float t0 = g.primary_t[at.pixel];
   open[top++] = {primary.org + t0 * primary.dir, 0.0f, child_count(g.children[at.first])};
-  shadows(at.first, open[0].pos, 0.0f);
+  shadows(at.first, open[0].pos, 0.0f, false);
   for (std::size_t node = at.first + 1; top > 0;) {
     if (open[top - 1].pending == 0) {
       --top;
@@ -129,10 +130,11 @@ void for_each_stored_ray(const Scene& scene, const GBuffer& g, const TreeAt& at,
     const glm::vec3 dir = decode_oct(g.dir_oct[node - at.shift]);
     const float t = obj == GBuffer::kMiss ? kInf : decode_half(g.t_half[node - at.shift]);
     const float length = parent.path + (std::isinf(t) ? 0.0f : t);
-    f(0, parent.pos, dir, t, kCullMargin * length + eps, kDirMargin);
+    const bool deep = top > 1;
+    f(0, deep, parent.pos, dir, t, kCullMargin * length + eps, kDirMargin);
     if (obj != GBuffer::kMiss) {
       const glm::vec3 pos = parent.pos + t * dir;
-      shadows(node, pos, length);
+      shadows(node, pos, length, true);
       if (g.children[node]) open[top++] = {pos, length, child_count(g.children[node])};
     }
     ++node;
@@ -166,18 +168,19 @@ void build_blocks(const Scene& scene, const GBuffer& g, const CameraRays& rays, 
   std::uint32_t row_start[kPixels + 1];
   row_rays.clear();
   out.first.assign(kPixels, 0);
-  out.beams.assign(static_cast<std::size_t>(kBlocksPerTile * per_block), Beam{});
+  out.beams.assign(static_cast<std::size_t>(kBlocksPerTile * 2 * per_block), Beam{});
   std::size_t i = 0;
   g.for_each_tree(tile, [&](const TreeAt& at) {
     const int dx = at.x - r.x0, dy = at.y - r.y0;
     out.first[static_cast<std::size_t>(block_order(dx, dy))] = static_cast<std::uint32_t>(at.first);
     row_start[i++] = static_cast<std::uint32_t>(row_rays.size());
-    Beam* block = &out.beams[static_cast<std::size_t>(block_of(dx, dy) * per_block)];
-    for_each_stored_ray(scene, g, at, rays.primary(at.x, at.y),
-                        [&](int beam, const glm::vec3& org, const glm::vec3& dir, float smax, float pm, float dm) {
-                          block[beam].add_segment(org, dir, smax, pm, dm);
-                          row_rays.push_back({org, dir, smax, pm, dm, beam});
-                        });
+    Beam* block = &out.beams[static_cast<std::size_t>(block_of(dx, dy) * 2 * per_block)];
+    for_each_stored_ray(
+        scene, g, at, rays.primary(at.x, at.y),
+        [&](int beam, bool deep, const glm::vec3& org, const glm::vec3& dir, float smax, float pm, float dm) {
+          block[(deep ? per_block : 0) + beam].add_segment(org, dir, smax, pm, dm);
+          row_rays.push_back({org, dir, smax, pm, dm, static_cast<std::uint16_t>(beam), deep});
+        });
   });
   row_start[i] = static_cast<std::uint32_t>(row_rays.size());
   // Block order; a place outside the image (an edge tile's) holds no rays.
@@ -196,13 +199,22 @@ void build_blocks(const Scene& scene, const GBuffer& g, const CameraRays& rays, 
   out.built = true;
 }
 
-// Which kinds of pixel i's stored rays O may meet (of those `within` allows), besides its
+// Which of a block's stored rays O may meet: of those from its primaries' hits, and of those
+// from later hits.
+struct BlockReach {
+  Reach from[2];
+  bool any() const { return from[0].any() || from[1].any(); }
+};
+
+// Which kinds of pixel j's stored rays O may meet (of those `within` allows), besides its
 // primary: each stored ray tested as a Beam of the one segment with its margins would be
 // (segment_may_hit). What it rules out, no exact ray of the pixel's tree meets either.
-Reach stored_reach(const SplitFrame::TileBlocks& blocks, std::size_t i, const Reach& within, const OBounds& o) {
+Reach stored_reach(const SplitFrame::TileBlocks& blocks, std::size_t j, const BlockReach& block, const OBounds& o) {
+  const Reach all{block.from[0].segments || block.from[1].segments, block.from[0].shadows | block.from[1].shadows};
   Reach r;
-  for (std::uint32_t k = blocks.ray_start[i]; k < blocks.ray_start[i + 1]; ++k) {
+  for (std::uint32_t k = blocks.ray_start[j]; k < blocks.ray_start[j + 1]; ++k) {
     const SplitFrame::StoredRay& ray = blocks.rays[k];
+    const Reach& within = block.from[ray.deep];
     const LightMask bit = ray.beam == 0 ? 0 : LightMask{1} << (ray.beam - 1);
     if (ray.beam == 0 ? !within.segments || r.segments : !(within.shadows & ~r.shadows & bit)) continue;
     const SegmentTest test(ray.org, ray.dir, ray.smax, ray.position_margin, ray.dir_margin);
@@ -211,7 +223,7 @@ Reach stored_reach(const SplitFrame::TileBlocks& blocks, std::size_t i, const Re
       r.segments = true;
     else
       r.shadows |= bit;
-    if (r.segments == within.segments && r.shadows == within.shadows) break;
+    if (r.segments == all.segments && r.shadows == all.shadows) break;
   }
   return r;
 }
@@ -411,20 +423,21 @@ UpdateStats SplitFrame::update() {
     ++stats.tiles_tested;
 
     // Which of each block's stored rays O may meet; none where the tile's cannot.
-    Reach block_reach[kBlocksPerTile] = {};
+    BlockReach block_reach[kBlocksPerTile] = {};
     TileBlocks& blocks = blocks_[tile];
     if (reach.any()) {
       if (!blocks.built) build_blocks(scene_, g, rays, tile, blocks);
       const std::span<const Beam> beams = blocks.beams;
       const std::size_t per_block = static_cast<std::size_t>(g.beams_per_tile());
       for (int b = 0; b < kBlocksPerTile; ++b)
-        block_reach[b] = beams_reach(beams.subspan(b * per_block, per_block), o, reach);
+        for (int deep = 0; deep < 2; ++deep)
+          block_reach[b].from[deep] = beams_reach(beams.subspan((2 * b + deep) * per_block, per_block), o, reach);
     }
 
     Evaluator ev{scene_, g, *o_set_, full, o, stats, {}};
     const int w = x1 - x0;
     for (int b = 0; b < kBlocksPerTile; ++b) {
-      const Reach& block = block_reach[b];
+      const BlockReach& block = block_reach[b];
       const int bx0 = x0 + b % kBlocksAlong * kBlockSize, by0 = y0 + b / kBlocksAlong * kBlockSize;
       const int bx1 = std::min(bx0 + kBlockSize, x1), by1 = std::min(by0 + kBlockSize, y1);
       const bool meets_o_rect = bx0 < o_rect.x1 && bx1 > o_rect.x0 && by0 < o_rect.y1 && by1 > o_rect.y0;

@@ -59,17 +59,20 @@ class SplitFrame {
   };
   // A stored ray as culling sees it: a segment from `org` along `dir` for s in [0, smax],
   // widened by its margins, of beam `beam` (0: reflected or refracted; 1 + l: a shadow ray
-  // to light l).
+  // to light l), from the primary's hit or (deep) from a later one.
   struct StoredRay {
     glm::vec3 org, dir;
     float smax, position_margin, dir_margin;
-    int beam;
+    std::uint16_t beam;
+    bool deep;
   };
   // A tile's culling aid, built from the G-buffer the first time a frame tests the tile's
   // stored rays and kept until the next reset: each pixel's first node and its stored rays
   // decoded, the pixels in the order of their 4x4 blocks (pixel j's rays are
   // rays[ray_start[j] .. ray_start[j + 1]]), and for each block the bounds of its stored
-  // rays (beams laid out as the tile's).
+  // rays: of those from its primaries' hits, then of those from later hits, each laid out
+  // as the tile's beams. (Rays after a bounce scatter: apart, they leave the first ones'
+  // bounds as tight as at depth 1.)
   struct TileBlocks {
     bool built = false;
     std::vector<std::uint32_t> first;
