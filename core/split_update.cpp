@@ -163,37 +163,26 @@ void build_blocks(const Scene& scene, const GBuffer& g, const CameraRays& rays, 
   const TileRect r = tile_rect(g.width(), g.height(), tile);
   const int per_block = g.beams_per_tile();
   constexpr std::size_t kPixels = kBlocksPerTile * kBlockPixels;
-  // The trees come in row order; their rays are gathered so, then laid out block by block.
-  thread_local std::vector<SplitFrame::StoredRay> row_rays;
-  std::uint32_t row_start[kPixels + 1];
-  row_rays.clear();
+  // Where each tree lies comes from a walk in row order; the rays are laid out block by
+  // block. A place outside the image (an edge tile's) holds no tree.
+  std::optional<TreeAt> trees[kPixels];
+  g.for_each_tree(tile, [&](const TreeAt& at) { trees[block_order(at.x - r.x0, at.y - r.y0)] = at; });
   out.first.assign(kPixels, 0);
+  out.ray_start.assign(kPixels + 1, 0);
+  out.rays.clear();
   out.beams.assign(static_cast<std::size_t>(kBlocksPerTile * 2 * per_block), Beam{});
-  std::size_t i = 0;
-  g.for_each_tree(tile, [&](const TreeAt& at) {
-    const int dx = at.x - r.x0, dy = at.y - r.y0;
-    out.first[static_cast<std::size_t>(block_order(dx, dy))] = static_cast<std::uint32_t>(at.first);
-    row_start[i++] = static_cast<std::uint32_t>(row_rays.size());
-    Beam* block = &out.beams[static_cast<std::size_t>(block_of(dx, dy) * 2 * per_block)];
+  for (std::size_t j = 0; j < kPixels; ++j) {
+    out.ray_start[j] = static_cast<std::uint32_t>(out.rays.size());
+    if (!trees[j]) continue;
+    const TreeAt& at = *trees[j];
+    out.first[j] = static_cast<std::uint32_t>(at.first);
+    Beam* block = &out.beams[j / kBlockPixels * 2 * static_cast<std::size_t>(per_block)];
     for_each_stored_ray(
         scene, g, at, rays.primary(at.x, at.y),
         [&](int beam, bool deep, const glm::vec3& org, const glm::vec3& dir, float smax, float pm, float dm) {
           block[(deep ? per_block : 0) + beam].add_segment(org, dir, smax, pm, dm);
-          row_rays.push_back({org, dir, smax, pm, dm, static_cast<std::uint16_t>(beam), deep});
+          out.rays.push_back({org, dir, smax, pm, dm, static_cast<std::uint16_t>(beam), deep});
         });
-  });
-  row_start[i] = static_cast<std::uint32_t>(row_rays.size());
-  // Block order; a place outside the image (an edge tile's) holds no rays.
-  const int w = r.x1 - r.x0, h = r.y1 - r.y0;
-  out.ray_start.assign(kPixels + 1, 0);
-  out.rays.clear();
-  for (std::size_t j = 0; j < kPixels; ++j) {
-    const int b = static_cast<int>(j) / kBlockPixels, k = static_cast<int>(j) % kBlockPixels;
-    const int dx = b % kBlocksAlong * kBlockSize + k % kBlockSize, dy = b / kBlocksAlong * kBlockSize + k / kBlockSize;
-    out.ray_start[j] = static_cast<std::uint32_t>(out.rays.size());
-    if (dx >= w || dy >= h) continue;
-    const std::size_t row = static_cast<std::size_t>(dy * w + dx);
-    out.rays.insert(out.rays.end(), row_rays.begin() + row_start[row], row_rays.begin() + row_start[row + 1]);
   }
   out.ray_start[kPixels] = static_cast<std::uint32_t>(out.rays.size());
   out.built = true;
