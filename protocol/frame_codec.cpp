@@ -665,10 +665,23 @@ std::size_t encode_frame_into(const GBuffer& g, std::uint64_t state_version, std
     at = hole + packed.layers[i].bytes().size();
   }
   std::memcpy(slot.data() + at, layout + at, size - at);
-  tbb::parallel_for(0, static_cast<int>(kLayerCount), [&](int i) {
+  // The layers in pieces, so that the threads' shares are even: the radiance alone is
+  // nearly half of a frame.
+  constexpr std::size_t kPiece = std::size_t{1} << 20;
+  struct Piece {
+    std::uint8_t* to;
+    const std::uint8_t* from;
+    std::size_t n;
+  };
+  std::vector<Piece> pieces;
+  for (int i = 0; i < kLayerCount; ++i) {
     const std::span<const std::uint8_t> bytes = packed.layers[i].bytes();
-    if (!bytes.empty()) std::memcpy(slot.data() + (holes[i] - layout), bytes.data(), bytes.size());
-  });
+    std::uint8_t* const to = slot.data() + (holes[i] - layout);
+    for (std::size_t k = 0; k < bytes.size(); k += kPiece)
+      pieces.push_back({to + k, bytes.data() + k, std::min(kPiece, bytes.size() - k)});
+  }
+  tbb::parallel_for(std::size_t{0}, pieces.size(),
+                    [&](std::size_t k) { std::memcpy(pieces[k].to, pieces[k].from, pieces[k].n); });
   return size;
 }
 
