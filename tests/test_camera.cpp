@@ -15,19 +15,20 @@
 namespace splitray {
 namespace {
 
-constexpr int kW = 64, kH = 40;
+constexpr int kCameraW = 64, kCameraH = 40;
 
 float distance(const glm::vec3& a, const glm::vec3& b) { return glm::length(a - b); }
 
 TEST(Camera, PinholeRaysAreTheTextbookOnes) {
   const Camera c{.eye = {1, 2, 3}, .target = {-1, 0.5f, -2}, .up = {0, 1, 0}, .fov_deg = 50};
-  const CameraRays rays(c, kW, kH);
+  const CameraRays rays(c, kCameraW, kCameraH);
   const glm::vec3 forward = glm::normalize(c.target - c.eye);
   const glm::vec3 right = glm::normalize(glm::cross(forward, c.up)), up = glm::cross(right, forward);
-  const float ty = std::tan(glm::radians(c.fov_deg) / 2), tx = ty * kW / kH;
-  for (int y = 0; y < kH; y += 3)
-    for (int x = 0; x < kW; x += 3) {
-      const float sx = (2.0f * (x + 0.5f) / kW - 1.0f) * tx, sy = (1.0f - 2.0f * (y + 0.5f) / kH) * ty;
+  const float ty = std::tan(glm::radians(c.fov_deg) / 2), tx = ty * kCameraW / kCameraH;
+  for (int y = 0; y < kCameraH; y += 3)
+    for (int x = 0; x < kCameraW; x += 3) {
+      const float sx = (2.0f * (x + 0.5f) / kCameraW - 1.0f) * tx,
+                  sy = (1.0f - 2.0f * (y + 0.5f) / kCameraH) * ty;
       const Ray r = rays.primary(x, y);
       EXPECT_EQ(r.org, c.eye);
       EXPECT_LT(distance(r.dir, glm::normalize(forward + sx * right + sy * up)), 1e-6f) << x << "," << y;
@@ -39,11 +40,11 @@ TEST(Camera, OffAxisRaysGoThroughTheScreen) {
   // A wall to the viewer's left, seen from a head near one of its edges.
   const Screen s{{-2, 0, 2}, {-2, 0, -1}, {-2, 2.5f, 2}};
   const Camera c{.eye = {0.3f, 1.7f, 1.6f}, .screen = s};
-  const CameraRays rays(c, kW, kH);
+  const CameraRays rays(c, kCameraW, kCameraH);
   const glm::vec3 u = s.lower_right - s.lower_left, v = s.upper_left - s.lower_left;
-  for (int y = 0; y < kH; y += 3)
-    for (int x = 0; x < kW; x += 3) {
-      const glm::vec3 want = s.lower_left + (x + 0.5f) / kW * u + (1.0f - (y + 0.5f) / kH) * v;
+  for (int y = 0; y < kCameraH; y += 3)
+    for (int x = 0; x < kCameraW; x += 3) {
+      const glm::vec3 want = s.lower_left + (x + 0.5f) / kCameraW * u + (1.0f - (y + 0.5f) / kCameraH) * v;
       const Ray r = rays.primary(x, y);
       const float t = (-2.0f - r.org.x) / r.dir.x;  // the wall is the plane x = -2
       ASSERT_GT(t, 0.0f);
@@ -61,18 +62,19 @@ TEST(Camera, OffAxisRaysGoThroughTheScreen) {
 
 TEST(Camera, ASymmetricScreenIsThePinhole) {
   const Camera pinhole{.eye = {0, 1, 4}, .target = {0, 1, 0}, .up = {0, 1, 0}, .fov_deg = 60};
-  const float ty = std::tan(glm::radians(30.0f)), tx = ty * kW / kH;
+  const float ty = std::tan(glm::radians(30.0f)), tx = ty * kCameraW / kCameraH;
   const Camera wall{.eye = {0, 1, 4}, .screen = Screen{{-tx, 1 - ty, 3}, {tx, 1 - ty, 3}, {-tx, 1 + ty, 3}}};
-  const CameraRays a(pinhole, kW, kH), b(wall, kW, kH);
-  for (int y = 0; y < kH; y += 5)
-    for (int x = 0; x < kW; x += 5) EXPECT_LT(distance(a.primary(x, y).dir, b.primary(x, y).dir), 1e-6f);
+  const CameraRays a(pinhole, kCameraW, kCameraH), b(wall, kCameraW, kCameraH);
+  for (int y = 0; y < kCameraH; y += 5)
+    for (int x = 0; x < kCameraW; x += 5)
+      EXPECT_LT(distance(a.primary(x, y).dir, b.primary(x, y).dir), 1e-6f);
 }
 
 // The warp's splat projects rows of points at once; it must land them where project()
 // does, bit for bit, or a warped pixel could take another source pixel than it would.
 TEST(Camera, ProjectingManyPointsGivesProjectsBits) {
   const Camera c{.eye = {1, 2, 3}, .target = {-1, 0.5f, -2}, .up = {0, 1, 0}, .fov_deg = 50};
-  const CameraRays rays(c, kW, kH);
+  const CameraRays rays(c, kCameraW, kCameraH);
   std::vector<float> x, y, z;
   for (int i = 0; i < 1000; ++i) {
     // Points in front, beside, behind and in the eye's plane, some very far.
@@ -110,19 +112,19 @@ TEST(Camera, RefusesScreensThatCannotBeViews) {
 // it (against the slab test, pixel by pixel), and it stays within the image.
 TEST(Camera, ScreenRectHoldsEveryPixelThatSeesTheBox) {
   const Camera c{.eye = {0, 0, 5}, .target = {0, 0, 0}, .up = {0, 1, 0}, .fov_deg = 50};
-  const CameraRays rays(c, kW, kH);
+  const CameraRays rays(c, kCameraW, kCameraH);
   for (const Bounds& box : {Bounds{{-0.5f, -0.3f, -0.2f}, {0.4f, 0.6f, 0.3f}},
                             Bounds{{1.5f, -2.0f, -1.0f}, {4.0f, -1.0f, 0.0f}}}) {  // the second runs off the image
     const PixelRect r = screen_rect(rays, box);
     EXPECT_GE(r.x0, 0);
     EXPECT_GE(r.y0, 0);
-    EXPECT_LE(r.x1, kW);
-    EXPECT_LE(r.y1, kH);
+    EXPECT_LE(r.x1, kCameraW);
+    EXPECT_LE(r.y1, kCameraH);
     EXPECT_FALSE(r.empty());
-    EXPECT_LT(r.x1 - r.x0, kW);
+    EXPECT_LT(r.x1 - r.x0, kCameraW);
     int seen = 0;
-    for (int y = 0; y < kH; ++y)
-      for (int x = 0; x < kW; ++x) {
+    for (int y = 0; y < kCameraH; ++y)
+      for (int x = 0; x < kCameraW; ++x) {
         const Ray ray = rays.primary(x, y);
         if (!ray_may_hit(ray.org, ray.dir, ray.tnear, std::numeric_limits<float>::infinity(), box)) continue;
         ++seen;
@@ -134,8 +136,8 @@ TEST(Camera, ScreenRectHoldsEveryPixelThatSeesTheBox) {
   const PixelRect all = screen_rect(rays, Bounds{{-1, -1, 4}, {1, 1, 6}});
   EXPECT_EQ(all.x0, 0);
   EXPECT_EQ(all.y0, 0);
-  EXPECT_EQ(all.x1, kW);
-  EXPECT_EQ(all.y1, kH);
+  EXPECT_EQ(all.x1, kCameraW);
+  EXPECT_EQ(all.y1, kCameraH);
   EXPECT_TRUE(screen_rect(rays, Bounds{}).empty());
 }
 

@@ -43,14 +43,15 @@ using Clock = std::chrono::steady_clock;
 using nlohmann::json;
 using namespace std::chrono_literals;
 
-const std::string kInteract = SPLITRAY_INTERACT_NODE;
-const std::string kPrecompute = SPLITRAY_PRECOMPUTE_NODE;
-const std::string kProxy = SPLITRAY_DELAY_PROXY;
-constexpr const char* kSize = "96x64";
+using test::frame_file;
+using test::kInteract;
+using test::kPrecompute;
+using test::kProxy;
+using test::kTolerance;
+using test::precompute_args;
+constexpr const char* kChaosSize = "96x64";
 constexpr int kFrameMs = 50;          // --min-frame-ms: an interactive pace
 constexpr double kFrameDeadline = 5;  // s: the most any frame may take, whatever the peer does
-// The split frames' tolerance against the full trace, as in test_split.cpp.
-constexpr float kTolerance = 1e-4f;
 // Memory: over the second half of the soak, a long-lived node's resident set may grow by at
 // most this much (a leak of one 96x64 G-buffer a frame, 250 KB, would be hundreds of MiB),
 // the interact node's by 2 KiB more per frame: it holds stats.json (about 1.5 KiB a frame)
@@ -63,12 +64,6 @@ double seconds_since(Clock::time_point t) { return std::chrono::duration<double>
 double env_number(const char* name, double fallback) {
   const char* v = std::getenv(name);
   return v && *v ? std::strtod(v, nullptr) : fallback;
-}
-
-std::string frame_file(const std::string& dir, int i) {
-  char name[32];
-  std::snprintf(name, sizeof name, "/frame_%04d.exr", i);
-  return dir + name;
 }
 
 // --- Random sessions ---
@@ -182,12 +177,6 @@ void expect_exit(test::Background& p, int want, const std::string& what) {
   EXPECT_TRUE(report.empty()) << what << ": " << report;
 }
 
-std::vector<std::string> precompute_args(const std::string& endpoint, const std::string& shm = {}) {
-  std::vector<std::string> a = {kPrecompute, "--scene", "demo", "--listen", endpoint, "--threads", "1"};
-  if (!shm.empty()) a.insert(a.end(), {"--shm", shm});
-  return a;
-}
-
 // One scripted interact node, and the watch on its frames.
 struct InteractRun {
   std::string name, script, out;
@@ -203,9 +192,10 @@ struct InteractRun {
       : name(std::move(n)), script(tmp.file(name + ".json")), out(tmp.file(name)),
         frames(static_cast<int>(s["frames"].size())) {
     test::write_text(script, s.dump());
-    std::vector<std::string> a = {kInteract, "--headless", "--size", kSize, "--script", script, "--out", out,
-                                  "--connect", endpoint, "--min-frame-ms", std::to_string(kFrameMs), "--threads", "1",
-                                  "--max-spp", "1"};
+    std::vector<std::string> a = {kInteract,   "--headless", "--size",         kChaosSize,
+                                  "--script",  script,       "--out",          out,
+                                  "--connect", endpoint,     "--min-frame-ms", std::to_string(kFrameMs),
+                                  "--threads", "1",          "--max-spp",      "1"};
     if (!shm.empty()) a.insert(a.end(), {"--shm", shm});
     proc = std::make_unique<test::Background>(a);
     last_frame = Clock::now();
@@ -325,8 +315,9 @@ class Soak {
   void compare_frames() {
     for (const Finished& f : finished_) {
       const std::string full = f.out + "_full";
-      const auto r = test::run_process({kInteract, "--headless", "--size", kSize, "--script", f.script, "--out", full,
-                                        "--mode", "full", "--threads", "2", "--max-spp", "1"}, {}, 600.0);
+      const auto r = test::run_process({kInteract, "--headless", "--size", kChaosSize, "--script", f.script,
+                                        "--out", full, "--mode", "full", "--threads", "2", "--max-spp", "1"},
+                                       {}, 600.0);
       ASSERT_EQ(r.exit_code, 0) << r.err;
       const json stats = json::parse(test::read_text(f.out + "/stats.json"))["frames"];
       for (std::size_t i = 0; i < stats.size(); ++i) {
@@ -659,8 +650,8 @@ int expect_session_exact(const test::TempDir& tmp, const std::string& name, cons
   InteractRun run(name, tmp, script, endpoint, shm);
   EXPECT_EQ(run.proc->wait(60.0), 0) << run.proc->err();
   const std::string full = tmp.file(name + "_full");
-  const auto r = test::run_process({kInteract, "--headless", "--size", kSize, "--script", run.script, "--out", full,
-                                    "--mode", "full", "--threads", "2", "--max-spp", "1"});
+  const auto r = test::run_process({kInteract, "--headless", "--size", kChaosSize, "--script", run.script,
+                                    "--out", full, "--mode", "full", "--threads", "2", "--max-spp", "1"});
   EXPECT_EQ(r.exit_code, 0) << r.err;
   const json stats = json::parse(test::read_text(run.out + "/stats.json"))["frames"];
   int split = 0;

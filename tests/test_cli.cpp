@@ -16,24 +16,17 @@
 namespace splitray {
 namespace {
 
-const std::string kNode = SPLITRAY_INTERACT_NODE;
-
-test::ProcessResult node(std::vector<std::string> args, const std::vector<std::string>& unset_env = {}) {
-  args.insert(args.begin(), kNode);
-  return test::run_process(args, unset_env);
-}
-
-bool one_line(const std::string& s) { return !s.empty() && s.find('\n') == s.size() - 1; }
+using test::one_line;
 
 TEST(Cli, HelpListsTheOptions) {
-  const auto r = node({"--help"});
+  const auto r = test::run_interact({"--help"});
   EXPECT_EQ(r.exit_code, 0);
   for (const char* opt : {"--scene", "--headless", "--size", "--depth", "--out", "--list-objects"})
     EXPECT_NE(r.out.find(opt), std::string::npos) << opt;
 }
 
 TEST(Cli, HelpShowsDefaultsAndRangesFromTheirConstants) {
-  const auto r = node({"--help"});
+  const auto r = test::run_interact({"--help"});
   ASSERT_EQ(r.exit_code, 0);
   // The help as one line of words: it is wrapped at 90 columns.
   std::string words;
@@ -49,15 +42,18 @@ TEST(Cli, HelpShowsDefaultsAndRangesFromTheirConstants) {
 
 TEST(Cli, OptionsTakeEqualsAndTyposGetTheNearestName) {
   test::TempDir dir;
-  EXPECT_EQ(node({"--headless", "--size=24x12", "--depth=1", "--spp=1", "--out", dir.file("f.png")}).exit_code, 0);
+  EXPECT_EQ(
+      test::run_interact({"--headless", "--size=24x12", "--depth=1", "--spp=1", "--out", dir.file("f.png")})
+          .exit_code,
+      0);
   EXPECT_EQ(read_png(dir.file("f.png")).width, 24);
-  const auto typo = node({"--headles", "--out", dir.file("f.png")});
+  const auto typo = test::run_interact({"--headles", "--out", dir.file("f.png")});
   EXPECT_EQ(typo.exit_code, 1);
   EXPECT_TRUE(one_line(typo.err)) << typo.err;
   EXPECT_NE(typo.err.find("unknown option '--headles'; did you mean --headless?"), std::string::npos) << typo.err;
   for (const std::vector<std::string>& bad :
        {std::vector<std::string>{"--depth", "17"}, {"--size", "0x9"}, {"--mode", "fast"}, {"--spp"}}) {
-    const auto r = node(bad);
+    const auto r = test::run_interact(bad);
     EXPECT_EQ(r.exit_code, 1) << bad[0];
     EXPECT_TRUE(one_line(r.err)) << r.err;
     EXPECT_NE(r.err.find(bad[0]), std::string::npos) << r.err;
@@ -77,7 +73,7 @@ TEST(Cli, CombinationsThatDoNothingAreRefused) {
        "--max-spp is for a single view"},
   };
   for (const auto& [args, want] : cases) {
-    const auto r = node(args);
+    const auto r = test::run_interact(args);
     EXPECT_EQ(r.exit_code, 1) << want;
     EXPECT_TRUE(one_line(r.err)) << r.err;
     EXPECT_NE(r.err.find(want), std::string::npos) << r.err;
@@ -89,8 +85,9 @@ TEST(Cli, ConnectWithNothingListeningSaysSoOnce) {
   test::TempDir dir;
   test::write_text(dir.file("s.json"), R"({"frames": [{"select": ["door"]}, {}, {}, {}, {}, {}, {}, {}, {}, {}]})");
   const std::string endpoint = "tcp://127.0.0.1:" + std::to_string(test::free_port());
-  const auto r = node({"--headless", "--size", "24x12", "--script", dir.file("s.json"), "--min-frame-ms", "450",
-                       "--stats-only", "--connect", endpoint, "--out", dir.file("o")});
+  const auto r =
+      test::run_interact({"--headless", "--size", "24x12", "--script", dir.file("s.json"), "--min-frame-ms",
+                          "450", "--stats-only", "--connect", endpoint, "--out", dir.file("o")});
   EXPECT_EQ(r.exit_code, 0) << r.err;
   const std::string said = "no precompute node answers at " + endpoint;
   const auto first = r.err.find(said);
@@ -99,7 +96,7 @@ TEST(Cli, ConnectWithNothingListeningSaysSoOnce) {
 }
 
 TEST(Cli, ListObjectsPrintsOneObjectALine) {
-  const auto r = node({"--scene", "demo", "--list-objects"});
+  const auto r = test::run_interact({"--scene", "demo", "--list-objects"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const SceneDesc demo = demo_scene();
   for (std::size_t i = 0; i < demo.objects.size(); ++i) {
@@ -112,8 +109,8 @@ TEST(Cli, ListObjectsPrintsOneObjectALine) {
 
 TEST(Cli, HeadlessExrEqualsTheInProcessTrace) {
   test::TempDir dir;
-  const auto r = node({"--scene", "demo", "--headless", "--size", "80x45", "--depth", "2", "--spp", "1",
-                       "--out", dir.file("f.exr")});
+  const auto r = test::run_interact({"--scene", "demo", "--headless", "--size", "80x45", "--depth", "2",
+                                     "--spp", "1", "--out", dir.file("f.exr")});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const Image written = read_exr(dir.file("f.exr"));
   Scene scene(demo_scene());
@@ -123,16 +120,18 @@ TEST(Cli, HeadlessExrEqualsTheInProcessTrace) {
 
 TEST(Cli, HeadlessPngAndHalfExr) {
   test::TempDir dir;
-  ASSERT_EQ(node({"--headless", "--size", "40x30", "--out", dir.file("f.png")}).exit_code, 0);
+  ASSERT_EQ(test::run_interact({"--headless", "--size", "40x30", "--out", dir.file("f.png")}).exit_code, 0);
   const Image8 png = read_png(dir.file("f.png"));
   EXPECT_EQ(png.width, 40);
   EXPECT_EQ(png.height, 30);
-  ASSERT_EQ(node({"--headless", "--size", "40x30", "--exr-half", "--out", dir.file("h.exr")}).exit_code, 0);
+  ASSERT_EQ(test::run_interact({"--headless", "--size", "40x30", "--exr-half", "--out", dir.file("h.exr")})
+                .exit_code,
+            0);
   EXPECT_EQ(read_exr(dir.file("h.exr")).width(), 40);
 }
 
 TEST(Cli, WithoutADisplayItSaysSoAndFails) {
-  const auto r = node({"--scene", "demo"}, {"DISPLAY", "WAYLAND_DISPLAY"});
+  const auto r = test::run_interact({"--scene", "demo"}, {"DISPLAY", "WAYLAND_DISPLAY"});
   EXPECT_NE(r.exit_code, 0);
   EXPECT_TRUE(one_line(r.err)) << r.err;
   EXPECT_NE(r.err.find("display"), std::string::npos) << r.err;
@@ -151,13 +150,13 @@ TEST(Cli, BadInputIsOneLineAndNonZero) {
       {"--no-such-option"},
   };
   for (const auto& args : cases) {
-    const auto r = node(args);
+    const auto r = test::run_interact(args);
     SCOPED_TRACE(args.front() + " " + (args.size() > 1 ? args[1] : ""));
     EXPECT_NE(r.exit_code, 0);
     EXPECT_TRUE(one_line(r.err)) << r.err;
     EXPECT_EQ(r.err.rfind("interact_node: ", 0), 0u) << r.err;
   }
-  const auto r = node({"--scene", dir.file("broken.gltf"), "--list-objects"});
+  const auto r = test::run_interact({"--scene", dir.file("broken.gltf"), "--list-objects"});
   EXPECT_NE(r.err.find(dir.file("broken.gltf")), std::string::npos) << r.err;
 }
 
@@ -183,11 +182,11 @@ TEST(CliScript, SplitFramesEqualFullFrames) {
   test::write_text(dir.file("s.json"), kDoorScript);
   for (const char* depth : {"1", "2"}) {
     const std::string split = dir.file(std::string("split") + depth), full = dir.file(std::string("full") + depth);
-    auto r = node({"--headless", "--size", "96x54", "--depth", depth, "--script", dir.file("s.json"), "--out", split,
-                   "--max-spp", "1"});
+    auto r = test::run_interact({"--headless", "--size", "96x54", "--depth", depth, "--script",
+                                 dir.file("s.json"), "--out", split, "--max-spp", "1"});
     ASSERT_EQ(r.exit_code, 0) << r.err;
-    r = node({"--headless", "--size", "96x54", "--depth", depth, "--script", dir.file("s.json"), "--out", full, "--max-spp", "1", "--mode",
-              "full"});
+    r = test::run_interact({"--headless", "--size", "96x54", "--depth", depth, "--script", dir.file("s.json"),
+                            "--out", full, "--max-spp", "1", "--mode", "full"});
     ASSERT_EQ(r.exit_code, 0) << r.err;
     for (int i = 0; i < 8; ++i) {
       char name[32];
@@ -205,8 +204,9 @@ TEST(CliScript, SplitFramesEqualFullFrames) {
 TEST(CliScript, GBufferAndDebugOutputs) {
   test::TempDir dir;
   test::write_text(dir.file("s.json"), kDoorScript);
-  const auto r = node({"--headless", "--size", "64x36", "--script", dir.file("s.json"), "--out", dir.file("o"),
-                       "--gbuffer-out", dir.file("g.exr"), "--debug-out", dir.file("d.png")});
+  const auto r = test::run_interact({"--headless", "--size", "64x36", "--script", dir.file("s.json"), "--out",
+                                     dir.file("o"), "--gbuffer-out", dir.file("g.exr"), "--debug-out",
+                                     dir.file("d.png")});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto names = exr_channel_names(dir.file("g.exr"));
   for (const char* want : {"R", "G", "B", "P.X", "P.Y", "P.Z", "Z", "N.X", "N.Y", "N.Z", "objectId", "materialId",
@@ -230,7 +230,8 @@ TEST(CliScript, BadScriptsNameTheEntry) {
   for (std::size_t i = 0; i < cases.size(); ++i) {
     const std::string path = dir.file("bad" + std::to_string(i) + ".json");
     test::write_text(path, cases[i].first);
-    const auto r = node({"--headless", "--size", "16x16", "--script", path, "--out", dir.file("o")});
+    const auto r =
+        test::run_interact({"--headless", "--size", "16x16", "--script", path, "--out", dir.file("o")});
     EXPECT_NE(r.exit_code, 0) << cases[i].first;
     EXPECT_TRUE(one_line(r.err)) << r.err;
     EXPECT_NE(r.err.find(cases[i].second), std::string::npos) << r.err;
@@ -254,8 +255,8 @@ TEST(CliScript, CameraMovesWarpBetweenPrecomputes) {
     {"camera": {"target": [0.20, 0.9, 0.0]}},
     {}
   ]})");
-  const auto r = node({"--headless", "--size", "96x54", "--script", dir.file("s.json"), "--out", dir.file("o"),
-                       "--frames-per-precompute", "4", "--max-spp", "1"});
+  const auto r = test::run_interact({"--headless", "--size", "96x54", "--script", dir.file("s.json"), "--out",
+                                     dir.file("o"), "--frames-per-precompute", "4", "--max-spp", "1"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto stats = nlohmann::json::parse(test::read_text(dir.file("o") + "/stats.json"));
   std::vector<std::string> modes;
@@ -265,8 +266,8 @@ TEST(CliScript, CameraMovesWarpBetweenPrecomputes) {
   EXPECT_TRUE(stats["frames"][1].contains("holes"));
   EXPECT_EQ(stats["frames"][3]["frames_since_precompute"], 3);
   // Exact frames still equal the full trace.
-  ASSERT_EQ(node({"--headless", "--size", "96x54", "--script", dir.file("s.json"), "--out", dir.file("f"), "--mode",
-                  "full", "--max-spp", "1"})
+  ASSERT_EQ(test::run_interact({"--headless", "--size", "96x54", "--script", dir.file("s.json"), "--out",
+                                dir.file("f"), "--mode", "full", "--max-spp", "1"})
                 .exit_code,
             0);
   for (int i : {0, 4, 5}) {

@@ -13,7 +13,7 @@
 namespace splitray {
 namespace {
 
-const std::string kLaunch = std::string(SPLITRAY_SOURCE_DIR) + "/deploy/splitray-launch";
+using test::kLaunch;
 const std::string kBin = SPLITRAY_BINARY_DIR;
 
 test::ProcessResult launch(std::vector<std::string> args) {

@@ -25,11 +25,11 @@ namespace {
 
 namespace fs = std::filesystem;
 
-const std::string kInteract = SPLITRAY_INTERACT_NODE;
-const std::string kPrecompute = SPLITRAY_PRECOMPUTE_NODE;
-const std::string kWallFile = std::string(SPLITRAY_SOURCE_DIR) + "/deploy/configs/cave3.wall.json";
-
-bool one_line(const std::string& s) { return !s.empty() && s.find('\n') == s.size() - 1; }
+using test::demo_limits;
+using test::handshake;
+using test::kInteract;
+using test::kPrecompute;
+using test::one_line;
 
 // Waits (bounded) until `node` has logged `needle`, or has exited.
 bool wait_for_log(test::Background& node, const std::string& needle, double seconds = 60.0) {
@@ -42,7 +42,7 @@ bool wait_for_log(test::Background& node, const std::string& needle, double seco
   return false;
 }
 
-void stop(test::Background& node) {
+void stop_node(test::Background& node) {
   node.signal(SIGTERM);
   EXPECT_EQ(node.wait(30.0), 0) << node.err();
 }
@@ -73,7 +73,7 @@ TEST(Hardening, ListeningOnARegularFileRefusesAndKeepsTheFile) {
   EXPECT_EQ(test::read_text(file), "a user's work\n");
   // A wall's state owner binds its bus the same way.
   const auto owner = test::run_process(
-      {kInteract, "--wall", kWallFile, "--publish", "ipc://" + file, "--size", "16x16"}, {}, 60.0);
+      {kInteract, "--wall", test::kCave3Wall, "--publish", "ipc://" + file, "--size", "16x16"}, {}, 60.0);
   EXPECT_NE(owner.exit_code, 0);
   EXPECT_TRUE(one_line(owner.err)) << owner.err;
   EXPECT_NE(owner.err.find("not a socket"), std::string::npos) << owner.err;
@@ -218,23 +218,6 @@ TEST(Hardening, AFullDiskLeavesEachFileWholeOrAbsent) {
 
 // --- Resource limits that agree ---
 
-std::vector<std::uint8_t> demo_hello() {
-  return protocol::encode(
-      protocol::Hello{protocol::kVersion, protocol::Role::Interact, protocol::scene_hash(demo_scene()), "test"});
-}
-
-protocol::Limits demo_limits() { return protocol::limits_for(demo_scene()); }
-
-// Says hello until the precompute node answers; false if it never does.
-bool handshake(protocol::DealerLink& link) {
-  for (int attempt = 0; attempt < 1000; ++attempt) {
-    link.send(demo_hello());
-    for (auto r = link.receive(std::chrono::milliseconds(20)); r; r = link.receive(std::chrono::milliseconds(0)))
-      if (std::holds_alternative<protocol::Hello>(protocol::decode(r->bytes, demo_limits()))) return true;
-  }
-  return false;
-}
-
 TEST(Hardening, AHugeMessageIsRefusedBeforeItIsHeld) {
   const std::string endpoint = "tcp://127.0.0.1:" + std::to_string(test::free_port());
   test::Background pre({kPrecompute, "--listen", endpoint});
@@ -254,7 +237,7 @@ TEST(Hardening, AHugeMessageIsRefusedBeforeItIsHeld) {
   EXPECT_LT(peak - before, static_cast<long>(protocol::kMaxMessageBytes >> 10) / 2)
       << "peak " << peak << " KiB, before " << before << " KiB";
   ASSERT_TRUE(pre.running()) << pre.err();
-  stop(pre);
+  stop_node(pre);
 }
 
 TEST(Hardening, AViewTooBigForAFrameIsRefusedWhenItArrives) {
@@ -289,7 +272,7 @@ TEST(Hardening, AViewTooBigForAFrameIsRefusedWhenItArrives) {
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
   ASSERT_TRUE(handshake(raw));  // the node is still answering, and has read the states before
-  stop(pre);
+  stop_node(pre);
   EXPECT_EQ(count(pre.err(), "refused a peer"), 1u) << pre.err();
   EXPECT_NE(pre.err().find("more times (view_state)"), std::string::npos) << pre.err();
   EXPECT_NE(pre.err().find("(0 frames computed"), std::string::npos) << pre.err();
@@ -358,12 +341,12 @@ TEST(Hardening, ASecondNodeOnOneIpcPathOrRingIsRefused) {
             std::string::npos)
       << same_ring.err;
   EXPECT_TRUE(first.running()) << first.err();
-  stop(first);
+  stop_node(first);
   // Once the first has stopped the name is free again, and its lock is gone with it.
   EXPECT_FALSE(fs::exists("/dev/shm" + shm + ".lock"));
   test::Background again({kPrecompute, "--listen", link, "--shm", shm});
   EXPECT_TRUE(wait_for_log(again, "listening on")) << again.err();
-  stop(again);
+  stop_node(again);
 }
 
 TEST(Hardening, BadEndpointsAndRingNamesAreRefusedAtStart) {
@@ -404,7 +387,7 @@ TEST(Hardening, AnyPortListensOnTheOneItLogs) {
     EXPECT_GT(port, 0) << err;
     protocol::DealerLink link("tcp://127.0.0.1:" + std::to_string(port));
     EXPECT_TRUE(handshake(link)) << err;
-    stop(pre);
+    stop_node(pre);
   }
 }
 
@@ -423,7 +406,7 @@ TEST(Hardening, APeerRefusedAgainAndAgainIsLoggedOnceThenCounted) {
       errors += std::holds_alternative<protocol::ErrorMsg>(protocol::decode(r->bytes, demo_limits()));
   }
   ASSERT_GE(errors, 8) << pre.err();
-  stop(pre);
+  stop_node(pre);
   EXPECT_EQ(count(pre.err(), "refused a peer"), 1u) << pre.err();
   EXPECT_NE(pre.err().find("more times (wrong_scene)"), std::string::npos) << pre.err();
 }

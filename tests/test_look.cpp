@@ -20,7 +20,7 @@
 namespace splitray {
 namespace {
 
-constexpr int kW = 48, kH = 32;
+constexpr int kLookW = 48, kLookH = 32;
 
 // A box of the size and place a model file might have, without lights or a camera.
 SceneDesc bare_model(const glm::vec3& lo, const glm::vec3& hi) {
@@ -153,40 +153,42 @@ TEST(Sampling, ThePatternStartsAtTheCentreAndIsStratified) {
 TEST(Sampling, OneSampleIsTheCentreRayAndManyAreTheSameForAnyThreadCount) {
   Scene scene(stress_scene());
   const Tracer tracer(scene, 3);
-  EXPECT_EQ(max_abs_diff(tracer.render_spp(scene.camera(), kW, kH, 1), tracer.render(scene.camera(), kW, kH)), 0.0f);
+  EXPECT_EQ(max_abs_diff(tracer.render_spp(scene.camera(), kLookW, kLookH, 1),
+                         tracer.render(scene.camera(), kLookW, kLookH)),
+            0.0f);
   Image one, two;
   {
     tbb::global_control c(tbb::global_control::max_allowed_parallelism, 1);
-    one = tracer.render_spp(scene.camera(), kW, kH, 4);
+    one = tracer.render_spp(scene.camera(), kLookW, kLookH, 4);
   }
   {
     tbb::global_control c(tbb::global_control::max_allowed_parallelism, 2);
-    two = tracer.render_spp(scene.camera(), kW, kH, 4);
+    two = tracer.render_spp(scene.camera(), kLookW, kLookH, 4);
   }
   EXPECT_EQ(max_abs_diff(one, two), 0.0f);
-  EXPECT_GT(max_abs_diff(one, tracer.render(scene.camera(), kW, kH)), 0.01f);  // edges did change
+  EXPECT_GT(max_abs_diff(one, tracer.render(scene.camera(), kLookW, kLookH)), 0.01f);  // edges did change
 }
 
 // Pass k of the refinement is the full trace of sample k; K passes are --spp K.
 void expect_refinement_is_the_full_trace(RenderMode mode, float tolerance) {
   Scene scene(stress_scene());
   const Tracer tracer(scene, 3);
-  Session session(scene, kW, kH, 3, mode);
+  Session session(scene, kLookW, kLookH, 3, mode);
   session.set_max_spp(4);
   FrameStats s = session.render();
   EXPECT_EQ(s.mode, mode);
-  EXPECT_LE(max_abs_diff(session.image(), tracer.render(scene.camera(), kW, kH)), tolerance);
+  EXPECT_LE(max_abs_diff(session.image(), tracer.render(scene.camera(), kLookW, kLookH)), tolerance);
   Accumulation mean;
-  mean.add(tracer.render(scene.camera(), kW, kH, nullptr, 0));
+  mean.add(tracer.render(scene.camera(), kLookW, kLookH, nullptr, 0));
   for (int k = 1; k < 4; ++k) {
     s = session.render();
     ASSERT_EQ(s.mode, RenderMode::Refined);
     EXPECT_EQ(s.spp, k + 1);
-    EXPECT_EQ(s.full_rays.primary, static_cast<std::uint64_t>(kW * kH));
-    mean.add(tracer.render(scene.camera(), kW, kH, nullptr, static_cast<std::uint32_t>(k)));
+    EXPECT_EQ(s.full_rays.primary, static_cast<std::uint64_t>(kLookW * kLookH));
+    mean.add(tracer.render(scene.camera(), kLookW, kLookH, nullptr, static_cast<std::uint32_t>(k)));
     EXPECT_LE(max_abs_diff(session.image(), mean.mean()), tolerance) << "after pass " << k;
   }
-  EXPECT_LE(max_abs_diff(session.image(), tracer.render_spp(scene.camera(), kW, kH, 4)), tolerance);
+  EXPECT_LE(max_abs_diff(session.image(), tracer.render_spp(scene.camera(), kLookW, kLookH, 4)), tolerance);
   // At the most samples: nothing more is traced, the image stays.
   s = session.render();
   EXPECT_TRUE(s.refined_fully);
@@ -202,7 +204,7 @@ TEST(Refinement, PassKIsTheFullTraceOfSampleK) {
 TEST(Refinement, AnyChangeStartsOverFromOneSample) {
   Scene scene(stress_scene());
   const ObjectId probe = scene.desc().resolve("probe")[0];
-  Session session(scene, kW, kH, 2, RenderMode::Split);
+  Session session(scene, kLookW, kLookH, 2, RenderMode::Split);
   session.set_max_spp(8);
   session.render();
   ASSERT_EQ(session.render().spp, 2);
@@ -230,7 +232,7 @@ TEST(Refinement, AnyChangeStartsOverFromOneSample) {
 
 TEST(Refinement, ExposureScalesTheImageShown) {
   Scene scene(stress_scene());
-  Session session(scene, kW, kH, 1, RenderMode::Full);
+  Session session(scene, kLookW, kLookH, 1, RenderMode::Full);
   session.render();
   const Image plain = session.image();
   session.set_exposure(1.0f);
@@ -241,18 +243,12 @@ TEST(Refinement, ExposureScalesTheImageShown) {
 // --------------------------------------------------------------------------------------
 // As a user runs it.
 
-const std::string kNode = SPLITRAY_INTERACT_NODE;
-
-test::ProcessResult node(std::vector<std::string> args) {
-  args.insert(args.begin(), kNode);
-  return test::run_process(args);
-}
-
-bool one_line(const std::string& s) { return !s.empty() && s.find('\n') == s.size() - 1; }
+using test::one_line;
 
 TEST(CliLook, AStillSaysWhatItWroteInOneLine) {
   test::TempDir dir;
-  const auto r = node({"--headless", "--size", "32x18", "--spp", "4", "--out", dir.file("s.png")});
+  const auto r =
+      test::run_interact({"--headless", "--size", "32x18", "--spp", "4", "--out", dir.file("s.png")});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_TRUE(one_line(r.out)) << r.out;
   EXPECT_NE(r.out.find("wrote " + dir.file("s.png") + ": 32x18, 4 spp, depth 3"), std::string::npos) << r.out;
@@ -260,8 +256,8 @@ TEST(CliLook, AStillSaysWhatItWroteInOneLine) {
 
 TEST(CliLook, SppOfAStillIsTheMeanOfThePasses) {
   test::TempDir dir;
-  const auto r = node({"--scene", "stress", "--headless", "--size", "40x24", "--spp", "4", "--mode", "full",
-                       "--out", dir.file("s.exr")});
+  const auto r = test::run_interact({"--scene", "stress", "--headless", "--size", "40x24", "--spp", "4",
+                                     "--mode", "full", "--out", dir.file("s.exr")});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   Scene scene(stress_scene());
   EXPECT_EQ(max_abs_diff(read_exr(dir.file("s.exr")), Tracer(scene, 3).render_spp(scene.camera(), 40, 24, 4)), 0.0f);
@@ -269,7 +265,8 @@ TEST(CliLook, SppOfAStillIsTheMeanOfThePasses) {
 
 TEST(CliLook, AStillAtAnyDepthTheFullTracerServes) {
   test::TempDir dir;
-  const auto r = node({"--headless", "--size", "24x16", "--depth", "8", "--spp", "1", "--out", dir.file("d.exr")});
+  const auto r = test::run_interact(
+      {"--headless", "--size", "24x16", "--depth", "8", "--spp", "1", "--out", dir.file("d.exr")});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   Scene scene(demo_scene());
   EXPECT_EQ(max_abs_diff(read_exr(dir.file("d.exr")), Tracer(scene, 8).render(scene.camera(), 24, 16)), 0.0f);
@@ -278,8 +275,8 @@ TEST(CliLook, AStillAtAnyDepthTheFullTracerServes) {
 TEST(CliLook, ScriptsWritePngFramesAndRefuseAnImageAsTheFolder) {
   test::TempDir dir;
   test::write_text(dir.file("s.json"), R"({"frames": [{}, {}]})");
-  auto r = node({"--headless", "--size", "24x16", "--script", dir.file("s.json"), "--frame-format", "png", "--out",
-                 dir.file("o")});
+  auto r = test::run_interact({"--headless", "--size", "24x16", "--script", dir.file("s.json"),
+                               "--frame-format", "png", "--out", dir.file("o")});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   for (const char* f : {"/frame_0000.png", "/frame_0001.png"}) {
     const Image8 png = read_png(dir.file("o") + f);
@@ -289,7 +286,8 @@ TEST(CliLook, ScriptsWritePngFramesAndRefuseAnImageAsTheFolder) {
   EXPECT_EQ(stats[1]["mode"], "refined");  // the second frame rests: a second sample
   EXPECT_EQ(stats[1]["spp"], 2);
 
-  r = node({"--headless", "--size", "24x16", "--script", dir.file("s.json"), "--out", dir.file("x.png")});
+  r = test::run_interact(
+      {"--headless", "--size", "24x16", "--script", dir.file("s.json"), "--out", dir.file("x.png")});
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_TRUE(one_line(r.err)) << r.err;
   EXPECT_NE(r.err.find("names a folder"), std::string::npos) << r.err;
@@ -304,7 +302,7 @@ TEST(CliLook, BadLookOptionsAreOneLine) {
       {"--exposure", "bright"},   {"--frame-format", "jpg"}, {"--camera", "eye=0,0,0", "target=0,0,0"}};
   for (auto args : bad) {
     args.insert(args.end(), {"--headless", "--size", "8x8", "--out", dir.file("b.png")});
-    const auto r = node(args);
+    const auto r = test::run_interact(args);
     EXPECT_EQ(r.exit_code, 1) << args[0];
     EXPECT_TRUE(one_line(r.err)) << args[0] << ": " << r.err;
   }
@@ -315,7 +313,8 @@ TEST(CliLook, Gltf1IsRefusedInOneLine) {
   test::write_text(dir.file("old.gltf"), R"({"asset": {"version": "1.0"}, "scene": "defaultScene", "scenes": {}})");
   test::write_text(dir.file("num.gltf"), R"({"asset": {"version": 1}, "scenes": [], "nodes": []})");
   for (const char* f : {"old.gltf", "num.gltf"}) {
-    const auto r = node({"--scene", dir.file(f), "--headless", "--size", "8x8", "--out", dir.file("x.png")});
+    const auto r = test::run_interact(
+        {"--scene", dir.file(f), "--headless", "--size", "8x8", "--out", dir.file("x.png")});
     EXPECT_EQ(r.exit_code, 1) << f;
     EXPECT_TRUE(one_line(r.err)) << r.err;
     EXPECT_NE(r.err.find("glTF 1.0, which is not supported: splitray reads glTF 2.0"), std::string::npos) << r.err;
@@ -328,8 +327,8 @@ TEST(CliLook, AnObjWithoutLightsIsLitFramedAndOnTheSky) {
   test::write_text(dir.file("slab.obj"),
                    "v 0 0 0\nv 4 0 0\nv 4 2 0\nv 0 2 0\nv 0 0 3\nv 4 0 3\nv 4 2 3\nv 0 2 3\n"
                    "f 1 2 3 4\nf 5 8 7 6\nf 1 5 6 2\nf 2 6 7 3\nf 3 7 8 4\nf 4 8 5 1\n");
-  const auto r = node({"--scene", dir.file("slab.obj"), "--up", "z", "--headless", "--size", "64x36", "--spp", "1",
-                       "--out", dir.file("o.exr")});
+  const auto r = test::run_interact({"--scene", dir.file("slab.obj"), "--up", "z", "--headless", "--size",
+                                     "64x36", "--spp", "1", "--out", dir.file("o.exr")});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.out.find("lights rig"), std::string::npos) << r.out;
   const Image img = read_exr(dir.file("o.exr"));

@@ -18,7 +18,8 @@ const std::string kModels = "/usr/share/assimp/models/";
 
 bool have(const std::string& file) { return std::filesystem::exists(kModels + file); }
 
-double psnr(const Image& a, const Image& b) {
+// On linear values clamped to [0, 1] (core/warp.h's psnr compares sRGB bytes).
+double linear_psnr(const Image& a, const Image& b) {
   double se = 0.0;
   for (std::size_t i = 0; i < a.pixels().size(); ++i) {
     const glm::vec3 d = glm::clamp(a.pixels()[i], 0.0f, 1.0f) - glm::clamp(b.pixels()[i], 0.0f, 1.0f);
@@ -50,7 +51,7 @@ TEST(RealFiles, DracoCompressedEngineMatchesItsUncompressedOriginal) {
   Scene sa(a), sb(b);
   const Camera camera = frame_view(bb, UpAxis::Y, ViewPreset::Iso, 16.0f / 9.0f);
   const Image ia = Tracer(sa, 1).render(camera, 96, 54), ib = Tracer(sb, 1).render(camera, 96, 54);
-  EXPECT_GT(psnr(ia, ib), 35.0);
+  EXPECT_GT(linear_psnr(ia, ib), 35.0);
 }
 
 TEST(RealFiles, TexturedFilesAreNotWhite) {

@@ -15,13 +15,14 @@
 namespace splitray {
 namespace {
 
-constexpr int kW = 64, kH = 90;  // 90 rows: the bottom tile row is 10 pixels high
+constexpr int kBandsW = 64, kBandsH = 90;  // 90 rows: the bottom tile row is 10 pixels high
 
 std::vector<std::shared_ptr<const GBuffer>> bands_of(Scene& scene, int bands, int depth,
                                                      const std::vector<ObjectId>& selection) {
   std::vector<std::shared_ptr<const GBuffer>> out;
-  for (const TileRows& rows : split_rows(kH, bands))
-    out.push_back(precompute(scene, scene.camera(), kW, kH, depth, selection, nullptr, nullptr, rows));
+  for (const TileRows& rows : split_rows(kBandsH, bands))
+    out.push_back(
+        precompute(scene, scene.camera(), kBandsW, kBandsH, depth, selection, nullptr, nullptr, rows));
   return out;
 }
 
@@ -53,7 +54,7 @@ TEST(RowBands, AssembledBandsHoldTheWholeViewsBytes) {
   Scene scene(demo_scene());
   const std::vector<ObjectId> o = scene.desc().resolve("door");
   for (int depth : {1, 3}) {
-    const auto whole = precompute(scene, scene.camera(), kW, kH, depth, o);
+    const auto whole = precompute(scene, scene.camera(), kBandsW, kBandsH, depth, o);
     EXPECT_EQ(whole->state.view_height, 0);
     for (int n : {1, 2, 3, 6}) {
       const auto bands = bands_of(scene, n, depth, o);
@@ -62,12 +63,12 @@ TEST(RowBands, AssembledBandsHoldTheWholeViewsBytes) {
         expect_same_bytes(*bands.front(), *whole);
         continue;
       }
-      EXPECT_EQ(bands.front()->state.view_height, kH);
-      EXPECT_FALSE(bands.front()->state.serves(scene, scene.camera(), kW, bands.front()->height(), depth,
+      EXPECT_EQ(bands.front()->state.view_height, kBandsH);
+      EXPECT_FALSE(bands.front()->state.serves(scene, scene.camera(), kBandsW, bands.front()->height(), depth,
                                                whole->state.selection));
       const auto view = assemble_bands(bands);
       expect_same_bytes(*view, *whole);
-      EXPECT_TRUE(view->state.serves(scene, scene.camera(), kW, kH, depth, whole->state.selection));
+      EXPECT_TRUE(view->state.serves(scene, scene.camera(), kBandsW, kBandsH, depth, whole->state.selection));
     }
   }
 }
@@ -83,7 +84,8 @@ TEST(RowBands, TheAssembledViewServesTheSplitPathExactly) {
       scene.set_transform(id, glm::translate(glm::mat4(1.0f), glm::vec3(0.15f, 0.0f, 0.1f)) * scene.transform(id));
     const UpdateStats st = frame.update();
     EXPECT_GT(st.o_pixels, 0u);
-    EXPECT_LE(max_abs_diff(frame.image(), full.render(scene.camera(), kW, kH)), 1e-4f) << "step " << step;
+    EXPECT_LE(max_abs_diff(frame.image(), full.render(scene.camera(), kBandsW, kBandsH)), 1e-4f)
+        << "step " << step;
   }
 }
 
@@ -97,9 +99,11 @@ TEST(RowBands, BandsThatDoNotMakeAViewAreRefused) {
   auto other = bands_of(scene, 3, 2, {});  // another depth
   bands[2] = other[2];
   EXPECT_THROW(assemble_bands(bands), Error);
-  const std::vector<std::shared_ptr<const GBuffer>> whole{precompute(scene, scene.camera(), kW, kH, 1, {})};
+  const std::vector<std::shared_ptr<const GBuffer>> whole{
+      precompute(scene, scene.camera(), kBandsW, kBandsH, 1, {})};
   EXPECT_THROW(assemble_bands(whole), Error);
-  EXPECT_THROW(precompute(scene, scene.camera(), kW, kH, 1, {}, nullptr, nullptr, TileRows{4, 9}), Error);
+  EXPECT_THROW(precompute(scene, scene.camera(), kBandsW, kBandsH, 1, {}, nullptr, nullptr, TileRows{4, 9}),
+               Error);
 }
 
 }  // namespace

@@ -21,18 +21,14 @@
 namespace splitray {
 namespace {
 
-const std::string kInteract = SPLITRAY_INTERACT_NODE;
-const std::string kPrecompute = SPLITRAY_PRECOMPUTE_NODE;
-constexpr const char* kSize = "80x45";
+using test::demo_limits;
+using test::frame_file;
+using test::handshake;
+using test::kInteract;
+using test::kPrecompute;
+using test::stats_of;
+constexpr const char* kSpecSize = "80x45";
 constexpr int kWidth = 80, kHeight = 45;
-
-std::string frame_file(const std::string& dir, int i) {
-  char name[32];
-  std::snprintf(name, sizeof name, "/frame_%04d.exr", i);
-  return dir + name;
-}
-
-nlohmann::json stats_of(const std::string& dir) { return nlohmann::json::parse(test::read_text(dir + "/stats.json")); }
 
 void quiet(nlohmann::json& frames, int n) {
   for (int i = 0; i < n; ++i) frames.push_back(nlohmann::json::object());
@@ -48,8 +44,8 @@ SessionRun run_two_process(const test::TempDir& tmp, const std::string& script, 
   const std::string endpoint = "tcp://127.0.0.1:" + std::to_string(test::free_port());
   test::Background pre({kPrecompute, "--scene", "demo", "--listen", endpoint, "--threads", "1"});
   const std::string out = tmp.file(name);
-  const auto r = test::run_process({kInteract, "--headless", "--size", kSize, "--script", script, "--out", out,
-                                    "--connect", endpoint, "--min-frame-ms", "40", "--max-spp", "1"});
+  const auto r = test::run_process({kInteract, "--headless", "--size", kSpecSize, "--script", script, "--out",
+                                    out, "--connect", endpoint, "--min-frame-ms", "40", "--max-spp", "1"});
   EXPECT_EQ(r.exit_code, 0) << r.err;
   pre.signal(SIGTERM);
   EXPECT_EQ(pre.wait(10.0), 0) << pre.err();
@@ -59,8 +55,8 @@ SessionRun run_two_process(const test::TempDir& tmp, const std::string& script, 
 // Every frame but the warped ones equals the full trace of the same script.
 void expect_exact(const test::TempDir& tmp, const std::string& script, const SessionRun& run) {
   const std::string full = tmp.file("full");
-  const auto r = test::run_process({kInteract, "--headless", "--size", kSize, "--script", script, "--out", full,
-                                    "--mode", "full", "--max-spp", "1"});
+  const auto r = test::run_process({kInteract, "--headless", "--size", kSpecSize, "--script", script, "--out",
+                                    full, "--mode", "full", "--max-spp", "1"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto& frames = run.stats["frames"];
   for (std::size_t i = 0; i < frames.size(); ++i) {
@@ -129,19 +125,6 @@ TEST(Speculative, ACandidateForAnEarlierCameraIsRefused) {
 }
 
 // --- The precompute node's order of work, seen from a raw client ---
-
-protocol::Limits demo_limits() { return protocol::limits_for(demo_scene()); }
-
-bool handshake(protocol::DealerLink& link) {
-  const auto hello = protocol::encode(
-      protocol::Hello{protocol::kVersion, protocol::Role::Interact, protocol::scene_hash(demo_scene()), "test"});
-  for (int attempt = 0; attempt < 1000; ++attempt) {
-    link.send(hello);
-    for (auto r = link.receive(std::chrono::milliseconds(20)); r; r = link.receive(std::chrono::milliseconds(0)))
-      if (std::holds_alternative<protocol::Hello>(protocol::decode(r->bytes, demo_limits()))) return true;
-  }
-  return false;
-}
 
 // The next frame from the node, which must be of `state_version` and `hint_serial`.
 void expect_next_frame(protocol::DealerLink& link, std::uint64_t state_version, std::uint64_t hint_serial,

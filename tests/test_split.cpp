@@ -1,12 +1,12 @@
 // The paper's interaction path against the full trace: the most important tests of the
 // project. For a camera at rest, every frame of the split path must equal the full Whitted
 // trace of the same scene state, max |difference| <= 1e-4 on every pixel, at any depth.
+#include <gtest/gtest.h>
+
 #include <bit>
 #include <functional>
-#include <random>
-
 #include <glm/gtc/matrix_transform.hpp>
-#include <gtest/gtest.h>
+#include <random>
 
 #include "core/culling.h"
 #include "core/error.h"
@@ -14,12 +14,13 @@
 #include "core/scene_builders.h"
 #include "core/scene_look.h"
 #include "core/split_update.h"
+#include "tests/test_util.h"
 
 namespace splitray {
 namespace {
 
-constexpr int kW = 96, kH = 72;
-constexpr float kTolerance = 1e-4f;
+constexpr int kSplitW = 96, kSplitH = 72;
+using test::kTolerance;
 
 using Move = std::function<void(Scene&, const std::vector<ObjectId>&)>;
 
@@ -57,7 +58,7 @@ Totals expect_exact(const SceneDesc& desc, const std::vector<std::string>& names
       o.insert(o.end(), ids.begin(), ids.end());
     }
     const Camera camera = scene.camera();
-    auto g = precompute(scene, camera, kW, kH, depth, o);
+    auto g = precompute(scene, camera, kSplitW, kSplitH, depth, o);
     SplitFrame frame(scene, g);
     const Tracer full(scene, depth);
     for (std::size_t i = 0; i <= moves.size(); ++i) {
@@ -65,7 +66,7 @@ Totals expect_exact(const SceneDesc& desc, const std::vector<std::string>& names
       const UpdateStats st = frame.update();
       totals.o_pixels += st.o_pixels;
       totals.updated += st.updated_pixels;
-      const Image want = full.render(camera, kW, kH);
+      const Image want = full.render(camera, kSplitW, kSplitH);
       const float diff = max_abs_diff(frame.image(), want);
       EXPECT_LE(diff, kTolerance) << "depth " << depth << ", after move " << i;
       if (diff > kTolerance) return totals;
@@ -185,7 +186,7 @@ std::pair<std::size_t, int> tree_size(const GBuffer& g, std::size_t first) {
 // both are exact while the ball, the door or the mirror moves.
 TEST(Exactness, DeepAndSingleNodeTreesAtDepth8) {
   Scene scene(demo_scene());
-  auto g = precompute(scene, scene.camera(), kW, kH, 8, scene.desc().resolve("door"));
+  auto g = precompute(scene, scene.camera(), kSplitW, kSplitH, 8, scene.desc().resolve("door"));
   std::size_t largest = 0, single = 0;
   int deepest = 0;
   for (std::size_t t = 0; t < g->tiles(); ++t)
@@ -269,38 +270,38 @@ TEST(Exactness, ManyRandomTransforms) {
 
 TEST(Exactness, NothingSelectedIsTheFullTrace) {
   Scene scene(stress_scene());
-  auto g = precompute(scene, scene.camera(), kW, kH, 2, {});
+  auto g = precompute(scene, scene.camera(), kSplitW, kSplitH, 2, {});
   SplitFrame frame(scene, g);
   frame.update();
-  EXPECT_EQ(max_abs_diff(frame.image(), Tracer(scene, 2).render(scene.camera(), kW, kH)), 0.0f);
+  EXPECT_EQ(max_abs_diff(frame.image(), Tracer(scene, 2).render(scene.camera(), kSplitW, kSplitH)), 0.0f);
 }
 
 TEST(SplitState, AGBufferServesOnlyItsOwnState) {
   Scene scene(stress_scene());
   const auto probe = scene.desc().resolve("probe");
   const auto floor = scene.desc().resolve("floor");
-  auto g = precompute(scene, scene.camera(), kW, kH, 1, probe);
+  auto g = precompute(scene, scene.camera(), kSplitW, kSplitH, 1, probe);
   const ViewState& st = g->state;
-  EXPECT_TRUE(st.serves(scene, scene.camera(), kW, kH, 1, probe));
+  EXPECT_TRUE(st.serves(scene, scene.camera(), kSplitW, kSplitH, 1, probe));
   apply(scene, probe, glm::translate(glm::mat4(1.0f), {0.5f, 0, 0}));  // O may move
-  EXPECT_TRUE(st.serves(scene, scene.camera(), kW, kH, 1, probe));
+  EXPECT_TRUE(st.serves(scene, scene.camera(), kSplitW, kSplitH, 1, probe));
   Camera moved = scene.camera();
   moved.eye.x += 0.01f;
-  EXPECT_FALSE(st.serves(scene, moved, kW, kH, 1, probe));
-  EXPECT_FALSE(st.serves(scene, scene.camera(), kW, kH, 2, probe));
-  EXPECT_FALSE(st.serves(scene, scene.camera(), kW + 1, kH, 1, probe));
-  EXPECT_FALSE(st.serves(scene, scene.camera(), kW, kH, 1, floor));
+  EXPECT_FALSE(st.serves(scene, moved, kSplitW, kSplitH, 1, probe));
+  EXPECT_FALSE(st.serves(scene, scene.camera(), kSplitW, kSplitH, 2, probe));
+  EXPECT_FALSE(st.serves(scene, scene.camera(), kSplitW + 1, kSplitH, 1, probe));
+  EXPECT_FALSE(st.serves(scene, scene.camera(), kSplitW, kSplitH, 1, floor));
   SplitFrame frame(scene, g);
   EXPECT_NO_THROW(frame.update());
   apply(scene, floor, glm::translate(glm::mat4(1.0f), {0, 0.1f, 0}));  // R moved
-  EXPECT_FALSE(st.serves(scene, scene.camera(), kW, kH, 1, probe));
+  EXPECT_FALSE(st.serves(scene, scene.camera(), kSplitW, kSplitH, 1, probe));
   EXPECT_THROW(frame.update(), Error);
 }
 
 TEST(SplitMerge, MovingOAwayRestoresTheStoredImage) {
   Scene scene(stress_scene());
   const auto ball = scene.desc().resolve("ball");
-  auto g = precompute(scene, scene.camera(), kW, kH, 1, ball);
+  auto g = precompute(scene, scene.camera(), kSplitW, kSplitH, 1, ball);
   SplitFrame frame(scene, g);
   UpdateStats st = frame.update();
   EXPECT_GT(st.o_pixels + st.updated_pixels, 0u);

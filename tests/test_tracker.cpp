@@ -23,8 +23,6 @@
 namespace splitray {
 namespace {
 
-const std::string kWallFile = std::string(SPLITRAY_SOURCE_DIR) + "/deploy/configs/cave3.wall.json";
-
 // A DTrack2 datagram: a frame counter, a timestamp, and the head (body `id`) at `mm`,
 // turned `deg` about the vertical, then a second body elsewhere.
 std::string datagram(int id, glm::vec3 mm, float deg) {
@@ -68,7 +66,7 @@ TEST(Tracker, ParsesTheSixDofBodiesOfADatagram) {
 }
 
 TEST(Tracker, BadHeadPosesAreNamed) {
-  const WallConfig wall = load_wall(kWallFile);
+  const WallConfig wall = load_wall(test::kCave3Wall);
   EXPECT_EQ(head_problem(wall, wall.head), "");
   HeadPose h = wall.head;
   h.position.x = std::nanf("");
@@ -83,7 +81,7 @@ TEST(Tracker, BadHeadPosesAreNamed) {
 }
 
 TEST(Tracker, AListenerKeepsTheNewestGoodPoseAndRefusesTheRest) {
-  const WallConfig wall = load_wall(kWallFile);
+  const WallConfig wall = load_wall(test::kCave3Wall);
   std::ostringstream log;
   TrackerListener listener("udp://127.0.0.1:0", 3, wall.tracker_to_room, wall, log);
   ASSERT_GT(listener.port(), 0);
@@ -114,13 +112,14 @@ TEST(Tracker, TheStateOwnerFollowsTheTrackedHead) {
   test::TempDir tmp;
   const std::string bus = "ipc://" + tmp.file("bus");
   const int port = test::free_port();
-  test::Background owner({SPLITRAY_INTERACT_NODE, "--wall", kWallFile, "--publish", bus, "--size", "16x16",
-                          "--tracker", "udp://127.0.0.1:" + std::to_string(port), "--tracker-body", "3"});
+  test::Background owner({SPLITRAY_INTERACT_NODE, "--wall", test::kCave3Wall, "--publish", bus, "--size",
+                          "16x16", "--tracker", "udp://127.0.0.1:" + std::to_string(port), "--tracker-body",
+                          "3"});
   for (int i = 0; i < 3000 && owner.err().find("tracking body 3") == std::string::npos && owner.running(); ++i)
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   ASSERT_NE(owner.err().find("tracking body 3 on udp port " + std::to_string(port)), std::string::npos) << owner.err();
   protocol::SubscribeLink sub(bus);
-  const WallConfig wall = load_wall(kWallFile);
+  const WallConfig wall = load_wall(test::kCave3Wall);
   const glm::vec3 want = wall.head.position + glm::vec3(0.2f, 0.0f, 0.0f);
   const protocol::Limits limits = protocol::limits_for(demo_scene());
   bool seen = false;
@@ -145,8 +144,8 @@ TEST(Tracker, TheStateBusRefusesASubscriberWithoutTheKey) {
   const protocol::CurveKeys owner_keys = protocol::make_curve_keys(), view_keys = protocol::make_curve_keys();
   protocol::write_curve_keys(tmp.file("owner"), owner_keys, true);
   const std::string bus = "tcp://127.0.0.1:" + std::to_string(test::free_port());
-  test::Background owner({SPLITRAY_INTERACT_NODE, "--wall", kWallFile, "--publish", bus, "--size", "16x16",
-                          "--curve-keys", tmp.file("owner")});
+  test::Background owner({SPLITRAY_INTERACT_NODE, "--wall", test::kCave3Wall, "--publish", bus, "--size",
+                          "16x16", "--curve-keys", tmp.file("owner")});
   for (int i = 0; i < 3000 && owner.err().find("state owner of") == std::string::npos && owner.running(); ++i)
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   ASSERT_NE(owner.err().find("state owner of"), std::string::npos) << owner.err();
@@ -168,9 +167,10 @@ TEST(Tracker, TheStateBusRefusesASubscriberWithoutTheKey) {
 TEST(Tracker, AScriptsBadHeadIsRefusedBeforeAnythingIsPublished) {
   test::TempDir tmp;
   test::write_text(tmp.file("s.json"), R"({"frames": [{}, {"head": {"position": [0.3, 1.5, 1.5]}}]})");
-  const auto r = test::run_process({SPLITRAY_INTERACT_NODE, "--wall", kWallFile, "--publish", "ipc://" + tmp.file("bus"),
-                                    "--script", tmp.file("s.json"), "--size", "16x16"},
-                                   {}, 60.0);
+  const auto r =
+      test::run_process({SPLITRAY_INTERACT_NODE, "--wall", test::kCave3Wall, "--publish",
+                         "ipc://" + tmp.file("bus"), "--script", tmp.file("s.json"), "--size", "16x16"},
+                        {}, 60.0);
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("frame 1: the head gives view"), std::string::npos) << r.err;
   EXPECT_EQ(r.err.find("state owner of"), std::string::npos) << "it started publishing: " << r.err;

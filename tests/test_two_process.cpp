@@ -20,10 +20,13 @@
 namespace splitray {
 namespace {
 
-const std::string kInteract = SPLITRAY_INTERACT_NODE;
-const std::string kPrecompute = SPLITRAY_PRECOMPUTE_NODE;
-const std::string kProxy = SPLITRAY_DELAY_PROXY;
-constexpr const char* kSize = "80x45";
+using test::frame_file;
+using test::kInteract;
+using test::kPrecompute;
+using test::kProxy;
+using test::precompute_args;
+using test::stats_of;
+constexpr const char* kTwoProcessSize = "80x45";
 
 // A script that selects the door, then moves it and the camera with many quiet frames in
 // between, so that the precompute node's frames have time to arrive.
@@ -43,14 +46,6 @@ std::string door_script(int quiet) {
   return nlohmann::json{{"frames", frames}}.dump();
 }
 
-std::string frame_file(const std::string& dir, int i) {
-  char name[32];
-  std::snprintf(name, sizeof name, "/frame_%04d.exr", i);
-  return dir + name;
-}
-
-nlohmann::json stats_of(const std::string& dir) { return nlohmann::json::parse(test::read_text(dir + "/stats.json")); }
-
 int count_source(const nlohmann::json& stats, const std::string& source) {
   int n = 0;
   for (const auto& f : stats["frames"]) n += f["source"] == source && f["mode"] == "split";
@@ -64,8 +59,8 @@ int count_source(const nlohmann::json& stats, const std::string& source) {
 void expect_frames_exact(const test::TempDir& tmp, const std::string& script, const std::string& dir, int frames,
                          const std::string& depth = {}, int least_exact = -1) {
   const std::string full = tmp.file("full");
-  std::vector<std::string> args = {kInteract, "--headless", "--size", kSize, "--script", script, "--out", full,
-                                   "--mode", "full", "--max-spp", "1"};
+  std::vector<std::string> args = {kInteract, "--headless", "--size", kTwoProcessSize, "--script",  script,
+                                   "--out",   full,         "--mode", "full",          "--max-spp", "1"};
   if (!depth.empty()) args.insert(args.end(), {"--depth", depth});  // else both sides' default
   const auto r = test::run_process(args);
   ASSERT_EQ(r.exit_code, 0) << r.err;
@@ -79,19 +74,14 @@ void expect_frames_exact(const test::TempDir& tmp, const std::string& script, co
   EXPECT_GT(exact, least_exact < 0 ? frames / 2 : least_exact);
 }
 
-std::vector<std::string> precompute_args(const std::string& endpoint, const std::string& shm = {}) {
-  std::vector<std::string> a = {kPrecompute, "--scene", "demo", "--listen", endpoint, "--threads", "1"};
-  if (!shm.empty()) a.insert(a.end(), {"--shm", shm});
-  return a;
-}
-
 std::vector<std::string> interact_args(const std::string& endpoint, const std::string& script, const std::string& out,
                                        int min_frame_ms, const std::string& shm = {}) {
-  std::vector<std::string> a = {kInteract, "--headless", "--size", kSize, "--script", script, "--out", out,
-                                "--connect", endpoint, "--min-frame-ms", std::to_string(min_frame_ms),
-                                // These tests are the link's: no speculative precomputes (tests/test_speculative.cpp
-                                // has those) to stand between a state and its frame on a slow host.
-                                "--no-hints", "--max-spp", "1"};
+  std::vector<std::string> a = {
+      kInteract, "--headless", "--size", kTwoProcessSize, "--script", script, "--out", out, "--connect",
+      endpoint, "--min-frame-ms", std::to_string(min_frame_ms),
+      // These tests are the link's: no speculative precomputes (tests/test_speculative.cpp
+      // has those) to stand between a state and its frame on a slow host.
+      "--no-hints", "--max-spp", "1"};
   if (!shm.empty()) a.insert(a.end(), {"--shm", shm});
   return a;
 }
@@ -156,8 +146,8 @@ TEST(TwoProcess, AtRestThePrecomputeNodeTracesTheRefinementPasses) {
   ASSERT_EQ(stats["frames"][last]["spp"], 16) << stats["frames"].dump();
   EXPECT_NE(pre.err().find("refinement passes"), std::string::npos);
   // The reference: the same script traced here alone, refined to 16 as well.
-  const auto ref = test::run_process({kInteract, "--headless", "--size", kSize, "--script", script, "--out", full,
-                                      "--mode", "full", "--max-spp", "16"});
+  const auto ref = test::run_process({kInteract, "--headless", "--size", kTwoProcessSize, "--script", script,
+                                      "--out", full, "--mode", "full", "--max-spp", "16"});
   ASSERT_EQ(ref.exit_code, 0) << ref.err;
   ASSERT_EQ(stats_of(full)["frames"][last]["spp"], 16);
   EXPECT_LE(max_abs_diff(read_exr(frame_file(out, last)), read_exr(frame_file(full, last))), 1e-4f);

@@ -3,17 +3,24 @@
 #include <arpa/inet.h>
 #include <fcntl.h>
 #include <netinet/in.h>
+#include <signal.h>
 #include <sys/prctl.h>
 #include <sys/socket.h>
-#include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <chrono>
+#include <cstdio>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <random>
 #include <stdexcept>
 #include <thread>
+#include <variant>
+
+#include "core/scene_builders.h"
+#include "protocol/messages.h"
+#include "protocol/zmq_link.h"
 
 namespace splitray::test {
 
@@ -150,6 +157,52 @@ long status_kib(int pid, const std::string& field) {
 long rss_kib(int pid) { return status_kib(pid, "VmRSS:"); }
 
 long peak_rss_kib(int pid) { return status_kib(pid, "VmHWM:"); }
+
+std::string xvfb_run() {
+  const std::string path = SPLITRAY_XVFB_RUN;
+  return !path.empty() && std::filesystem::exists(path) ? path : "";
+}
+
+bool one_line(const std::string& s) {
+  return !s.empty() && s.find('\n') == s.size() - 1;
+}
+
+ProcessResult run_interact(std::vector<std::string> args, const std::vector<std::string>& unset_env) {
+  args.insert(args.begin(), kInteract);
+  return run_process(args, unset_env);
+}
+
+std::vector<std::string> precompute_args(const std::string& endpoint, const std::string& shm) {
+  std::vector<std::string> a = {kPrecompute, "--scene", "demo", "--listen", endpoint, "--threads", "1"};
+  if (!shm.empty()) a.insert(a.end(), {"--shm", shm});
+  return a;
+}
+
+std::string frame_file(const std::string& dir, int i) {
+  char name[32];
+  std::snprintf(name, sizeof name, "/frame_%04d.exr", i);
+  return dir + name;
+}
+
+nlohmann::json stats_of(const std::string& dir) {
+  return nlohmann::json::parse(read_text(dir + "/stats.json"));
+}
+
+protocol::Limits demo_limits() {
+  return protocol::limits_for(demo_scene());
+}
+
+bool handshake(protocol::DealerLink& link) {
+  const auto hello = protocol::encode(protocol::Hello{protocol::kVersion, protocol::Role::Interact,
+                                                      protocol::scene_hash(demo_scene()), "test"});
+  for (int attempt = 0; attempt < 1000; ++attempt) {
+    link.send(hello);
+    for (auto r = link.receive(std::chrono::milliseconds(20)); r;
+         r = link.receive(std::chrono::milliseconds(0)))
+      if (std::holds_alternative<protocol::Hello>(protocol::decode(r->bytes, demo_limits()))) return true;
+  }
+  return false;
+}
 
 std::string sanitizer_report(const std::string& log) {
   for (const char* mark : {"ERROR: AddressSanitizer", "ERROR: LeakSanitizer", "WARNING: ThreadSanitizer",

@@ -2,11 +2,27 @@
 #pragma once
 
 #include <filesystem>
+#include <nlohmann/json_fwd.hpp>
 #include <span>
 #include <string>
 #include <vector>
 
+namespace splitray::protocol {
+class DealerLink;
+struct Limits;
+}  // namespace splitray::protocol
+
 namespace splitray::test {
+
+// The binaries under test and what ships beside them (paths from the build).
+inline constexpr const char* kInteract = SPLITRAY_INTERACT_NODE;
+inline constexpr const char* kPrecompute = SPLITRAY_PRECOMPUTE_NODE;
+inline constexpr const char* kProxy = SPLITRAY_DELAY_PROXY;
+inline const std::string kLaunch = std::string(SPLITRAY_SOURCE_DIR) + "/deploy/splitray-launch";
+inline const std::string kCave3Wall = std::string(SPLITRAY_SOURCE_DIR) + "/deploy/configs/cave3.wall.json";
+
+// The split frames' tolerance against the full trace (the exactness tests, test_split.cpp).
+inline constexpr float kTolerance = 1e-4f;
 
 // A fresh folder under the system's temp directory, removed when this goes out of scope.
 class TempDir {
@@ -72,6 +88,29 @@ int free_port();
 long rss_kib(int pid);
 // The peak resident set of process `pid` so far in KiB (VmHWM); -1 if it is gone.
 long peak_rss_kib(int pid);
+
+// xvfb-run's path, or empty where there is none (the window tests then skip).
+std::string xvfb_run();
+
+// Whether a node's output is one line, ending in a newline.
+bool one_line(const std::string& s);
+
+// interact_node with `args`, run as run_process runs it.
+ProcessResult run_interact(std::vector<std::string> args, const std::vector<std::string>& unset_env = {});
+
+// A precompute node on the demo scene, one thread, listening on `endpoint` (and writing
+// frames to the shared-memory ring `shm` too, if given).
+std::vector<std::string> precompute_args(const std::string& endpoint, const std::string& shm = {});
+
+// Where a scripted interact node writing to `dir` puts frame `i`, and its stats.json read.
+std::string frame_file(const std::string& dir, int i);
+nlohmann::json stats_of(const std::string& dir);
+
+// The message limits for the demo scene.
+protocol::Limits demo_limits();
+// Says hello (the demo scene's, as an interact node) until the precompute node answers;
+// false if it never does.
+bool handshake(protocol::DealerLink& link);
 
 // The first line of a sanitizer's report in a process's log (AddressSanitizer, LeakSanitizer,
 // ThreadSanitizer, UndefinedBehaviorSanitizer), or empty if there is none.

@@ -23,8 +23,8 @@
 namespace splitray {
 namespace {
 
-const std::string kLaunch = std::string(SPLITRAY_SOURCE_DIR) + "/deploy/splitray-launch";
-constexpr float kTolerance = 1e-4f;  // as the split path's own exactness tests
+using test::kLaunch;
+using test::kTolerance;  // as the split path's own exactness tests
 
 const char* kWall = R"({"size": [96, 64], "stereo": {"eye_separation": 0.065},
   "head": {"position": [0.3, 1.5, 4.5], "right": [1, 0, 0]},
@@ -34,7 +34,7 @@ const char* kWall = R"({"size": [96, 64], "stereo": {"eye_separation": 0.065},
     {"name": "floor", "lower_left": [-3, -0.2, 7.5], "lower_right": [3, -0.2, 7.5], "upper_left": [-3, -0.2, 1.5]}]})";
 
 // Head moves (new frusta: new precomputes) and moves of the door (O only).
-const char* kScript = R"({"frames": [
+const char* kWallScript = R"({"frames": [
   {"select": ["door"], "head": {"position": [0.4, 1.5, 4.4]}},
   {"rotate": {"object": "door", "axis": [0, 1, 0], "deg": 25, "pivot": [0.7, 0.4, 0.9]}},
   {"head": {"position": [0.7, 1.6, 4.1], "right": [0.98, 0, 0.2]}},
@@ -44,7 +44,7 @@ const char* kScript = R"({"frames": [
 TEST(Wall, ThreeScreensInStereoAreEachExactAndNeverTorn) {
   test::TempDir tmp;
   test::write_text(tmp.file("wall.json"), kWall);
-  test::write_text(tmp.file("script.json"), kScript);
+  test::write_text(tmp.file("script.json"), kWallScript);
   const auto endpoint = [](int port) { return "tcp://127.0.0.1:" + std::to_string(port); };
   const std::string bus = endpoint(test::free_port()), a = endpoint(test::free_port()), b = endpoint(test::free_port());
   const nlohmann::json cfg = {

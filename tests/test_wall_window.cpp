@@ -24,7 +24,7 @@
 namespace splitray {
 namespace {
 
-constexpr int kW = 64, kH = 36;  // each eye
+constexpr int kEyeW = 64, kEyeH = 36;  // each eye
 
 std::string wall_text(const char* front_stereo, const char* left_stereo) {
   return std::string(R"({"size": [64, 36], "stereo": {"eye_separation": 0.065},
@@ -37,7 +37,7 @@ std::string wall_text(const char* front_stereo, const char* left_stereo) {
 }
 
 // Head moves (new frusta) and a move of the door.
-const char* kScript = R"({"frames": [
+const char* kWallWindowScript = R"({"frames": [
   {"select": ["door"], "head": {"position": [0.4, 1.5, 4.4]}},
   {"rotate": {"object": "door", "axis": [0, 1, 0], "deg": 25, "pivot": [0.7, 0.4, 0.9]}},
   {"head": {"position": [0.7, 1.6, 4.1], "right": [0.98, 0, 0.2]}}]})";
@@ -50,11 +50,6 @@ constexpr int kEveryVersionPaceMs = 2000;
 #else
 constexpr int kEveryVersionPaceMs = 500;
 #endif
-
-std::string xvfb_run() {
-  const std::string path = SPLITRAY_XVFB_RUN;
-  return !path.empty() && std::filesystem::exists(path) ? path : "";
-}
 
 std::string endpoint(int port) { return "tcp://127.0.0.1:" + std::to_string(port); }
 
@@ -69,8 +64,13 @@ bool wait_for(const std::function<bool()>& done, double seconds = 60.0) {
 // A view node in a window, in an X server of its own whose one screen is `screen` pixels.
 std::vector<std::string> windowed(const std::string& screen, std::vector<std::string> args) {
   // The GL driver's allocations are not this code's (as in the window tests).
-  std::vector<std::string> argv = {xvfb_run(), "-a", "-s", "-screen 0 " + screen + "x24", "/usr/bin/env",
-                                   "LSAN_OPTIONS=detect_leaks=0", SPLITRAY_INTERACT_NODE};
+  std::vector<std::string> argv = {test::xvfb_run(),
+                                   "-a",
+                                   "-s",
+                                   "-screen 0 " + screen + "x24",
+                                   "/usr/bin/env",
+                                   "LSAN_OPTIONS=detect_leaks=0",
+                                   SPLITRAY_INTERACT_NODE};
   argv.insert(argv.end(), args.begin(), args.end());
   return argv;
 }
@@ -82,7 +82,7 @@ struct OwnedWall {
   std::string bus = endpoint(test::free_port()), barrier = endpoint(test::free_port());
   explicit OwnedWall(const char* front_stereo, const char* left_stereo = nullptr) {
     test::write_text(tmp.file("wall.json"), wall_text(front_stereo, left_stereo ? left_stereo : front_stereo));
-    test::write_text(tmp.file("script.json"), kScript);
+    test::write_text(tmp.file("script.json"), kWallWindowScript);
   }
   std::vector<std::string> owner(int min_frame_ms, std::vector<std::string> extra = {}) const {
     std::vector<std::string> argv = {SPLITRAY_INTERACT_NODE, "--wall", tmp.file("wall.json"), "--publish", bus,
@@ -108,7 +108,7 @@ int max_diff(const Image8& a, int x0, int y0, const Image8& b) {
 // The front screen shows its eyes side by side (a monitor of 128x36), the left screen top
 // and bottom (64x72).
 TEST(WallWindow, TwoScreensInStereoShowEveryVersionExactlyAndTogether) {
-  if (xvfb_run().empty()) GTEST_SKIP() << "no xvfb-run";
+  if (test::xvfb_run().empty()) GTEST_SKIP() << "no xvfb-run";
   const OwnedWall w("side-by-side", "top-bottom");
   const test::TempDir& tmp = w.tmp;
   const std::string &bus = w.bus, &barrier = w.barrier;
@@ -135,7 +135,7 @@ TEST(WallWindow, TwoScreensInStereoShowEveryVersionExactlyAndTogether) {
   const std::vector<WallView> all = wall_views(wall);
   Scene scene(demo_scene());
   const std::vector<ScriptFrame> script = load_script(tmp.file("script.json"), scene.desc(), scene.camera());
-  Session replay(scene, kW, kH, 1, RenderMode::Full);
+  Session replay(scene, kEyeW, kEyeH, 1, RenderMode::Full);
   const Tracer tracer(scene, 3);  // interact_node's default depth
   HeadPose head = wall.head;
   nlohmann::json barrier_stats =
@@ -157,14 +157,14 @@ TEST(WallWindow, TwoScreensInStereoShowEveryVersionExactlyAndTogether) {
       std::snprintf(file, sizeof file, "/shown/shown_v%04llu.png", static_cast<unsigned long long>(version));
       const Image8 shown = read_png(tmp.file(name) + file);
       const bool side_by_side = name == std::string("front");
-      ASSERT_EQ(shown.width, side_by_side ? 2 * kW : kW);
-      ASSERT_EQ(shown.height, side_by_side ? kH : 2 * kH);
+      ASSERT_EQ(shown.width, side_by_side ? 2 * kEyeW : kEyeW);
+      ASSERT_EQ(shown.height, side_by_side ? kEyeH : 2 * kEyeH);
       for (int eye = 0; eye < 2; ++eye) {
         const WallView v = find_output(wall, std::string(name) + (eye ? ".right" : ".left")).views.front();
         ASSERT_EQ((*it)["eyes"][eye]["view"], v.name);
         if ((*it)["eyes"][eye]["mode"] != "split") continue;  // the contract is the split path's
-        const Image8 want = to_srgb8(tracer.render(view_camera(wall, v, head), kW, kH));
-        const int x0 = side_by_side ? eye * kW : 0, y0 = side_by_side ? 0 : eye * kH;
+        const Image8 want = to_srgb8(tracer.render(view_camera(wall, v, head), kEyeW, kEyeH));
+        const int x0 = side_by_side ? eye * kEyeW : 0, y0 = side_by_side ? 0 : eye * kEyeH;
         EXPECT_LE(max_diff(shown, x0, y0, want), 1) << v.name << " at version " << version;
         // The node's own frame of the version (as a headless view writes it) is the one shown.
         char exr[40];
@@ -268,7 +268,7 @@ TEST(WallWindow, AViewWhoseOwnerDiesSaysSoAndFails) {
 }
 
 TEST(WallWindow, QuadBufferedStereoWithoutAStereoVisualIsOneLine) {
-  if (xvfb_run().empty()) GTEST_SKIP() << "no xvfb-run";
+  if (test::xvfb_run().empty()) GTEST_SKIP() << "no xvfb-run";
   test::TempDir tmp;
   test::write_text(tmp.file("wall.json"), wall_text("quad-buffer", "passive"));
   const auto r = test::run_process(windowed("64x36", {"--wall", tmp.file("wall.json"), "--subscribe",

@@ -10,7 +10,7 @@
 namespace splitray {
 namespace {
 
-constexpr int kW = 160, kH = 90;
+constexpr int kWarpW = 160, kWarpH = 90;
 
 Camera turned(const Camera& c, float deg) {
   Camera out = c;
@@ -19,34 +19,35 @@ Camera turned(const Camera& c, float deg) {
   return out;
 }
 
-struct Fixture {
+struct WarpFixture {
   Scene scene{demo_scene()};
-  std::shared_ptr<GBuffer> g = precompute(scene, scene.camera(), kW, kH, 1, scene.desc().resolve("door"));
+  std::shared_ptr<GBuffer> g =
+      precompute(scene, scene.camera(), kWarpW, kWarpH, 1, scene.desc().resolve("door"));
   SplitFrame frame{scene, g};
-  Fixture() { frame.update(); }
+  WarpFixture() { frame.update(); }
 };
 
 TEST(Warp, TheSameCameraGivesTheSourceBack) {
-  Fixture f;
-  Warper warper(f.scene, 1, kW * kH);
+  WarpFixture f;
+  Warper warper(f.scene, 1, kWarpW * kWarpH);
   Image out;
   const WarpStats st = warper.warp(*f.g, f.frame.image(), f.frame.classes(), f.frame.o_set(), f.scene.camera(), out);
   // Every pixel lands on itself; O's own pixels are traced again, exactly.
   EXPECT_LE(max_abs_diff(out, f.frame.image()), 1e-4f);
   EXPECT_EQ(st.filled, 0u);
-  EXPECT_GT(st.warped, static_cast<std::uint64_t>(kW * kH * 0.95));
+  EXPECT_GT(st.warped, static_cast<std::uint64_t>(kWarpW * kWarpH * 0.95));
 }
 
 TEST(Warp, ErrorGrowsWithTheTurnAndStaysBounded) {
-  Fixture f;
-  Warper warper(f.scene, 1, kW * kH);  // every hole traced
+  WarpFixture f;
+  Warper warper(f.scene, 1, kWarpW * kWarpH);  // every hole traced
   const Tracer full(f.scene, 1);
   double last = std::numeric_limits<double>::infinity();
   for (auto [deg, at_least] : {std::pair{1.0f, 30.0}, std::pair{5.0f, 25.0}}) {
     const Camera c = turned(f.scene.camera(), deg);
     Image out;
     const WarpStats st = warper.warp(*f.g, f.frame.image(), f.frame.classes(), f.frame.o_set(), c, out);
-    const double db = psnr(out, full.render(c, kW, kH));
+    const double db = psnr(out, full.render(c, kWarpW, kWarpH));
     SCOPED_TRACE(deg);
     EXPECT_GT(st.holes, 0u);  // the new strip at the screen's edge at least
     EXPECT_EQ(st.retraced, st.holes);
@@ -57,7 +58,7 @@ TEST(Warp, ErrorGrowsWithTheTurnAndStaysBounded) {
 }
 
 TEST(Warp, BudgetLimitsTheRetraceAndFillsTheRest) {
-  Fixture f;
+  WarpFixture f;
   Warper warper(f.scene, 1, 50, {.refuse = false});  // the rule would refuse this much fill
   Image out;
   const WarpStats st =
@@ -70,21 +71,21 @@ TEST(Warp, BudgetLimitsTheRetraceAndFillsTheRest) {
 }
 
 TEST(Warp, OIsTracedAtTheNewCamera) {
-  Fixture f;
+  WarpFixture f;
   const auto door = f.scene.desc().resolve("door");
   for (ObjectId id : door) f.scene.set_transform(id, glm::translate(glm::mat4(1.0f), {0.0f, 0.4f, 0.3f}) * f.scene.transform(id));
   f.frame.update();
-  Warper warper(f.scene, 1, kW * kH);
+  Warper warper(f.scene, 1, kWarpW * kWarpH);
   Image out;
   const Camera c = turned(f.scene.camera(), 1.0f);
   const WarpStats st = warper.warp(*f.g, f.frame.image(), f.frame.classes(), f.frame.o_set(), c, out);
   EXPECT_GT(st.o_pixels, 0u);
   // O's pixels are exact: compare them with the full trace where O is in front.
-  const Image want = Tracer(f.scene, 1).render(c, kW, kH);
-  const CameraRays rays(c, kW, kH);
+  const Image want = Tracer(f.scene, 1).render(c, kWarpW, kWarpH);
+  const CameraRays rays(c, kWarpW, kWarpH);
   int checked = 0;
-  for (int y = 0; y < kH; ++y)
-    for (int x = 0; x < kW; ++x) {
+  for (int y = 0; y < kWarpH; ++y)
+    for (int x = 0; x < kWarpW; ++x) {
       const auto hit = intersect(f.scene.all().handle(), rays.primary(x, y));
       if (!hit || std::find(door.begin(), door.end(), hit->object) == door.end()) continue;
       ++checked;
@@ -94,8 +95,8 @@ TEST(Warp, OIsTracedAtTheNewCamera) {
 }
 
 TEST(Warp, SmallTurnsAreStillWarpedAndReshaded) {
-  Fixture f;
-  Warper warper(f.scene, 1, kW * kH * 3 / 100);  // the default budget
+  WarpFixture f;
+  Warper warper(f.scene, 1, kWarpW * kWarpH * 3 / 100);  // the default budget
   const Tracer full(f.scene, 1);
   for (float deg : {0.5f, 1.0f, 2.0f}) {
     const Camera c = turned(f.scene.camera(), deg);
@@ -104,13 +105,13 @@ TEST(Warp, SmallTurnsAreStillWarpedAndReshaded) {
     SCOPED_TRACE(deg);
     ASSERT_EQ(st.refused, nullptr);
     EXPECT_GT(st.reshaded, 0u);  // the car's paint and the mirror, seen from the new camera
-    EXPECT_GE(psnr(out, full.render(c, kW, kH)), 30.0);
+    EXPECT_GE(psnr(out, full.render(c, kWarpW, kWarpH)), 30.0);
   }
 }
 
 TEST(Warp, JumpsAreRefusedWithTheReason) {
-  Fixture f;
-  Warper warper(f.scene, 1, kW * kH * 3 / 100);
+  WarpFixture f;
+  Warper warper(f.scene, 1, kWarpW * kWarpH * 3 / 100);
   Image out;
   const Camera c0 = f.scene.camera();
   auto refused = [&](const Camera& c) {
@@ -132,8 +133,8 @@ TEST(Warp, JumpsAreRefusedWithTheReason) {
 }
 
 TEST(Warp, HolesBeyondTheBudgetAreTracedAtAReducedResolution) {
-  Fixture f;
-  Warper warper(f.scene, 1, kW * kH * 3 / 100);
+  WarpFixture f;
+  Warper warper(f.scene, 1, kWarpW * kWarpH * 3 / 100);
   Image out;
   const Camera c = turned(f.scene.camera(), 5.0f);
   const WarpStats st = warper.warp(*f.g, f.frame.image(), f.frame.classes(), f.frame.o_set(), c, out);
@@ -141,7 +142,7 @@ TEST(Warp, HolesBeyondTheBudgetAreTracedAtAReducedResolution) {
   EXPECT_GT(st.hole_scale, 1);
   EXPECT_LE(st.retraced, warper.budget());
   EXPECT_EQ(st.retraced + st.upsampled + st.filled, st.holes);
-  EXPECT_GE(psnr(out, Tracer(f.scene, 1).render(c, kW, kH)), 30.0);
+  EXPECT_GE(psnr(out, Tracer(f.scene, 1).render(c, kWarpW, kWarpH)), 30.0);
 }
 
 // Every warped pixel shows the nearest source sample that lands in it (the lowest source

@@ -44,15 +44,10 @@ TEST(WarpSession, AnOrbitInTheMirrorSceneKeepsEveryWarpedFrameAbove30dB) {
   EXPECT_GE(warped, 12);  // most of the orbit is warped: the warp keeps its use
 }
 
-const std::string kInteract = SPLITRAY_INTERACT_NODE;
-const std::string kPrecompute = SPLITRAY_PRECOMPUTE_NODE;
-const std::string kProxy = SPLITRAY_DELAY_PROXY;
-
-std::string frame_file(const std::string& dir, int i) {
-  char name[32];
-  std::snprintf(name, sizeof name, "/frame_%04d.exr", i);
-  return dir + name;
-}
+using test::frame_file;
+using test::kInteract;
+using test::kPrecompute;
+using test::kProxy;
 
 // The case: the camera jumps to another eye, target and field of view while the
 // precompute node, behind a 150 ms link, is slower than the script. The frame at the

@@ -22,7 +22,7 @@
 namespace splitray {
 namespace {
 
-constexpr int kW = 160, kH = 90;
+constexpr int kWindowW = 160, kWindowH = 90;
 
 ObjectId id_of(const Scene& scene, const std::string& name) {
   for (ObjectId i = 0; i < scene.object_count(); ++i)
@@ -69,20 +69,20 @@ InputEvent key(char k) {
   return e;
 }
 
-struct Fixture {
+struct WindowFixture {
   Scene scene{demo_scene()};
-  Session session{scene, kW, kH, 1, RenderMode::Split};
-  Controls controls{scene, session, kW, kH};
+  Session session{scene, kWindowW, kWindowH, 1, RenderMode::Split};
+  Controls controls{scene, session, kWindowW, kWindowH};
   ObjectId door = id_of(scene, "door"), handle = id_of(scene, "door_handle"),
            ball = id_of(scene, "glass_ball");
 
   // The middle of the door's outer face, clear of the handle.
   glm::vec2 door_pixel() const {
     const Bounds b = scene.world_bounds(door);
-    return pixel_of(session.camera(), kW, kH, {0.5f * (b.lo.x + b.hi.x), 0.6f, b.hi.z});
+    return pixel_of(session.camera(), kWindowW, kWindowH, {0.5f * (b.lo.x + b.hi.x), 0.6f, b.hi.z});
   }
   glm::vec2 ball_pixel() const {
-    return pixel_of(session.camera(), kW, kH, scene.world_bounds(ball).center());
+    return pixel_of(session.camera(), kWindowW, kWindowH, scene.world_bounds(ball).center());
   }
   void click(glm::vec2 pos, Modifiers m = {}) {
     controls.handle(press(pos, MouseButton::Left, m));
@@ -96,7 +96,7 @@ std::vector<ObjectId> sorted(std::vector<ObjectId> v) {
 }
 
 TEST(Controls, ClickOnTheDoorSelectsDoorAndHandle) {
-  Fixture f;
+  WindowFixture f;
   ASSERT_EQ(f.controls.pick(f.door_pixel()), std::optional<ObjectId>(f.door));
   f.click(f.door_pixel());
   EXPECT_EQ(sorted(f.session.selection()), sorted({f.door, f.handle}));
@@ -104,7 +104,7 @@ TEST(Controls, ClickOnTheDoorSelectsDoorAndHandle) {
 }
 
 TEST(Controls, ShiftClickAddsAndClickOnSkyReleases) {
-  Fixture f;
+  WindowFixture f;
   f.click(f.door_pixel());
   ASSERT_EQ(f.controls.pick(f.ball_pixel()), std::optional<ObjectId>(f.ball));
   f.click(f.ball_pixel(), {.shift = true});
@@ -124,11 +124,11 @@ TEST(Controls, ShiftClickAddsAndClickOnSkyReleases) {
 }
 
 TEST(Controls, DragMovesTheSelectionWithTheCursor) {
-  Fixture f;
+  WindowFixture f;
   const glm::vec2 from = f.door_pixel(), to = from + glm::vec2(23, -9);
   const glm::mat4 door0 = f.scene.transform(f.door), handle0 = f.scene.transform(f.handle);
   // The point grabbed: the door's hit through the pixel's centre.
-  const Ray ray = CameraRays(f.session.camera(), kW, kH).primary(int(from.x), int(from.y));
+  const Ray ray = CameraRays(f.session.camera(), kWindowW, kWindowH).primary(int(from.x), int(from.y));
   const auto hit = intersect(f.scene.all().handle(), ray);
   ASSERT_TRUE(hit);
   const glm::vec3 grabbed = ray.org + hit->t * ray.dir;
@@ -144,14 +144,14 @@ TEST(Controls, DragMovesTheSelectionWithTheCursor) {
   // In the view plane, and the grabbed point is under the cursor again.
   const Camera& cam = f.session.camera();
   EXPECT_NEAR(glm::dot(offset, glm::normalize(cam.target - cam.eye)), 0.0f, 1e-4f);
-  const glm::vec3 seen = CameraRays(cam, kW, kH).project(grabbed + offset);
+  const glm::vec3 seen = CameraRays(cam, kWindowW, kWindowH).project(grabbed + offset);
   EXPECT_NEAR(seen.x, to.x + 0.5f, 1e-2f);
   EXPECT_NEAR(seen.y, to.y + 0.5f, 1e-2f);
   EXPECT_GT(glm::length(offset), 0.1f);
 }
 
 TEST(Controls, WheelMovesTheSelectionAlongTheViewAxisElseDollies) {
-  Fixture f;
+  WindowFixture f;
   f.click(f.door_pixel());
   const Camera cam = f.session.camera();
   const glm::vec3 forward = glm::normalize(cam.target - cam.eye);
@@ -173,7 +173,7 @@ TEST(Controls, WheelMovesTheSelectionAlongTheViewAxisElseDollies) {
 }
 
 TEST(Controls, RightDragRotatesAboutTheBoundsCentre) {
-  Fixture f;
+  WindowFixture f;
   f.click(f.ball_pixel());
   const glm::vec3 centre = f.scene.world_bounds(f.ball).center();
   const glm::mat4 before = f.scene.transform(f.ball);
@@ -186,7 +186,7 @@ TEST(Controls, RightDragRotatesAboutTheBoundsCentre) {
 }
 
 TEST(Controls, OrbitAndFlyMoveTheCameraOnly) {
-  Fixture f;
+  WindowFixture f;
   const Camera cam = f.session.camera();
   const glm::mat4 door0 = f.scene.transform(f.door);
   f.controls.handle(press({2, 2}, MouseButton::Middle));
@@ -205,7 +205,7 @@ TEST(Controls, OrbitAndFlyMoveTheCameraOnly) {
 }
 
 TEST(Controls, KeysAskTheWindowToSaveHelpOrQuit) {
-  Fixture f;
+  WindowFixture f;
   EXPECT_EQ(f.controls.handle(key('p')), WindowAction::SaveFrame);
   EXPECT_EQ(f.controls.handle(key('g')), WindowAction::SaveGBuffer);
   EXPECT_EQ(f.controls.handle(key('h')), WindowAction::ShowHelp);
@@ -214,7 +214,7 @@ TEST(Controls, KeysAskTheWindowToSaveHelpOrQuit) {
 }
 
 TEST(Controls, TheLogReplaysToTheSameStateExactly) {
-  Fixture f;
+  WindowFixture f;
   f.click(f.door_pixel());
   f.controls.handle(press(f.door_pixel()));
   f.controls.handle(move(f.door_pixel() + glm::vec2(7, 3)));
@@ -232,7 +232,7 @@ TEST(Controls, TheLogReplaysToTheSameStateExactly) {
   f.controls.handle(release({9, 1}));
 
   Scene replay_scene(demo_scene());
-  Session replay(replay_scene, kW, kH, 1, RenderMode::Split);
+  Session replay(replay_scene, kWindowW, kWindowH, 1, RenderMode::Split);
   for (const ScriptFrame& frame :
        parse_script(f.controls.log_json(), "log", replay_scene.desc(), replay.camera()))
     replay.apply(frame);
@@ -243,17 +243,17 @@ TEST(Controls, TheLogReplaysToTheSameStateExactly) {
 }
 
 TEST(Controls, SelectionMaskIsTheSelectionsPrimaryHits) {
-  Fixture f;
+  WindowFixture f;
   const auto none = f.controls.selection_mask();
   EXPECT_EQ(std::count(none.begin(), none.end(), 1), 0);
   f.click(f.door_pixel());
   const auto mask = f.controls.selection_mask();
   int n = 0;
-  for (int y = 0; y < kH; ++y)
-    for (int x = 0; x < kW; ++x) {
+  for (int y = 0; y < kWindowH; ++y)
+    for (int x = 0; x < kWindowW; ++x) {
       const auto id = f.controls.pick({x, y});
       const bool want = id && (*id == f.door || *id == f.handle);
-      EXPECT_EQ(mask[y * kW + x] != 0, want) << x << "," << y;
+      EXPECT_EQ(mask[y * kWindowW + x] != 0, want) << x << "," << y;
       n += want;
     }
   EXPECT_GT(n, 10);
@@ -287,21 +287,12 @@ TEST(Controls, InputScriptsExpandToEvents) {
 
 // The real window, under a virtual X server.
 
-std::string xvfb_run() {
-  const std::string path = SPLITRAY_XVFB_RUN;
-  return !path.empty() && std::filesystem::exists(path) ? path : "";
-}
-
 test::ProcessResult in_window(const std::vector<std::string>& args) {
   // The GL driver leaves allocations behind and is unloaded before LeakSanitizer looks,
   // so they cannot be suppressed by name: leaks are not checked in the windowed process
   // (the headless replay still is, under the sanitizer presets).
-  std::vector<std::string> argv = {xvfb_run(),
-                                   "-a",
-                                   "-s",
-                                   "-screen 0 1024x768x24",
-                                   "/usr/bin/env",
-                                   "LSAN_OPTIONS=detect_leaks=0",
+  std::vector<std::string> argv = {test::xvfb_run(),        "-a",           "-s",
+                                   "-screen 0 1024x768x24", "/usr/bin/env", "LSAN_OPTIONS=detect_leaks=0",
                                    SPLITRAY_INTERACT_NODE};
   argv.insert(argv.end(), args.begin(), args.end());
   return test::run_process(argv, {"DISPLAY", "WAYLAND_DISPLAY"}, 60.0);
@@ -314,7 +305,7 @@ int max_channel_diff(const Image8& a, const Image8& b) {
 }
 
 TEST(Window, ADragShowsWhatHeadlessRendersForTheSameState) {
-  if (xvfb_run().empty()) GTEST_SKIP() << "no xvfb-run";
+  if (test::xvfb_run().empty()) GTEST_SKIP() << "no xvfb-run";
   constexpr int w = 320, h = 180;
   test::TempDir dir;
   Scene scene(demo_scene());
@@ -385,7 +376,7 @@ TEST(Window, ADragShowsWhatHeadlessRendersForTheSameState) {
 }
 
 TEST(Window, AtRestRefinesToTheStillOfAsManySamples) {
-  if (xvfb_run().empty()) GTEST_SKIP() << "no xvfb-run";
+  if (test::xvfb_run().empty()) GTEST_SKIP() << "no xvfb-run";
   test::TempDir dir;
   // Nothing happens: after the first frame, each frame adds a sample pass, up to 4.
   test::write_text(dir.file("in.json"), R"({"events": [{"wait": 1}]})");
