@@ -21,6 +21,18 @@ target_compile_definitions(splitray_tests PRIVATE
   SPLITRAY_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
   SPLITRAY_BINARY_DIR="${CMAKE_BINARY_DIR}")
 add_dependencies(splitray_tests interact_node precompute_node delay_proxy)
+# Compile time (CI builds the tests three times: release, asan, tsan). Most of a test
+# file's time goes to generating code for the templates it uses (gtest, nlohmann/json, the
+# std containers), so the files are compiled in batches (a unity build: those are then
+# generated once a batch, not once a file), over a precompiled header of what most of
+# them include. A test file's helpers therefore have names of their own; what files
+# share is in test_util.h. SPLITRAY_UNITY_TESTS=OFF compiles each file alone.
+option(SPLITRAY_UNITY_TESTS "Compile the test files in batches (a unity build)" ON)
+set_target_properties(splitray_tests PROPERTIES UNITY_BUILD ${SPLITRAY_UNITY_TESTS} UNITY_BUILD_BATCH_SIZE 6)
+target_precompile_headers(splitray_tests PRIVATE
+  <gtest/gtest.h> <nlohmann/json.hpp> <glm/glm.hpp> <glm/gtc/matrix_transform.hpp>
+  <algorithm> <chrono> <cmath> <cstdint> <cstdio> <cstring> <filesystem> <functional> <map> <memory>
+  <optional> <random> <set> <string> <thread> <variant> <vector>)
 
 # A TCP proxy that adds latency (the kernel has no netem), for the two-process tests.
 add_executable(delay_proxy tools/delay_proxy.cpp)

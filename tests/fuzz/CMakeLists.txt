@@ -11,6 +11,10 @@ set(fuzz_libs_script splitray_interact)
 set(fuzz_libs_shm_ring splitray_protocol)
 
 add_custom_target(fuzz)
+# The driver is the same for every target: compiled once.
+if(NOT SPLITRAY_LIBFUZZER)
+  add_library(fuzz_driver OBJECT driver.cpp)
+endif()
 foreach(t IN LISTS fuzz_targets)
   add_executable(fuzz_${t} fuzz_${t}.cpp)
   target_link_libraries(fuzz_${t} PRIVATE ${fuzz_libs_${t}})
@@ -19,7 +23,7 @@ foreach(t IN LISTS fuzz_targets)
     target_compile_options(fuzz_${t} PRIVATE -fsanitize=fuzzer)
     target_link_options(fuzz_${t} PRIVATE -fsanitize=fuzzer)
   else()
-    target_sources(fuzz_${t} PRIVATE driver.cpp)
+    target_link_libraries(fuzz_${t} PRIVATE fuzz_driver)
     # Bounded: the corpus, then up to 3000 mutated inputs or 20 s, whichever comes first.
     add_test(NAME Fuzz.${t}
       COMMAND fuzz_${t} --runs 3000 --max-seconds 20 --seed 1 ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${t}
