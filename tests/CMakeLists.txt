@@ -50,5 +50,6 @@ add_test(NAME PythonClient.DecodesAFrame
 set_tests_properties(PythonClient.DecodesAFrame PROPERTIES TIMEOUT 120)
 
 gtest_discover_tests(splitray_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES ${CMAKE_CURRENT_SOURCE_DIR}/schedule.cmake)
 
 add_subdirectory(fuzz)
