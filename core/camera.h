@@ -77,6 +77,10 @@ struct PixelRect {
 
   bool empty() const { return x0 >= x1 || y0 >= y1; }
   bool contains(int x, int y) const { return x >= x0 && x < x1 && y >= y0 && y < y1; }
+  // Whether the two share a pixel.
+  bool meets(const PixelRect& o) const {
+    return !empty() && !o.empty() && x0 < o.x1 && o.x0 < x1 && y0 < o.y1 && o.y0 < y1;
+  }
 };
 
 // The pixels of `rays`' image whose primary rays may meet `box` (O's rectangle on the

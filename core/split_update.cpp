@@ -157,6 +157,11 @@ constexpr int block_of(int dx, int dy) { return dy / kBlockSize * kBlocksAlong +
 constexpr int block_order(int dx, int dy) {
   return block_of(dx, dy) * kBlockPixels + dy % kBlockSize * kBlockSize + dx % kBlockSize;
 }
+// Where block b's beams begin in TileBlocks::beams: per block, the beams of the rays from
+// its primaries' hits, then of those from later hits (deep), each set laid out as a tile's.
+constexpr std::size_t block_beams(int b, bool deep, int per_block) {
+  return static_cast<std::size_t>((2 * b + (deep ? 1 : 0)) * per_block);
+}
 
 void build_blocks(const Scene& scene, const GBuffer& g, const CameraRays& rays, std::size_t tile,
                   SplitFrame::TileBlocks& out) {
@@ -176,11 +181,12 @@ void build_blocks(const Scene& scene, const GBuffer& g, const CameraRays& rays, 
     if (!trees[j]) continue;
     const TreeAt& at = *trees[j];
     out.first[j] = static_cast<std::uint32_t>(at.first);
-    Beam* block = &out.beams[j / kBlockPixels * 2 * static_cast<std::size_t>(per_block)];
+    const int b = static_cast<int>(j) / kBlockPixels;
     for_each_stored_ray(
         scene, g, at, rays.primary(at.x, at.y),
         [&](int beam, bool deep, const glm::vec3& org, const glm::vec3& dir, float smax, float pm, float dm) {
-          block[(deep ? per_block : 0) + beam].add_segment(org, dir, smax, pm, dm);
+          out.beams[block_beams(b, deep, per_block) + static_cast<std::size_t>(beam)].add_segment(org, dir, smax, pm,
+                                                                                                 dm);
           out.rays.push_back({org, dir, smax, pm, dm, static_cast<std::uint16_t>(beam), deep});
         });
   }
@@ -395,7 +401,7 @@ UpdateStats SplitFrame::update() {
   // split of the whole image in ranges would leave to one thread.
   auto in_o_rect = [&](std::size_t tile) {
     const TileRect r = tile_rect(st.width, st.height, tile);
-    return !o.all.empty() && r.x0 < o_rect.x1 && r.x1 > o_rect.x0 && r.y0 < o_rect.y1 && r.y1 > o_rect.y0;
+    return o_rect.meets({r.x0, r.y0, r.x1, r.y1});
   };
   tested_.clear();
   for (std::size_t tile = 0; tile < tiles; ++tile)
@@ -417,10 +423,11 @@ UpdateStats SplitFrame::update() {
     if (reach.any()) {
       if (!blocks.built) build_blocks(scene_, g, rays, tile, blocks);
       const std::span<const Beam> beams = blocks.beams;
-      const std::size_t per_block = static_cast<std::size_t>(g.beams_per_tile());
+      const int per_block = g.beams_per_tile();
       for (int b = 0; b < kBlocksPerTile; ++b)
         for (int deep = 0; deep < 2; ++deep)
-          block_reach[b].from[deep] = beams_reach(beams.subspan((2 * b + deep) * per_block, per_block), o, reach);
+          block_reach[b].from[deep] =
+              beams_reach(beams.subspan(block_beams(b, deep, per_block), static_cast<std::size_t>(per_block)), o, reach);
     }
 
     Evaluator ev{scene_, g, *o_set_, full, o, stats, {}};
@@ -428,11 +435,10 @@ UpdateStats SplitFrame::update() {
     for (int b = 0; b < kBlocksPerTile; ++b) {
       const BlockReach& block = block_reach[b];
       const int bx0 = x0 + b % kBlocksAlong * kBlockSize, by0 = y0 + b / kBlocksAlong * kBlockSize;
-      const int bx1 = std::min(bx0 + kBlockSize, x1), by1 = std::min(by0 + kBlockSize, y1);
-      const bool meets_o_rect = bx0 < o_rect.x1 && bx1 > o_rect.x0 && by0 < o_rect.y1 && by1 > o_rect.y0;
-      if (bx0 >= bx1 || by0 >= by1 || (!meets_o_rect && !block.any())) continue;
-      for (int y = by0; y < by1; ++y)
-        for (int x = bx0; x < bx1; ++x) {
+      const PixelRect pixels{bx0, by0, std::min(bx0 + kBlockSize, x1), std::min(by0 + kBlockSize, y1)};
+      if (pixels.empty() || (!o_rect.meets(pixels) && !block.any())) continue;
+      for (int y = pixels.y0; y < pixels.y1; ++y)
+        for (int x = pixels.x0; x < pixels.x1; ++x) {
           const std::size_t j = static_cast<std::size_t>(block_order(x - x0, y - y0));
           const bool in_o_rect = o_rect.contains(x, y);
           // Which of the pixel's stored rays O may meet, ray by ray: outside O's rectangle
