@@ -111,6 +111,10 @@ class Service {
       receive(std::chrono::milliseconds(work_waiting() || candidate_waiting() || refinement_waiting() ? 0 : 10));
       keep_alive();
       compute();
+      // The credit for the frame just computed most often came while it was computed:
+      // read before delivering, or the frame would wait a whole compute for it and be
+      // replaced by the next one unseen.
+      receive(std::chrono::milliseconds(0));
       deliver();
     }
     log_refusal_counts();
@@ -454,8 +458,9 @@ class Service {
         ++frames_sent_;
         bytes_sent_ += ready.bytes.size();
       }
-      // A candidate after the frames, then refinement passes, on the same credit.
-      if (peer.candidate && peer.session.has_credit()) {
+      // A candidate after the frames, then refinement passes, on the same credit; not
+      // while a state the peer asked for waits to be computed: its frame will want the credit.
+      if (peer.candidate && peer.session.has_credit() && !peer.work_waiting()) {
         protocol::stamp_sent(*peer.candidate, now_ns());
         if (link_.send(peer_id, *peer.candidate)) {
           peer.session.spend();
