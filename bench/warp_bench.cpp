@@ -95,6 +95,7 @@ int main(int argc, char** argv) {
   using namespace splitray::bench;
   std::string object;
   double budget = 0.03;
+  std::string only;
   try {
     Options opt;
     opt.scene.clear();  // both scenes
@@ -104,6 +105,8 @@ int main(int argc, char** argv) {
     app.add_option("--budget", budget, "the fraction of a frame's pixels that holes may re-trace")
         ->type_name("FRACTION")
         ->check(CLI::Range(0.0, 1.0));
+    app.add_option("--case", only, "run only the cases whose name contains TEXT (turn_1_deg, orbit, ...)")
+        ->type_name("TEXT");
     if (!parse(app, argc, argv)) return 0;
     const std::vector<std::string> scenes =
         opt.scene.empty() ? std::vector<std::string>{"demo", "mirrors"} : std::vector<std::string>{opt.scene};
@@ -115,6 +118,8 @@ int main(int argc, char** argv) {
       const auto budget_pixels = static_cast<std::size_t>(budget * opt.width * opt.height);
       Warper plain(scene, opt.depth, budget_pixels, {.reshade = false, .refuse = false, .coarse_holes = false});
       Warper warper(scene, opt.depth, budget_pixels);
+      // The re-shade's rule before the prediction: every view-dependent pixel.
+      Warper every(scene, opt.depth, budget_pixels, {.reshade_all = true});
       // What a progressive trace of the holes shows first: the budget's rays spread over
       // them, the rest filled (to compare with tracing them at a reduced resolution).
       Warper spread(scene, opt.depth, budget_pixels, {.refuse = false, .coarse_holes = false});
@@ -125,6 +130,7 @@ int main(int argc, char** argv) {
       std::shared_ptr<GBuffer> g;
       std::unique_ptr<SplitFrame> frame;
       for (const Case& c : cases(scene)) {
+        if (c.name.find(only) == std::string::npos) continue;
         if (!g || !(g->state.camera == c.source)) {
           frame.reset();
           g = precompute(scene, c.source, opt.width, opt.height, opt.depth, selection);
@@ -155,11 +161,15 @@ int main(int argc, char** argv) {
         const double after_db = refused ? std::numeric_limits<double>::infinity() : psnr(warped, reference);
         spread.warp(*g, frame->image(), frame->classes(), frame->o_set(), c.camera, warped);
         const double spread_db = psnr(warped, reference);
+        WarpStats all;
+        const double all_ms =
+            timed([&] { all = every.warp(*g, frame->image(), frame->classes(), frame->o_set(), c.camera, warped); });
+        const double all_db = all.refused ? std::numeric_limits<double>::infinity() : psnr(warped, reference);
         const double after_ms = after_warp_ms + (refused ? full_ms : 0.0);
         const std::uint64_t after_rays = after.rays.total() + (refused ? full_rays.total() : 0);
         const std::string reason = refused ? "\"" + std::string(after.refused) + "\"" : "null";
         auto count = [](std::uint64_t v) { return static_cast<unsigned long long>(v); };
-        char buf[1024];
+        char buf[2048];
         std::snprintf(buf, sizeof buf,
                       "%s      {\"case\": \"%s\", \"turn_deg\": %.2f, \"move\": %.4f, \"fov_change_deg\": %.2f, "
                       "\"full_ms\": %.2f, \"full_rays\": %llu,\n       \"before\": {\"psnr_db\": %s, \"warp_ms\": %.2f, "
@@ -167,14 +177,21 @@ int main(int argc, char** argv) {
                       "\"refused\": %s, \"psnr_db\": %s, \"ms\": %.2f, \"rays\": %llu, \"hole_fraction\": %.5f, "
                       "\"reshaded_fraction\": %.4f, \"rehit_missed\": %llu, \"shadows_traced\": %llu, "
                       "\"hole_scale\": %d, \"upsampled\": %llu, \"filled\": %llu},\n       "
-                      "\"unrefused_holes_filled_psnr_db\": %s}",
+                      "\"unrefused_holes_filled_psnr_db\": %s,\n       "
+                      "\"reshade_all\": {\"psnr_db\": %s, \"ms\": %.2f, \"reshaded_fraction\": %.4f},\n       "
+                      "\"stages_ms\": {\"splat\": %.2f, \"resolve\": %.2f, \"o\": %.2f, \"plan\": %.2f, "
+                      "\"reshade\": %.2f, \"holes\": %.2f, \"finish\": %.2f}, \"reshade_candidates\": %llu, "
+                      "\"reshade_scale\": %d}",
                       rows.empty() ? "" : ",\n", c.name.c_str(), after.distance.turn_deg, after.distance.move,
                       after.distance.fov_change_deg, full_ms, count(full_rays.total()), db(before_db).c_str(), before_ms,
                       static_cast<double>(before.holes) / n, count(before.filled), refused ? "full" : "warped",
                       reason.c_str(), db(after_db).c_str(), after_ms, count(after_rays),
                       static_cast<double>(after.holes) / n, static_cast<double>(after.reshaded) / n,
                       count(after.rehit_missed), count(after.shadows_traced), after.hole_scale, count(after.upsampled),
-                      count(after.filled), db(spread_db).c_str());
+                      count(after.filled), db(spread_db).c_str(), db(all_db).c_str(), all_ms + (all.refused ? full_ms : 0.0),
+                      static_cast<double>(all.reshaded) / n, after.splat_ms, after.resolve_ms, after.o_ms,
+                      after.plan_ms, after.reshade_ms, after.holes_ms, after.finish_ms,
+                      count(after.reshade_candidates), after.reshade_scale);
         rows += buf;
       }
       frame.reset();

@@ -2,6 +2,8 @@
 add_library(splitray_core
   atomic_file.cpp
   camera.cpp
+  camera_motion.cpp
+  coarse_trace.cpp
   error.cpp
   gltf_accessors.cpp
   gltf_draco.cpp

@@ -25,6 +25,14 @@ glm::vec2 sample_offset(std::uint32_t k) {
 }
 
 
+CameraAxes camera_axes(const Camera& c) {
+  CameraAxes a;
+  a.forward = glm::normalize(c.target - c.eye);
+  a.right = glm::normalize(glm::cross(a.forward, c.up));
+  a.up = glm::cross(a.right, a.forward);
+  return a;
+}
+
 namespace {
 
 bool finite(const glm::vec3& v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); }
@@ -96,9 +104,7 @@ CameraRays::CameraRays(const Camera& c, int width, int height) : width_(width), 
     upward = c.screen->upper_left - c.screen->lower_left;
   } else {
     // The pinhole's image is the rectangle one unit in front of the eye.
-    const glm::vec3 forward = glm::normalize(c.target - c.eye);
-    const glm::vec3 right = glm::normalize(glm::cross(forward, c.up));
-    const glm::vec3 up = glm::cross(right, forward);
+    const auto [forward, right, up] = camera_axes(c);
     const float tan_y = std::tan(glm::radians(c.fov_deg) * 0.5f), tan_x = tan_y * w / h;
     lower_left = c.eye + forward - tan_x * right - tan_y * up;
     across = 2.0f * tan_x * right;

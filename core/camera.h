@@ -21,6 +21,13 @@ inline constexpr int kMaxImageSide = 16384;
 // rectangle", ...), or empty. Scenes, the wire and CameraRays refuse by this one rule.
 std::string camera_problem(const Camera& camera);
 
+// A pinhole camera's axes, orthonormal, as its rays are built from them: forward towards
+// the target, right = forward x up normalised, up = right x forward.
+struct CameraAxes {
+  glm::vec3 forward, right, up;
+};
+CameraAxes camera_axes(const Camera& camera);
+
 // Sub-pixel sample k of every pixel (docs/shading.md, "Anti-aliasing"): the 2-D Sobol
 // (0,2)-sequence shifted by one half, so sample 0 is the pixel centre and the first 4^m
 // samples fall one in each cell of a 2^m x 2^m grid. The same k for every pixel.
@@ -40,6 +47,12 @@ class CameraRays {
     r.cone_spread = pixel_spread_;
     return r;
   }
+  // The direction (not unit length) from the eye through the continuous pixel point (x, y)
+  // (x right, y down; a pixel's centre is at + 0.5): primary()'s before it is normalised.
+  glm::vec3 through(float x, float y) const { return corner_ + x * du_ + y * dv_; }
+  const glm::vec3& eye() const { return eye_; }
+  // A pixel's width over its distance, at the image's centre (a primary ray's cone_spread).
+  float pixel_spread() const { return pixel_spread_; }
   // Pixel coordinates (x right, y down, continuous) and the view depth (along forward())
   // of a world point; depth <= 0 means behind the camera.
   glm::vec3 project(const glm::vec3& world) const {

@@ -1,5 +1,8 @@
 #include "core/image.h"
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 #include <bit>
 #include <cmath>
@@ -39,6 +42,41 @@ void Accumulation::add(const Image& pass) {
     sum[i] += add[i];
     mean[i] = sum[i] * scale;
   }
+}
+
+void upsample_bilinear(const Image& from, Image& to) {
+  const int fw = from.width(), fh = from.height(), w = to.width(), h = to.height();
+  if (fw <= 0 || fh <= 0 || w <= 0 || h <= 0) throw Error("upsample: an empty image");
+  // Per column, once: the two source columns and the weight of the second.
+  struct Tap {
+    int x0, x1;
+    float a;
+  };
+  std::vector<Tap> columns(static_cast<std::size_t>(w));
+  const float sx = static_cast<float>(fw) / static_cast<float>(w), sy = static_cast<float>(fh) / static_cast<float>(h);
+  for (int x = 0; x < w; ++x) {
+    const float fx = std::clamp((static_cast<float>(x) + 0.5f) * sx - 0.5f, 0.0f, static_cast<float>(fw - 1));
+    const int x0 = static_cast<int>(fx);
+    columns[x] = {x0, std::min(x0 + 1, fw - 1), fx - static_cast<float>(x0)};
+  }
+  const glm::vec3* src = from.pixels().data();
+  glm::vec3* dst = to.pixels().data();
+  tbb::parallel_for(tbb::blocked_range<int>(0, h, 16), [&](const tbb::blocked_range<int>& rows) {
+    for (int y = rows.begin(); y != rows.end(); ++y) {
+      const float fy = std::clamp((static_cast<float>(y) + 0.5f) * sy - 0.5f, 0.0f, static_cast<float>(fh - 1));
+      const int y0 = static_cast<int>(fy);
+      const float ay = fy - static_cast<float>(y0);
+      const glm::vec3* r0 = src + static_cast<std::size_t>(y0) * fw;
+      const glm::vec3* r1 = src + static_cast<std::size_t>(std::min(y0 + 1, fh - 1)) * fw;
+      glm::vec3* out = dst + static_cast<std::size_t>(y) * w;
+      for (int x = 0; x < w; ++x) {
+        const Tap& t = columns[x];
+        const glm::vec3 top = r0[t.x0] + t.a * (r0[t.x1] - r0[t.x0]);
+        const glm::vec3 bottom = r1[t.x0] + t.a * (r1[t.x1] - r1[t.x0]);
+        out[x] = top + ay * (bottom - top);
+      }
+    }
+  });
 }
 
 float max_abs_diff(const Image& a, const Image& b) {

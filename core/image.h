@@ -50,6 +50,10 @@ class Accumulation {
   int passes_ = 0;
 };
 
+// `to` (of its own size) as `from` stretched over it, bilinearly: each pixel's centre
+// mapped into `from`, its edges clamped. Rows in parallel.
+void upsample_bilinear(const Image& from, Image& to);
+
 // The largest |a - b| over all pixels and channels; infinity if the sizes differ.
 float max_abs_diff(const Image& a, const Image& b);
 

@@ -71,4 +71,26 @@ void Tracer::render(const Camera& camera, Image& image, RayCounts* counts, std::
     for (const RayCounts& c : local) *counts += c;
 }
 
+void Tracer::render_tiles(const Camera& camera, Image& image, std::span<const std::uint32_t> tiles,
+                          RayCounts* counts) const {
+  const int width = image.width(), height = image.height();
+  const CameraRays rays(camera, width, height);
+  const glm::vec2 sub = sample_offset(0);
+  tbb::enumerable_thread_specific<RayCounts> local;
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, tiles.size(), 1), [&](const tbb::blocked_range<std::size_t>& r) {
+    RayCounts& c = local.local();
+    for (std::size_t i = r.begin(); i != r.end(); ++i) {
+      const TileRect t = tile_rect(width, height, tiles[i]);
+      for (int y = t.y0; y < t.y1; ++y)
+        for (int x = t.x0; x < t.x1; ++x) {
+          const Ray ray = rays.primary(x, y, sub);
+          ++c.primary;
+          image.at(x, y) = shade(ray, intersect(set_.handle(), ray), 0, c);
+        }
+    }
+  });
+  if (counts)
+    for (const RayCounts& c : local) *counts += c;
+}
+
 }  // namespace splitray

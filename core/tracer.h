@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cstdint>
+#include <span>
 #include <vector>
 
 #include "core/camera.h"
@@ -75,6 +76,10 @@ class Tracer {
   // The same into an image of the size wanted: a frame buffer reused from frame to frame
   // costs no fresh memory (new pages cost more here than a tenth of the trace).
   void render(const Camera& camera, Image& image, RayCounts* counts = nullptr, std::uint32_t sample = 0) const;
+  // The same for some of the image's tiles only (tiling.h's indices), the other pixels
+  // left as they are: tile by tile, the bits that render() gives them.
+  void render_tiles(const Camera& camera, Image& image, std::span<const std::uint32_t> tiles,
+                    RayCounts* counts = nullptr) const;
   // `spp` samples a pixel (samples 0 .. spp-1), box-filtered: the mean of `spp` renders.
   Image render_spp(const Camera& camera, int width, int height, int spp, RayCounts* counts = nullptr) const;
 

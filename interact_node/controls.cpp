@@ -31,23 +31,6 @@ const char* window_controls_help() {
 )";
 }
 
-namespace {
-
-struct Basis {
-  glm::vec3 forward, right, up;
-};
-
-// The camera's axes, as CameraRays builds them.
-Basis basis_of(const Camera& c) {
-  Basis b;
-  b.forward = glm::normalize(c.target - c.eye);
-  b.right = glm::normalize(glm::cross(b.forward, c.up));
-  b.up = glm::cross(b.right, b.forward);
-  return b;
-}
-
-}  // namespace
-
 Controls::Controls(const Scene& scene, Session& session, int width, int height)
     : scene_(scene), session_(&session), width_(width), height_(height) {}
 
@@ -144,7 +127,7 @@ void Controls::press(const InputEvent& e) {
     grab_ = Grab::Rotate;
   } else {
     grab_depth_ =
-        std::max(glm::dot(hit->point - session_->camera().eye, basis_of(session_->camera()).forward), 1e-3f);
+        std::max(glm::dot(hit->point - session_->camera().eye, camera_axes(session_->camera()).forward), 1e-3f);
     grab_ = Grab::Translate;
   }
 }
@@ -161,7 +144,7 @@ void Controls::move(glm::vec2 pos) {
   if (d.x == 0.0f && d.y == 0.0f) return;
   dragged_ = true;
   const Camera& cam = session_->camera();
-  const Basis b = basis_of(cam);
+  const CameraAxes b = camera_axes(cam);
   switch (grab_) {
     case Grab::Translate: {
       // In the view plane at the grabbed point's depth: it stays under the cursor.
@@ -200,7 +183,7 @@ void Controls::move(glm::vec2 pos) {
 void Controls::wheel(const InputEvent& e) {
   if (e.scroll == 0.0f) return;
   const Camera& cam = session_->camera();
-  const Basis b = basis_of(cam);
+  const CameraAxes b = camera_axes(cam);
   float depth = 0.0f;
   if (grab_ == Grab::Translate) {
     depth = grab_depth_;
@@ -224,7 +207,7 @@ void Controls::wheel(const InputEvent& e) {
 
 WindowAction Controls::key(const InputEvent& e) {
   const Camera& cam = session_->camera();
-  const Basis b = basis_of(cam);
+  const CameraAxes b = camera_axes(cam);
   const float step = kFlyStep * glm::length(cam.target - cam.eye);
   glm::vec3 by(0.0f);
   switch (e.key) {

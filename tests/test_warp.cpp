@@ -59,13 +59,13 @@ TEST(Warp, ErrorGrowsWithTheTurnAndStaysBounded) {
 
 TEST(Warp, BudgetLimitsTheRetraceAndFillsTheRest) {
   WarpFixture f;
-  Warper warper(f.scene, 1, 50, {.refuse = false});  // the rule would refuse this much fill
+  Warper warper(f.scene, 1, 20, {.refuse = false});  // the rule would refuse this much fill
   Image out;
   const WarpStats st =
       warper.warp(*f.g, f.frame.image(), f.frame.classes(), f.frame.o_set(), turned(f.scene.camera(), 5.0f), out);
-  EXPECT_EQ(st.retraced, 50u);
+  EXPECT_EQ(st.retraced, 20u);
   EXPECT_EQ(st.hole_scale, kHoleScales[std::size(kHoleScales) - 1]);  // the coarsest, spread
-  EXPECT_EQ(st.upsampled + st.filled, st.holes - 50u);
+  EXPECT_EQ(st.upsampled + st.filled, st.holes - 20u);
   EXPECT_GT(st.filled, 0u);
   for (const auto& p : out.pixels()) ASSERT_TRUE(std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z));
 }
@@ -94,19 +94,39 @@ TEST(Warp, OIsTracedAtTheNewCamera) {
   EXPECT_GT(checked, 20);
 }
 
-TEST(Warp, SmallTurnsAreStillWarpedAndReshaded) {
+// A pure turn (the eye in place) moves no reflection or highlight across its surface: the
+// re-shade for the view does nothing, and only what resampling cannot reconstruct (edges,
+// fine detail) is traced again. Moving the eye re-shades the pixels whose reflections
+// move, fewer than every view-dependent pixel (the rule before the prediction).
+TEST(Warp, APureTurnReshadesNothingAndAMoveReshadesWhatChanged) {
   WarpFixture f;
   Warper warper(f.scene, 1, kWarpW * kWarpH * 3 / 100);  // the default budget
+  Warper every(f.scene, 1, kWarpW * kWarpH * 3 / 100, {.reshade_all = true});
   const Tracer full(f.scene, 1);
+  const Camera c0 = f.scene.camera();
   for (float deg : {0.5f, 1.0f, 2.0f}) {
-    const Camera c = turned(f.scene.camera(), deg);
+    const Camera c = turned(c0, deg);
     Image out;
     const WarpStats st = warper.warp(*f.g, f.frame.image(), f.frame.classes(), f.frame.o_set(), c, out);
     SCOPED_TRACE(deg);
     ASSERT_EQ(st.refused, nullptr);
-    EXPECT_GT(st.reshaded, 0u);  // the car's paint and the mirror, seen from the new camera
+    EXPECT_EQ(st.reshade_candidates, 0u);
+    EXPECT_EQ(st.reshaded, 0u);
+    EXPECT_GT(st.detail_traced, 0u);  // the silhouettes, at least
     EXPECT_GE(psnr(out, full.render(c, kWarpW, kWarpH)), 30.0);
   }
+  Camera moved = c0;
+  const glm::vec3 side = 0.01f * scene_size(f.scene) * glm::normalize(glm::cross(c0.target - c0.eye, c0.up));
+  moved.eye += side, moved.target += side;
+  Image out, all_out;
+  const WarpStats st = warper.warp(*f.g, f.frame.image(), f.frame.classes(), f.frame.o_set(), moved, out);
+  const WarpStats all = every.warp(*f.g, f.frame.image(), f.frame.classes(), f.frame.o_set(), moved, all_out);
+  ASSERT_EQ(st.refused, nullptr);
+  EXPECT_GT(st.reshaded, 0u);  // the mirror's and the glass ball's reflections moved
+  EXPECT_LT(st.reshaded, all.reshaded);
+  const Image want = full.render(moved, kWarpW, kWarpH);
+  EXPECT_GE(psnr(out, want), 30.0);
+  EXPECT_GE(psnr(out, want), psnr(all_out, want) - 1.0);  // as good, give or take, for less
 }
 
 TEST(Warp, JumpsAreRefusedWithTheReason) {
@@ -163,7 +183,8 @@ TEST(Warp, EachPixelShowsTheNearestSampleThatLandsInIt) {
   const glm::vec3 side = 0.05f * scene_size(scene) * glm::normalize(glm::cross(c0.target - c0.eye, c0.up));
   moved.eye += side, moved.target += side;
   const InstanceSet& none = scene.make_set({});
-  Warper warper(scene, 1, 0, {.reshade = false, .refuse = false, .coarse_holes = false});
+  // The splat alone: colours neither resampled nor traced again.
+  Warper warper(scene, 1, 0, {.reshade = false, .resample = false, .detail = false, .refuse = false, .coarse_holes = false});
   const CameraRays from(c0, w, h);
   for (const Camera& c : {turned(c0, 1.0f), rolled, moved, turned(c0, 40.0f)}) {
     // The z-test, one sample after another, of the samples at a finite distance.
