@@ -25,6 +25,7 @@
 #include "interact_node/session.h"
 #include "interact_node/setup.h"
 #include "interact_node/stop_signal.h"
+#include "interact_node/timeline.h"
 #include "interact_node/wall_app.h"
 #include "interact_node/window.h"
 
@@ -64,9 +65,37 @@ bool have_display() {
   return (x && *x) || (w && *w);
 }
 
+nlohmann::json camera_json(const Camera& c) {
+  return {{"eye", {c.eye.x, c.eye.y, c.eye.z}},
+          {"target", {c.target.x, c.target.y, c.target.z}},
+          {"up", {c.up.x, c.up.y, c.up.z}},
+          {"fov_deg", c.fov_deg}};
+}
+
+// What the frame budget chose, and its time.
+void budget_json(nlohmann::json& j, const FrameStats& s) {
+  if (s.budget_ms <= 0.0) return;
+  j["budget_ms"] = s.budget_ms;
+  j["chosen"] = s.chosen;
+  j["predicted_ms"] = s.predicted_ms;
+  if (s.asked) {
+    j["asked"] = camera_json(*s.asked);
+    j["ask_ahead_ms"] = s.ask_ahead_ms;
+  }
+}
+
 nlohmann::json stats_json(int index, const FrameStats& s) {
-  nlohmann::json j = {
-      {"frame", index}, {"mode", mode_name(s.mode)}, {"source", protocol::to_string(s.source)}, {"spp", s.spp}};
+  nlohmann::json j = {{"frame", index},
+                      {"mode", mode_name(s.mode)},
+                      {"source", protocol::to_string(s.source)},
+                      {"spp", s.spp},
+                      {"exact", s.mode == RenderMode::Refined || s.exact}};
+  budget_json(j, s);
+  if (s.mode == RenderMode::Coarse || s.coarse_scale > 0) {
+    j["coarse_scale"] = s.coarse_scale;
+    j["coarse_tiles_left"] = s.coarse_tiles_left;
+    j["coarse_ms"] = s.coarse_ms;
+  }
   if (s.mode == RenderMode::Refined) {
     j["full_ms"] = s.full_ms;
     j["rays"] = rays_json(s.full_rays);
@@ -85,8 +114,18 @@ nlohmann::json stats_json(int index, const FrameStats& s) {
     j["warp_source"] = {{"eye", {s.warp_source.eye.x, s.warp_source.eye.y, s.warp_source.eye.z}},
                         {"target", {s.warp_source.target.x, s.warp_source.target.y, s.warp_source.target.z}},
                         {"fov_deg", s.warp_source.fov_deg}};
+    j["nav_scale"] = s.nav_scale;
     j["reshaded"] = s.warp.reshaded;
+    j["reshade_candidates"] = s.warp.reshade_candidates;
+    j["reshade_scale"] = s.warp.reshade_scale;
+    j["reshade_upsampled"] = s.warp.reshade_upsampled;
+    j["reshade_left"] = s.warp.reshade_left;
+    j["detail_candidates"] = s.warp.detail_candidates;
+    j["detail_traced"] = s.warp.detail_traced;
     j["rehit_missed"] = s.warp.rehit_missed;
+    j["warp_stages_ms"] = {{"prepare", s.warp.prepare_ms}, {"splat", s.warp.splat_ms}, {"resolve", s.warp.resolve_ms},
+                           {"o", s.warp.o_ms},         {"plan", s.warp.plan_ms},   {"reshade", s.warp.reshade_ms},
+                           {"holes", s.warp.holes_ms}, {"finish", s.warp.finish_ms}};
     j["hole_scale"] = s.warp.hole_scale;
     j["upsampled"] = s.warp.upsampled;
     j["warp_ms"] = s.warp_ms;
@@ -97,7 +136,7 @@ nlohmann::json stats_json(int index, const FrameStats& s) {
     j["frames_since_precompute"] = s.frames_since_precompute;
     return j;
   }
-  if (s.mode == RenderMode::Full) {
+  if (s.mode == RenderMode::Full || s.mode == RenderMode::Coarse) {
     j["full_ms"] = s.full_ms;
     j["rays"] = rays_json(s.full_rays);
     return j;
@@ -179,10 +218,155 @@ void check_output_names(const InteractOptions& o) {
     throw Error(o.window_dump + ": --window-dump writes a PNG: name it .png");
 }
 
+// --measure-error: a frame that is not exact against the full trace of its state (its
+// camera, every object where it was), on display values; null where they are equal.
+class ErrorMeter {
+ public:
+  ErrorMeter(Scene& scene, int depth) : scene_(scene), tracer_(scene, depth) {}
+  nlohmann::json psnr_db(const Image& shown, const Camera& camera, const std::vector<glm::mat4>& transforms) {
+    const std::vector<glm::mat4> now = transforms_of(scene_);
+    set_transforms(transforms);
+    scene_.set_eye(camera.eye);
+    if (reference_.width() != shown.width() || reference_.height() != shown.height())
+      reference_ = Image(shown.width(), shown.height());
+    tracer_.render(camera, reference_);
+    set_transforms(now);
+    const double db = psnr(shown, reference_);
+    if (!std::isfinite(db)) return nullptr;
+    return db;
+  }
+  static std::vector<glm::mat4> transforms_of(const Scene& scene) {
+    std::vector<glm::mat4> t;
+    for (ObjectId id = 0; id < scene.object_count(); ++id) t.push_back(scene.transform(id));
+    return t;
+  }
+
+ private:
+  void set_transforms(const std::vector<glm::mat4>& t) {
+    for (ObjectId id = 0; id < t.size(); ++id)
+      if (scene_.transform(id) != t[id]) scene_.set_transform(id, t[id]);
+  }
+  Scene& scene_;
+  Tracer tracer_;
+  Image reference_;
+};
+
+// The PSNR figures of the frames measured: min, 5th percentile, median (null: none measured).
+nlohmann::json psnr_summary(std::vector<double> db, std::size_t exact) {
+  nlohmann::json j{{"frames_measured", db.size()}, {"frames_exact", exact}};
+  if (db.empty()) return j;
+  std::sort(db.begin(), db.end());
+  j["psnr_min_db"] = db.front();
+  j["psnr_p5_db"] = db[db.size() / 20];
+  j["psnr_median_db"] = db[db.size() / 2];
+  return j;
+}
+
+// A script in real time (--realtime): frames are shown at most at the target rate, each
+// rendered for the state at its own start time; they are kept and written after the run
+// (writing takes none of its time), measured first with --measure-error.
+void run_realtime(const InteractOptions& o, const std::string& script, std::size_t planned, Scene& scene,
+                  Session& session, RemoteSource* remote) {
+  make_output_folder(o.out);
+  std::error_code ec;
+  const std::string stats_path = (std::filesystem::path(o.out) / "stats.json").string();
+  std::filesystem::remove(stats_path, ec);
+  const double hz = target_hz(o);
+  const double step_ms = 1000.0 / (hz > 0.0 ? hz : kDefaultTargetHz);
+  ScriptReport report(stats_path, {{"scene", o.scene}, {"width", o.width}, {"height", o.height}, {"depth", o.depth},
+                                   {"realtime", true}, {"target_hz", hz}});
+  struct Shown {
+    Image image;
+    Camera camera;
+    std::vector<glm::mat4> transforms;
+    nlohmann::json stats;
+  };
+  std::vector<Shown> shown;
+  const bool keep = !o.stats_only || o.measure_error;
+  stop_on_signals();
+  Timeline timeline(session, step_ms);
+  const auto start = std::chrono::steady_clock::now();
+  auto elapsed_ms = [&] { return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count(); };
+  // One frame shown: the state at its start, rendered; then the rest of its slot at the
+  // target rate, the precompute node's frames read meanwhile.
+  auto show = [&](double t) {
+    timeline.advance(t);
+    const auto frame_start = std::chrono::steady_clock::now();
+    const FrameStats s = session.render();
+    const double render_ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - frame_start).count();
+    nlohmann::json j = stats_json(static_cast<int>(shown.size()), s);
+    j["t_ms"] = t;
+    j["render_ms"] = render_ms;
+    j["camera"] = camera_json(session.camera());
+    shown.push_back({keep ? session.image() : Image(), session.camera(),
+                     o.measure_error ? ErrorMeter::transforms_of(scene) : std::vector<glm::mat4>{}, std::move(j)});
+    if (hz > 0.0)
+      for (double left = t + step_ms - elapsed_ms(); left > 0.0 && !stop_requested(); left = t + step_ms - elapsed_ms()) {
+        const auto wait = std::chrono::milliseconds(std::max(1, static_cast<int>(std::min(left, 5.0))));
+        if (remote)
+          remote->poll(wait);
+        else
+          std::this_thread::sleep_for(wait);
+      }
+  };
+  for_each_script_frame(script, o.script, scene.desc(), scene.desc().camera, [&](std::size_t, const ScriptFrame& f) {
+    timeline.next(f);
+    for (double t = elapsed_ms(); t < timeline.until_ms() && !stop_requested(); t = elapsed_ms()) show(t);
+    if (stop_requested()) return false;
+    timeline.arrive();
+    return true;
+  });
+  if (!stop_requested()) show(elapsed_ms());  // the script's last state
+  const double run_ms = elapsed_ms();
+  // Written (and measured) after the run.
+  std::unique_ptr<ErrorMeter> meter;
+  if (o.measure_error) meter = std::make_unique<ErrorMeter>(scene, o.depth);
+  std::vector<double> db;
+  std::size_t exact = 0;
+  for (std::size_t i = 0; i < shown.size(); ++i) {
+    Shown& f = shown[i];
+    if (meter) {
+      if (f.stats["exact"].get<bool>()) {
+        ++exact;
+      } else {
+        f.stats["psnr_db"] = meter->psnr_db(f.image, f.camera, f.transforms);
+        if (f.stats["psnr_db"].is_number()) db.push_back(f.stats["psnr_db"].get<double>());
+      }
+    }
+    if (!o.stats_only)
+      write_image((std::filesystem::path(o.out) / frame_name(static_cast<int>(i), o.frame_png)).string(), f.image,
+                  o.exr_pixel);
+    report.add_frame(f.stats);
+    f.image = Image();
+  }
+  if (report.frames() > 0) write_last_outputs(o, scene, session);
+  nlohmann::json tail = {{"run_ms", run_ms},
+                         {"frames_shown", shown.size()},
+                         {"rate_hz", run_ms > 0.0 ? 1000.0 * static_cast<double>(shown.size()) / run_ms : 0.0}};
+  if (meter) tail["error"] = psnr_summary(db, exact);
+  if (stop_requested()) {
+    tail["stopped"] = {{"by", stop_signal_name()}, {"frames_planned", planned}};
+    std::cerr << "interact_node: stopped by " << stop_signal_name() << " after " << report.frames() << " frames; "
+              << o.out << " has them" << std::endl;
+  }
+  if (remote) {
+    nlohmann::json link = link_report(*remote);
+    link["endpoint"] = o.connect;
+    link["shm"] = o.shm;
+    tail["link"] = link;
+  }
+  report.finish(tail);
+}
+
 // A script's frames, each written whole as it is done, and stats.json streamed beside
 // them. SIGINT or SIGTERM stops it at the next frame boundary with what was done written.
-void run_script(const InteractOptions& o, const std::string& script, std::size_t planned, const Scene& scene,
+void run_script(const InteractOptions& o, const std::string& script, std::size_t planned, Scene& scene,
                 Session& session, RemoteSource* remote) {
+  std::unique_ptr<ErrorMeter> meter;
+  if (o.measure_error) meter = std::make_unique<ErrorMeter>(scene, o.depth);
+  std::vector<double> db;
+  std::size_t exact = 0;
   make_output_folder(o.out);
   std::error_code ec;
   // A stats.json in the folder is this run's or none: an earlier run's would describe frames
@@ -216,11 +400,20 @@ void run_script(const InteractOptions& o, const std::string& script, std::size_t
     // When the frame began, since the script's start, and how long its render took.
     j["start_ms"] = std::chrono::duration<double, std::milli>(start - script_start).count();
     j["render_ms"] = render_ms;
+    if (meter) {
+      if (j["exact"].get<bool>()) {
+        ++exact;
+      } else {
+        j["psnr_db"] = meter->psnr_db(session.image(), session.camera(), ErrorMeter::transforms_of(scene));
+        if (j["psnr_db"].is_number()) db.push_back(j["psnr_db"].get<double>());
+      }
+    }
     report.add_frame(j);
     return !stop_requested();
   });
   if (report.frames() > 0) write_last_outputs(o, scene, session);
   nlohmann::json tail = nlohmann::json::object();
+  if (meter) tail["error"] = psnr_summary(db, exact);
   if (stop_requested()) {
     tail["stopped"] = {{"by", stop_signal_name()}, {"frames_planned", planned}};
     std::cerr << "interact_node: stopped by " << stop_signal_name() << " after " << report.frames() << " of "
@@ -271,18 +464,39 @@ int run_interact(const InteractOptions& o, std::ostream& out) {
   std::size_t planned = 0;
   if (!o.script.empty()) {
     script = read_script(o.script);
+    const double hz = target_hz(o) > 0.0 ? target_hz(o) : kDefaultTargetHz;
+    double until_ms = 0.0;
     planned = for_each_script_frame(script, o.script, desc, desc.camera, [&](std::size_t i, const ScriptFrame& f) {
       if (f.head)
         throw Error(o.script + ": frame " + std::to_string(i) + ": 'head' moves a projection wall's head; it needs --wall");
+      until_ms = f.t_ms.value_or(until_ms + 1000.0 / hz);
       return true;
     });
+    // In real time the frames shown are kept until the run ends: at most one a target
+    // rate's interval, each an image of the size.
+    if (o.realtime && (!o.stats_only || o.measure_error)) {
+      const double frames = until_ms / 1000.0 * hz + 2.0;
+      const double bytes = frames * static_cast<double>(o.width) * o.height * sizeof(glm::vec3) +
+                           static_cast<double>(estimate_render_bytes(o.width, o.height, o.depth, !o.full_mode));
+      const double bound = o.max_memory_mib > 0 ? static_cast<double>(o.max_memory_mib) * 1048576.0
+                                                : static_cast<double>(default_memory_bound());
+      if (bytes > bound)
+        throw Error(o.script + ": in real time, " + std::to_string(static_cast<long>(frames)) + " frames of " +
+                    std::to_string(o.width) + "x" + std::to_string(o.height) + " kept until the run ends take about " +
+                    std::to_string(static_cast<long>(bytes / 1048576.0)) + " MiB, over the bound of " +
+                    std::to_string(static_cast<long>(bound / 1048576.0)) +
+                    " MiB (--max-memory; --stats-only keeps none)");
+    }
   }
   Scene scene(std::move(desc));
   const std::unique_ptr<RemoteSource> remote = connect_remote(remote_config(o), scene, std::cerr);
   if (!o.headless) return run_window(o, scene, remote.get(), out);
   if (o.script.empty()) return render_still(o, scene, remote.get(), out);
   const std::unique_ptr<Session> session = make_session(o, scene, o.width, o.height, remote.get());
-  run_script(o, script, planned, scene, *session, remote.get());
+  if (o.realtime)
+    run_realtime(o, script, planned, scene, *session, remote.get());
+  else
+    run_script(o, script, planned, scene, *session, remote.get());
   return 0;
 }
 

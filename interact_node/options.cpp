@@ -9,6 +9,7 @@
 #include "cli/cli.h"
 #include "core/error.h"
 #include "core/tracer.h"
+#include "interact_node/frame_budget.h"
 
 namespace splitray {
 
@@ -142,6 +143,26 @@ void declare(CLI::App& app, InteractOptions& o) {
       ->type_name("N")
       ->check(CLI::Range(0, 60000));
   app.add_flag("--stats-only", o.stats_only, "scripts: write only stats.json, not the frames (benchmarks)");
+  app.add_flag("--realtime", o.realtime,
+               "scripts: play in real time: a frame's \"t_ms\" is when its state holds (ms from the start; without "
+               "it, a frame at the target rate after the one before); each frame shown is rendered for the state at "
+               "its own start, the camera and the moves in between interpolated; the frames shown are written after "
+               "the run (docs/warping.md)");
+  app.add_option_function<double>(
+         "--target-hz", [&o](double hz) { o.target_hz = hz; },
+         "the frame budget, 1000/HZ ms: frames that cannot be exact (the camera moves) choose what fits: a warp "
+         "with as many traced rays as fit, or a reduced-resolution trace refined over the frames after; 0: none "
+         "(default: " + std::to_string(static_cast<int>(kDefaultTargetHz)) + " in the window and with --realtime, "
+         "none otherwise)")
+      ->type_name("HZ")
+      ->check(CLI::Range(0.0, 1000.0));
+  app.add_flag_callback("--no-predict", [&o] { o.predict = false; },
+                        "with --connect and a frame budget: while the camera moves, ask the precompute node for the "
+                        "camera as it is, not for where it will be when the G-buffer arrives (prediction is on by "
+                        "default)");
+  app.add_flag("--measure-error", o.measure_error,
+               "scripts: measure each frame that is not exact against the full trace of its state (PSNR, "
+               "psnr_db in stats.json), after the frame, or after the run with --realtime");
   app.add_option("--frames-per-precompute", o.frames_per_precompute,
                  "split mode without a precompute node: precompute at most every K frames; camera changes in between "
                  "show the last exact frame warped to the new camera (1: always exact)")
@@ -253,6 +274,12 @@ void declare(CLI::App& app, InteractOptions& o) {
 
 }  // namespace
 
+double target_hz(const InteractOptions& o) {
+  if (o.target_hz) return *o.target_hz;
+  const bool window = !o.headless && o.publish.empty() && o.subscribe.empty();
+  return window || o.realtime ? kDefaultTargetHz : 0.0;
+}
+
 void validate(const InteractOptions& o) {
   const bool wall_role = !o.publish.empty() || !o.subscribe.empty() || !o.view.empty();
   if (wall_role) {
@@ -295,6 +322,10 @@ void validate(const InteractOptions& o) {
                                       std::pair{!o.overlay, "--no-overlay"}})
       if (given && o.headless) throw Error(std::string(name) + " is for the window: it does nothing with --headless");
   }
+  if ((o.realtime || o.measure_error) && o.script.empty())
+    throw Error("--realtime and --measure-error are for a --script");
+  if (o.realtime && o.min_frame_ms > 0) throw Error("--realtime paces the frames at --target-hz; --min-frame-ms is for scripts not in real time");
+  if (wall_role && o.target_hz) throw Error("--target-hz is for one view (the window or a script), not a wall's");
   if (o.headless && o.out.empty() && !o.list_objects && o.export_scene.empty())
     throw Error("--headless needs --out (a .exr or .png file; a folder with --script)");
   if (o.full_mode && (!o.gbuffer_out.empty() || !o.debug_out.empty()))

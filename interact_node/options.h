@@ -60,6 +60,10 @@ struct InteractOptions {
   std::string curve_server; // the precompute node's public key file
   std::string curve_bus;    // a wall's view: the state owner's public key file (CURVE on the state bus)
   int min_frame_ms = 0;    // scripts: each frame takes at least this long (an interactive pace)
+  bool realtime = false;   // scripts: played in real time, each frame shown the state at its start (timeline.h)
+  std::optional<double> target_hz;  // the frame budget's rate; unset: kDefaultTargetHz in the window and in real time
+  bool predict = true;     // with --connect, while the camera moves: ask for where it will be
+  bool measure_error = false;  // scripts: each frame that is not exact measured against the full trace of its state
   bool stats_only = false; // scripts: write stats.json, not the frames
   int frames_per_precompute = 1;  // split, embedded: camera changes warp between precomputes
   double warp_budget = 0.03;      // fraction of a warped frame's pixels that may be re-traced
@@ -84,6 +88,10 @@ struct InteractOptions {
   int swap_timeout_ms = kDefaultSwapTimeoutMs;
   std::string monitor;          // a wall view's window: full screen on this monitor (name or index)
 };
+
+// The frame budget's rate that `o` asks for: --target-hz, else kDefaultTargetHz in the
+// window and with --realtime, else 0 (no budget: every frame as exact as it can be).
+double target_hz(const InteractOptions& o);
 
 // Throws splitray::Error with a one-line message on a bad command line. With -h or --help,
 // writes the help (each option with its default, then `help_footer`) to `help_out` and

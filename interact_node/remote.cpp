@@ -16,7 +16,11 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-constexpr std::size_t kStatesKept = 16;
+// States sent that frames may still name: with a state a frame while the camera moves,
+// a second of them at 120 Hz, so that a precompute node a second behind is still heard.
+constexpr std::size_t kStatesKept = 128;
+// The weight of a new measurement in the link's latency and frame interval.
+constexpr double kLatencyWeight = 0.25;
 
 }  // namespace
 
@@ -86,7 +90,11 @@ void RemoteSource::set_state(const Camera& camera, int width, int height, int de
 
 void RemoteSource::remember_and_send_state() {
   sent_.push_back(state_);
-  if (sent_.size() > kStatesKept) sent_.pop_front();
+  sent_at_.push_back(Clock::now());
+  if (sent_.size() > kStatesKept) {
+    sent_.pop_front();
+    sent_at_.pop_front();
+  }
   send_state();
 }
 
@@ -285,6 +293,14 @@ void RemoteSource::handle(std::span<const std::uint8_t> bytes, std::shared_ptr<c
                                  ", not the band asked for (did it ignore the band?)");
       return;
     }
+    // From the state sent to its frame here: what a camera asked for now will be late by.
+    const double latency = std::chrono::duration<double, std::milli>(now - sent_at_[it - sent_.begin()]).count();
+    latency_ms_ = latency_ms_ > 0.0 ? latency_ms_ + kLatencyWeight * (latency - latency_ms_) : latency;
+    if (last_frame_at_) {
+      const double interval = std::chrono::duration<double, std::milli>(now - *last_frame_at_).count();
+      interval_ms_ = interval_ms_ > 0.0 ? interval_ms_ + kLatencyWeight * (interval - interval_ms_) : interval;
+    }
+    last_frame_at_ = now;
     // The frame does not repeat the state it was computed for: fill it in from ours.
     auto g = std::make_shared<GBuffer>(*f->gbuffer);
     g->state.selection = it->selection;
@@ -475,6 +491,18 @@ std::unique_ptr<RemoteSource> connect_remote(const RemoteConfig& o, const Scene&
 const RemoteFrame* RemoteSource::current() const { return current_ ? &*current_ : nullptr; }
 
 const RemoteFrame* RemoteSource::newest_earlier() const { return newest_ ? &*newest_ : nullptr; }
+
+double RemoteSource::latency_ms() const {
+  double most = latency_ms_;
+  for (const auto& b : bands_) most = std::max(most, b->latency_ms());
+  return most;
+}
+
+double RemoteSource::frame_interval_ms() const {
+  double most = interval_ms_;
+  for (const auto& b : bands_) most = std::max(most, b->frame_interval_ms());
+  return most;
+}
 
 bool RemoteSource::connected() const {
   if (bands_.empty()) return session_.is_open();

@@ -127,6 +127,11 @@ class RemoteSource {
   // Tcp or Ipc: the link's kind.
   protocol::Transport link_kind() const { return link_kind_; }
   const RemoteCounters& counters() const { return counters_; }
+  // From sending a state to its frame arriving, and between frames arriving (moving
+  // averages, ms; 0 until measured): how late a G-buffer asked for now will come, and how
+  // long it will be the newest.
+  double latency_ms() const;
+  double frame_interval_ms() const;
   // The precompute node's counters, as it last sent them (once a second).
   const std::optional<protocol::Stats>& peer_stats() const { return peer_stats_; }
 
@@ -167,6 +172,9 @@ class RemoteSource {
 
   protocol::ViewStateMsg state_;          // the current state (version_)
   std::deque<protocol::ViewStateMsg> sent_;  // recent states, for the frames that name them
+  std::deque<std::chrono::steady_clock::time_point> sent_at_;  // when each was sent
+  double latency_ms_ = 0.0, interval_ms_ = 0.0;
+  std::optional<std::chrono::steady_clock::time_point> last_frame_at_;
   std::uint64_t version_ = 0;
   bool has_state_ = false;  // set_state() has been called
   protocol::PeerSession session_;  // with the precompute node: open once it answered our hello

@@ -58,10 +58,20 @@ void only_keys(const Context& c, const json& obj, std::initializer_list<const ch
 
 // One frame, against the camera and head the frames before it left (both persist, each
 // key of theirs separately).
-ScriptFrame frame_of(const json& f, const Context& c, const SceneDesc& scene, Camera& camera, HeadPose& head) {
+ScriptFrame frame_of(const json& f, const Context& c, const SceneDesc& scene, Camera& camera, HeadPose& head,
+                     double& t_ms) {
   if (!f.is_object()) c.fail("a frame must be an object");
-  only_keys(c, f, {"camera", "select", "hover", "translate", "rotate", "head"}, "the frame");
+  only_keys(c, f, {"t_ms", "camera", "select", "hover", "translate", "rotate", "head"}, "the frame");
   ScriptFrame out;
+  if (f.contains("t_ms")) {
+    const json& j = f["t_ms"];
+    if (!j.is_number()) c.fail("'t_ms' must be a number (ms from the script's start)");
+    const double t = j.get<double>();
+    if (!std::isfinite(t) || t < 0.0) c.fail("'t_ms' must be a finite time of at least 0");
+    if (t < t_ms) c.fail("'t_ms' goes back in time: " + std::to_string(t) + " after " + std::to_string(t_ms));
+    t_ms = t;
+    out.t_ms = t;
+  }
   if (f.contains("camera")) {
     const json& j = f["camera"];
     if (!j.is_object()) c.fail("'camera' must be an object");
@@ -152,6 +162,7 @@ std::size_t for_each_script_frame(const std::string& text, const std::string& wh
                                   const std::function<bool(std::size_t, const ScriptFrame&)>& on_frame) {
   Camera camera = start;
   HeadPose head;
+  double t_ms = 0.0;
   std::size_t count = 0;
   // Where the parser is: each element of the root's "frames" array is converted as soon as
   // it is whole and then dropped from the document, so that memory stays flat however
@@ -169,7 +180,8 @@ std::size_t for_each_script_frame(const std::string& text, const std::string& wh
     if (!in_frames || depth != 2 || !(event == E::object_end || event == E::array_end || event == E::value))
       return true;
     const std::size_t i = count++;
-    const ScriptFrame frame = frame_of(parsed, Context{where + ": frame " + std::to_string(i)}, scene, camera, head);
+    const ScriptFrame frame =
+        frame_of(parsed, Context{where + ": frame " + std::to_string(i)}, scene, camera, head, t_ms);
     if (!on_frame(i, frame)) throw StopParsing{};
     return false;  // dropped: the frame is done with
   };

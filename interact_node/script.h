@@ -4,11 +4,15 @@
 //                 "select": ["door", ...], "hover": ["door", ...],
 //                 "translate": {"object": "door", "by": [dx,dy,dz]},
 //                 "rotate": {"object": "door", "axis": [x,y,z], "deg": 10, "pivot": [x,y,z]},
-//                 "head": {"position": [x,y,z], "right": [x,y,z]}}, ... ]}
+//                 "head": {"position": [x,y,z], "right": [x,y,z]}, "t_ms": 0}, ... ]}
 // "head" is a projection wall's tracked head (see wall.h); "camera" and "head" persist
 // from frame to frame, each key of theirs separately. "hover" names what a click under
 // the pointer would select (as "select" names it; [] is the pointer on nothing), and
-// persists too: a hint for the precompute node (docs/two_process.md).
+// persists too: a hint for the precompute node (docs/two_process.md). "t_ms" is when the
+// frame's state holds, in ms from the script's start (not decreasing from frame to
+// frame): with --realtime the frames shown are rendered each for the state at its own
+// start time, the camera between two timed frames on the path between their cameras and
+// a move spread over the time since the frame before (timeline.h).
 #pragma once
 
 #include <cstddef>
@@ -32,6 +36,7 @@ struct HeadPose {
 };
 
 struct ScriptFrame {
+  std::optional<double> t_ms;
   std::optional<Camera> camera;
   std::optional<HeadPose> head;
   std::optional<std::vector<ObjectId>> select;  // resolved names; empty releases all

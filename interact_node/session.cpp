@@ -5,6 +5,7 @@
 
 #include <glm/gtc/matrix_transform.hpp>
 
+#include "core/camera_motion.h"
 #include "core/clock.h"
 #include "core/error.h"
 #include "interact_node/remote.h"
@@ -24,6 +25,12 @@ constexpr std::size_t kNeighboursHinted = 2;
 // by a drag, which would make the candidates computed meanwhile stale (they depend on
 // O's transform) and their work and transfer a cost to the drag's frames.
 constexpr int kStillFramesBeforeHints = 3;
+// Embedded, with a budget: the camera has come to rest (and the exact frame is
+// precomputed, over the budget) once it has held this long.
+constexpr double kRestMs = 100.0;
+// The camera's speed is taken over the frames of at least this long before.
+constexpr double kVelocityWindowMs = 100.0;
+constexpr double kMotionKeptMs = 1000.0;
 
 // The gap between two boxes (0 where they touch or overlap).
 float gap(const Bounds& a, const Bounds& b) {
@@ -39,19 +46,21 @@ const char* mode_name(RenderMode mode) {
     case RenderMode::Full: return "full";
     case RenderMode::Warped: return "warped";
     case RenderMode::Refined: return "refined";
+    case RenderMode::Coarse: return "coarse";
   }
   return "?";
 }
 
 Session::Session(Scene& scene, int width, int height, int depth, RenderMode mode, RemoteSource* remote)
     : scene_(scene), width_(width), height_(height), depth_(depth), mode_(mode), camera_(scene.camera()),
-      remote_(remote) {
-  Tracer check(scene, depth);  // validates the depth, the same for every mode
-  (void)check;
-}
+      remote_(remote), tracer_(scene, depth),  // validates the depth, the same for every mode
+      camera_since_(std::chrono::steady_clock::now()) {}
 
 void Session::set_camera(const Camera& camera) {
-  if (camera != camera_) changed_ = true;
+  if (camera != camera_) {
+    changed_ = true;
+    camera_since_ = std::chrono::steady_clock::now();
+  }
   camera_ = camera;
 }
 
@@ -69,6 +78,7 @@ void Session::select(const std::vector<ObjectId>& objects) {
   std::vector<ObjectId> next = normalise_selection(scene_, objects);
   if (next == selection_) return;
   changed_ = true;
+  ++scene_changes_;
   still_frames_ = 0;
   if (!selection_.empty()) {
     std::erase(history_, selection_);
@@ -99,6 +109,7 @@ std::vector<std::vector<ObjectId>> Session::candidates() const {
 
 void Session::moved() {
   changed_ = true;
+  ++scene_changes_;
   still_frames_ = 0;
 }
 
@@ -155,6 +166,9 @@ FrameStats Session::render_full(FrameStats s) {
   Tracer(scene_, depth_).render(camera_, full_image_, &s.full_rays);
   s.full_ms = ms_since(t0);
   last_full_ = true;
+  last_coarse_ = false;
+  s.exact = true;
+  s.chosen = budget_.on() ? "full trace (no budget for the reference)" : "full trace";
   return s;
 }
 
@@ -163,23 +177,57 @@ void Session::set_warp_budget(double fraction) {
   warper_.reset();
 }
 
+int Session::navigation_scale(bool moving) const {
+  if (!budget_.on() || !moving) return 1;
+  // A warp's work besides its rays, at the view's size, against the budget.
+  const auto pixels = static_cast<std::size_t>(width_) * static_cast<std::size_t>(height_);
+  return budget_.warp_fixed_ms(pixels) > kNavigationWarpShare * budget_.planned_ms() ? kNavigationScale : 1;
+}
+
+bool Session::warpable(const GBuffer& g) const {
+  // The view's size, or a navigation G-buffer's.
+  const bool size = (g.width() == width_ && g.height() == height_) ||
+                    (g.width() == width_ / kNavigationScale && g.height() == height_ / kNavigationScale);
+  return size && g.state.serves_another_camera(scene_, g.width(), g.height(), depth_, selection_);
+}
+
 std::optional<FrameStats> Session::render_warped(FrameStats& s, const char* why) {
   if (!frame_ || !gbuffer_ || frame_->gbuffer() != gbuffer_.get()) {
     s.warp_refused = "no exact frame to warp from";
     return std::nullopt;
   }
-  if (!gbuffer_->state.serves_another_camera(scene_, width_, height_, depth_, selection_)) {
+  if (!warpable(*gbuffer_)) {
     s.warp_refused = "the last exact frame is of another state (size, depth, selection or R)";
     return std::nullopt;
   }
   if (!warper_)
     warper_ = std::make_unique<Warper>(
-        scene_, depth_, static_cast<std::size_t>(warp_budget_ * static_cast<double>(gbuffer_->pixels())));
+        scene_, depth_, static_cast<std::size_t>(warp_budget_ * static_cast<double>(width_) * height_));
   if (full_image_.width() != width_ || full_image_.height() != height_) full_image_ = Image(width_, height_);
+  // At a navigation scale, into an image of that size, shown stretched; a navigation
+  // G-buffer is warped at its own scale (into more pixels than it has, it would be holes).
+  const int nav = gbuffer_->width() < width_ ? kNavigationScale : s.nav_scale;
+  s.nav_scale = nav;
+  Image& into = nav > 1 ? nav_image_ : full_image_;
+  if (nav > 1 && (nav_image_.width() != width_ / nav || nav_image_.height() != height_ / nav))
+    nav_image_ = Image(width_ / nav, height_ / nav);
+  const std::size_t pixels = static_cast<std::size_t>(into.width()) * into.height();
   FrameStats w = s;
   const auto t0 = std::chrono::steady_clock::now();
-  w.warp = warper_->warp(*gbuffer_, frame_->image(), frame_->classes(), frame_->o_set(), camera_, full_image_);
+  WarpBudget spend;
+  if (budget_.on()) {
+    spend = budget_.warp_budget(budget_.planned_ms() - frame_elapsed_ms() -
+                                (nav > 1 ? budget_.upsample_ms(static_cast<std::size_t>(width_) * height_) : 0.0));
+    w.predicted_ms = std::min(spend.ms, budget_.warp_fixed_ms(pixels));
+  }
+  w.warp = warper_->warp(*gbuffer_, frame_->image(), frame_->classes(), frame_->o_set(), camera_, into, spend);
+  if (!w.warp.refused && nav > 1) {
+    const auto u0 = std::chrono::steady_clock::now();
+    upsample_bilinear(nav_image_, full_image_);
+    budget_.upsampled(ms_since(u0), static_cast<std::size_t>(width_) * height_);
+  }
   w.warp_ms = ms_since(t0);
+  if (budget_.on() && !w.warp.refused) budget_.warped(w.warp, pixels);
   if (w.warp.refused) {
     // full_image_ holds no frame now: the caller traces one.
     s.warp_refused = w.warp.refused;
@@ -190,12 +238,17 @@ std::optional<FrameStats> Session::render_warped(FrameStats& s, const char* why)
   w.warp_why = why;
   w.warp_source = gbuffer_->state.camera;
   w.frames_since_precompute = frames_since_precompute_;
+  if (budget_.on()) {
+    w.chosen = "warp";
+    w.predicted_ms = spend.ms;
+  }
   last_full_ = true;
+  last_coarse_ = false;
   return w;
 }
 
 bool Session::nearer_source(const GBuffer& candidate) const {
-  if (!gbuffer_ || !gbuffer_->state.serves_another_camera(scene_, width_, height_, depth_, selection_)) return true;
+  if (!gbuffer_ || !warpable(*gbuffer_)) return true;
   // The nearer of the two to the current camera; the newer where they are as near.
   return camera_distance(scene_, candidate.state.camera, camera_).share() <=
          camera_distance(scene_, gbuffer_->state.camera, camera_).share();
@@ -221,23 +274,32 @@ FrameStats Session::reject_received(const Error& e, FrameStats s) {
 
 void Session::set_exposure(float ev) {
   exposure_ = std::exp2(ev);
-  const bool have_frame = (mode_ == RenderMode::Full || last_full_) ? full_image_.width() > 0 : frame_ != nullptr;
+  const bool have_frame = last_coarse_ ? true
+                         : (mode_ == RenderMode::Full || last_full_) ? full_image_.width() > 0
+                                                                      : frame_ != nullptr;
   if (have_frame) present();
 }
 
 FrameStats Session::render() {
   scene_.set_eye(camera_.eye);  // headlights follow the camera
+  frame_start_ = std::chrono::steady_clock::now();
+  motion_.emplace_back(frame_start_, camera_);
+  while (motion_.size() > 2 && std::chrono::duration<double, std::milli>(frame_start_ - motion_.front().first).count() >
+                                   kMotionKeptMs)
+    motion_.pop_front();
   if (!changed_ && last_exact_ && max_spp_ > 1) {
     FrameStats s = refine();
     ++still_frames_;
     return s;
   }
+  moving_ = !motion_.empty() && motion_.size() >= 2 && motion_[motion_.size() - 2].second != camera_;
   changed_ = false;
   if (remote_) remote_->end_rest();
   passes_ = Accumulation();
   FrameStats s = render_frame();
   ++still_frames_;
-  last_exact_ = s.mode != RenderMode::Warped;
+  last_exact_ = s.exact;
+  if (budget_.on() && s.predicted_ms == 0.0) s.predicted_ms = frame_elapsed_ms();
   present();
   return s;
 }
@@ -289,35 +351,45 @@ void Session::present() {
 FrameStats Session::render_frame() {
   FrameStats s;
   s.mode = mode_;
+  s.budget_ms = budget_.ms();
   if (mode_ == RenderMode::Full) return render_full(s);
   ++frames_since_precompute_;
-  if (remote_) {
-    remote_->set_state(camera_, width_, height_, depth_, selection_);
-    send_hints();
-    remote_->poll(std::chrono::milliseconds(0));
-    const RemoteFrame* f = remote_->current();
-    if (!f) {
-      // A G-buffer of an earlier camera (the camera moves on faster than the precompute
-      // node): its exact frame there is warped if it is nearer to the current camera than
-      // the one in use (newer, as a rule; not where the camera came back).
-      const RemoteFrame* e = remote_->newest_earlier();
-      if (e && e->gbuffer != gbuffer_ &&
-          e->gbuffer->state.serves_another_camera(scene_, width_, height_, depth_, selection_) &&
-          nearer_source(*e->gbuffer)) {
-        adopt(*e);
-        try {
-          frame_->update();
-        } catch (const Error& err) {
-          return reject_received(err, s);
-        }
-      }
-      // Until the precompute node's frame for this camera arrives: the last one warped.
-      if (auto w = render_warped(s, "the precompute node's frame for this camera has not arrived")) {
-        w->source = source_;
-        return *w;
-      }
-      return render_full(s);
-    }
+  return remote_ ? render_remote(s) : render_embedded(s);
+}
+
+double Session::frame_elapsed_ms() const { return ms_since(frame_start_); }
+
+Camera Session::asked_camera(FrameStats& s) const {
+  // Only frames in real time (a budget) say how fast the camera moves.
+  if (!predict_ || !budget_.on() || motion_.size() < 2) return camera_;
+  const auto& [now, current] = motion_.back();
+  if (current == motion_[motion_.size() - 2].second) return camera_;  // it stopped
+  // The newest frame at least kVelocityWindowMs before this one (else the oldest kept).
+  const auto* from = &motion_.front();
+  for (const auto& m : motion_)
+    if (std::chrono::duration<double, std::milli>(now - m.first).count() >= kVelocityWindowMs) from = &m;
+  const double span = std::chrono::duration<double, std::milli>(now - from->first).count();
+  if (!(span > 0.0) || from->second == current || from->second.screen != current.screen) return camera_;
+  // The G-buffer asked for now arrives after the link's latency and is the newest for
+  // about a frame interval of the link: asked for the middle of that.
+  const double ahead = remote_->latency_ms() + 0.5 * remote_->frame_interval_ms();
+  if (!(ahead > 0.0)) return camera_;
+  Camera ask = camera_at(from->second, 0.0, current, span, span + ahead);
+  if (!camera_problem(ask).empty()) return camera_;
+  s.asked = ask;
+  s.ask_ahead_ms = ahead;
+  return ask;
+}
+
+FrameStats Session::render_remote(FrameStats s) {
+  // While the camera moves, a navigation G-buffer (at the navigation scale) is asked for;
+  // once it holds, the view's, for the exact frame.
+  s.nav_scale = navigation_scale(moving_);
+  remote_->set_state(asked_camera(s), width_ / s.nav_scale, height_ / s.nav_scale, depth_, selection_);
+  send_hints();
+  remote_->poll(std::chrono::milliseconds(0));
+  const RemoteFrame* f = remote_->current();
+  if (f && f->gbuffer->state.serves(scene_, camera_, width_, height_, depth_, selection_)) {
     if (f->gbuffer != gbuffer_) adopt(*f);
     s.source = f->via;
     s.candidate = f->candidate;
@@ -333,13 +405,34 @@ FrameStats Session::render_frame() {
     // A frame read in place must still be intact after use; else this one is traced here.
     if (!remote_->still_valid(*f)) return render_full(s);
     last_full_ = false;
+    last_coarse_ = false;
+    s.exact = true;
+    if (budget_.on()) s.chosen = "split (exact)";
     return s;
   }
-  // A G-buffer serves only the state it was computed for: camera, selection and R where
-  // it was. Anything else needs a new precompute (a selection change: the paper's lag).
-  if (!gbuffer_ || !gbuffer_->state.serves(scene_, camera_, width_, height_, depth_, selection_)) {
-    if (frames_since_precompute_ < frames_per_precompute_)
-      if (auto w = render_warped(s, "between precomputes (frames per precompute)")) return *w;
+  // Not yet the precompute node's frame for this camera: the nearest G-buffer of another
+  // camera is warped, its exact frame there made first. The one in use is replaced by a
+  // newer one (the current state's, for a camera asked ahead, or the newest earlier
+  // state's) only if that is at least as near the current camera (not where it came back).
+  for (const RemoteFrame* e : {f, remote_->newest_earlier()}) {
+    if (!e || e->gbuffer == gbuffer_ || !warpable(*e->gbuffer) || !nearer_source(*e->gbuffer))
+      continue;
+    adopt(*e);
+    try {
+      frame_->update();
+    } catch (const Error& err) {
+      return reject_received(err, s);
+    }
+  }
+  if (auto w = render_warped(s, "the precompute node's frame for this camera has not arrived")) {
+    w->source = source_;
+    return *w;
+  }
+  return budget_.on() ? render_coarse(s) : render_full(s);
+}
+
+FrameStats Session::render_split(FrameStats s, bool precompute_first) {
+  if (precompute_first) {
     frames_since_precompute_ = 0;
     if (frame_) frame_->detach();
     gbuffer_.reset();
@@ -358,10 +451,71 @@ FrameStats Session::render_frame() {
   s.update_ms = ms_since(t0);
   s.o_coverage = static_cast<double>(s.update.o_pixels) / static_cast<double>(gbuffer_->pixels());
   last_full_ = false;
+  last_coarse_ = false;
+  s.exact = true;
+  if (budget_.on()) s.chosen = precompute_first ? "precompute and split (exact: the camera rests)" : "split (exact)";
+  return s;
+}
+
+FrameStats Session::render_embedded(FrameStats s) {
+  // A G-buffer serves only the state it was computed for: camera, selection and R where
+  // it was. Anything else needs a new precompute (a selection change: the paper's lag).
+  if (gbuffer_ && gbuffer_->state.serves(scene_, camera_, width_, height_, depth_, selection_))
+    return render_split(s, false);
+  if (budget_.on()) {
+    // While the camera moves, what fits the budget: a warp of the last exact frame, else
+    // a reduced-resolution trace; once it rests, the exact frame (over the budget: the
+    // precompute is a full trace's time, taken when nothing moves).
+    if (ms_since(camera_since_) >= kRestMs) return render_split(s, true);
+    s.nav_scale = navigation_scale(true);
+    if (auto w = render_warped(s, "the camera moves: between precomputes (frame budget)")) return *w;
+    return render_coarse(s);
+  }
+  if (frames_since_precompute_ < frames_per_precompute_)
+    if (auto w = render_warped(s, "between precomputes (frames per precompute)")) return *w;
+  return render_split(s, true);
+}
+
+FrameStats Session::render_coarse(FrameStats s) {
+  s.mode = RenderMode::Coarse;
+  if (!coarse_) coarse_ = std::make_unique<CoarseTrace>(tracer_);
+  const double left = budget_.planned_ms() - frame_elapsed_ms();
+  const auto t0 = std::chrono::steady_clock::now();
+  const bool same = coarse_->started() && coarse_->camera() == camera_ && coarse_->image().width() == width_ &&
+                    coarse_->image().height() == height_ && coarse_changes_ == scene_changes_ && last_coarse_;
+  if (same && !coarse_->complete()) {
+    // The camera and the scene held: the next tiles at the full resolution.
+    const std::size_t tiles = std::max<std::size_t>(1, budget_.tiles_that_fit(left));
+    s.predicted_ms = frame_elapsed_ms() + budget_.coarse_ms(kTileSize, kTileSize, 1) * static_cast<double>(tiles);
+    coarse_->refine(tiles, &s.full_rays);
+    s.coarse_ms = ms_since(t0);
+    budget_.traced(s.coarse_ms, tiles * kTileSize * kTileSize);
+    s.chosen = "refine the reduced-resolution trace at the full resolution";
+  } else if (!same) {
+    const int scale = budget_.coarse_scale(width_, height_, left);
+    s.predicted_ms = frame_elapsed_ms() + budget_.coarse_ms(width_, height_, scale);
+    coarse_->start(camera_, width_, height_, scale, &s.full_rays);
+    coarse_changes_ = scene_changes_;
+    s.coarse_ms = ms_since(t0);
+    const std::size_t traced = static_cast<std::size_t>((width_ + scale - 1) / scale) * ((height_ + scale - 1) / scale);
+    budget_.traced(s.coarse_ms, traced, coarse_->upsample_ms(), scale > 1 ? static_cast<std::size_t>(width_) * height_ : 0);
+    s.chosen = scale == 1 ? "full trace (it fits)" : "reduced-resolution trace (no warp)";
+  }
+  s.coarse_scale = coarse_->complete() ? 1 : coarse_->scale();
+  s.coarse_tiles_left = coarse_->tiles_left();
+  s.full_ms = s.coarse_ms;
+  last_full_ = false;
+  last_coarse_ = true;
+  if (coarse_->complete()) {
+    // Every tile at the full resolution: the full trace of this state, exact.
+    s.mode = RenderMode::Full;
+    s.exact = true;
+  }
   return s;
 }
 
 const Image& Session::frame_image() const {
+  if (last_coarse_) return coarse_->image();
   if (mode_ == RenderMode::Full || last_full_) return full_image_;
   if (!frame_) throw Error("no frame rendered yet");
   return frame_->image();

@@ -8,20 +8,24 @@
 #include <string>
 #include <vector>
 
+#include "core/coarse_trace.h"
 #include "core/error.h"
 #include "core/precompute.h"
 #include "interact_node/script.h"
 #include "core/split_update.h"
 #include "core/tracer.h"
 #include "core/warp.h"
+#include "interact_node/frame_budget.h"
 #include "protocol/transport.h"
 
 namespace splitray {
 
-// Warped and Refined: only ever a frame's, never a session's. A refined frame adds one
-// sample pass (a full trace of sub-pixel sample k) to the frames shown while nothing changes.
-enum class RenderMode { Split, Full, Warped, Refined };
-// "split", "full", "warped", "refined": as stats.json and the overlay say it.
+// Warped, Refined and Coarse: only ever a frame's, never a session's. A refined frame adds
+// one sample pass (a full trace of sub-pixel sample k) to the frames shown while nothing
+// changes; a coarse one is a full trace at a reduced resolution, or of it refined in
+// tiles (once every tile is, the frame is a full trace: mode Full).
+enum class RenderMode { Split, Full, Warped, Refined, Coarse };
+// "split", "full", "warped", "refined", "coarse": as stats.json and the overlay say it.
 const char* mode_name(RenderMode mode);
 
 struct FrameStats {
@@ -41,6 +45,19 @@ struct FrameStats {
   std::string warp_refused;   // where a warp was considered and not done: why (docs/warping.md)
   Camera warp_source;         // warped: the camera of the G-buffer warped from (how far: warp.distance)
   bool candidate = false;     // split: R came from a speculative precompute (frame_age_ms: its age)
+  bool exact = false;         // the frame equals the full trace of its state (split, full)
+  // With a frame budget: its time, what the frame chose and why, and the time predicted.
+  double budget_ms = 0.0;
+  std::string chosen;
+  double predicted_ms = 0.0;
+  int nav_scale = 1;                // warped at 1/nav_scale of the view's size, shown stretched (while moving)
+  int coarse_scale = 0;             // coarse: one ray a block of scale^2 pixels (1: refined to full resolution)
+  std::size_t coarse_tiles_left = 0; // coarse: tiles still at the reduced resolution
+  double coarse_ms = 0.0;           // coarse: the trace or refinement
+  // With a precompute node, while the camera moves: the camera asked for (where this one
+  // is predicted to be when the G-buffer arrives) and how far ahead.
+  std::optional<Camera> asked;
+  double ask_ahead_ms = 0.0;
   WarpStats warp;
   UpdateStats update;
   RayCounts precompute_rays, full_rays;
@@ -48,6 +65,13 @@ struct FrameStats {
 
 class RemoteSource;
 struct RemoteFrame;
+
+// While the camera moves, with a frame budget that a warp at the view's size would use
+// more than kNavigationWarpShare of (besides its rays): warps at 1/kNavigationScale of
+// the view's size, from a navigation G-buffer of that size, shown stretched
+// (docs/warping.md, "Navigation scale").
+inline constexpr int kNavigationScale = 2;
+inline constexpr double kNavigationWarpShare = 0.5;
 
 // What a click on `id` selects: the smallest group containing it, or `id` alone.
 std::vector<ObjectId> click_set(const Scene& scene, ObjectId id);
@@ -71,9 +95,16 @@ class Session {
   void set_max_spp(int samples) { max_spp_ = std::max(1, samples); }
   // The image shown is scaled by 2^ev (linear): exposure, after everything else.
   void set_exposure(float ev);
+  // A frame budget of `ms` (0: none): frames that cannot be exact choose what fits
+  // (frame_budget.h); with a precompute node, while the camera moves, the camera asked for
+  // is where it will be when the G-buffer arrives (unless `predict` is off).
+  void set_frame_budget(double ms) { budget_ = FrameBudget(ms); }
+  void set_predict(bool predict) { predict_ = predict; }
+  const FrameBudget& frame_budget() const { return budget_; }
 
   void set_camera(const Camera& camera);
   const Camera& camera() const { return camera_; }
+  const Scene& scene() const { return scene_; }
   // O: every object given (duplicates allowed); empty releases all.
   void select(const std::vector<ObjectId>& objects);
   const std::vector<ObjectId>& selection() const { return selection_; }
@@ -125,6 +156,25 @@ class Session {
   bool last_exact_ = false;    // the last frame equals a full trace of sample 0
   Accumulation passes_;        // the refinement so far (empty: none)
   Image pass_, shown_;         // a refinement pass; the image shown when it is not a frame's own
+  Tracer tracer_;              // the whole scene's, at the depth
+  FrameBudget budget_;
+  bool predict_ = true;
+  std::chrono::steady_clock::time_point frame_start_;
+  // The cameras of the frames of the last second, newest last: how the camera moves.
+  std::deque<std::pair<std::chrono::steady_clock::time_point, Camera>> motion_;
+  std::chrono::steady_clock::time_point camera_since_;  // when the camera became the current one
+  std::uint64_t scene_changes_ = 0;  // selections made and objects moved: what a coarse image is of
+  std::unique_ptr<CoarseTrace> coarse_;
+  std::uint64_t coarse_changes_ = 0;  // scene_changes_ when coarse_ was started
+  bool last_coarse_ = false;          // the last frame is coarse_'s image
+  bool moving_ = false;               // the camera changed since the frame before
+  Image nav_image_;                   // a warp at the navigation scale
+  // kNavigationScale while the camera is `moving` and a warp at the view's size would not
+  // leave rays in the budget; else 1.
+  int navigation_scale(bool moving) const;
+  // Whether `g` may be warped to the current camera: the state but for the camera, the
+  // view's size or a navigation G-buffer's.
+  bool warpable(const GBuffer& g) const;
 
   FrameStats render_frame();
   // An object moved: the frame changes, and O is not still.
@@ -137,6 +187,17 @@ class Session {
   // Sets shown_ from `image` where exposure or refinement make it differ from the frame's.
   void present();
   FrameStats render_full(FrameStats s);
+  FrameStats render_remote(FrameStats s);
+  FrameStats render_embedded(FrameStats s);
+  // With a budget: a reduced-resolution full trace that fits, or the next tiles of the
+  // last one's refinement where the camera and scene held.
+  FrameStats render_coarse(FrameStats s);
+  // The exact split frame of gbuffer_, precomputing it first (embedded) where `precompute`.
+  FrameStats render_split(FrameStats s, bool precompute);
+  double frame_elapsed_ms() const;
+  // The camera to ask the precompute node for: where the camera will be when its
+  // G-buffer arrives, while it moves in real time; else the camera.
+  Camera asked_camera(FrameStats& s) const;
   // Takes a G-buffer received from the precompute node into use.
   void adopt(const RemoteFrame& frame);
   FrameStats reject_received(const Error& e, FrameStats s);

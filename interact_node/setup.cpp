@@ -16,6 +16,8 @@ std::unique_ptr<Session> make_session(const InteractOptions& o, Scene& scene, in
   s->set_warp_budget(o.warp_budget);
   s->set_max_spp(o.max_spp);
   s->set_exposure(o.exposure);
+  s->set_frame_budget(target_hz(o) > 0.0 ? 1000.0 / target_hz(o) : 0.0);
+  s->set_predict(o.predict);
   return s;
 }
 
