@@ -382,6 +382,7 @@ void Warper::resolve(Pass& p) {
   row_holes_.resize(h);
   // Only a re-shade reads which source pixel a target pixel shows.
   const bool keep_sources = options_.reshade;
+  const bool resample = options_.resample;
   tbb::parallel_for(tbb::blocked_range<int>(0, h, 8), [&](const tbb::blocked_range<int>& rows) {
     WarpStats& st = p.local.local();
     // In locals: the stores of bytes (target_) could otherwise alias anything and reload them.
@@ -401,7 +402,7 @@ void Warper::resolve(Pass& p) {
         if (k != kEmpty) {
           const auto sp = static_cast<std::uint32_t>(k);
           if (keep_sources) sources[q] = sp;
-          pixels[q] = options_.resample ? resampled(p, x, y, sp) : from_pixels[sp];
+          pixels[q] = resample ? resampled(p, x, y, sp) : from_pixels[sp];
           ++warped;
           continue;
         }
@@ -739,9 +740,16 @@ void Warper::reshade_candidates(Pass& p, std::size_t rays, WarpStats& st) {
   }
   const std::size_t traced = std::min(reshade_reps_.size(), rays);
   reshade_delta_.assign(traced, glm::vec3(kInf));  // inf: no change to pass on
+  // The most-changed are chosen, then traced in the order of the image: neighbouring rays
+  // find what they meet in the caches.
+  in_order_.resize(traced);
+  for (std::uint32_t i = 0; i < traced; ++i) in_order_[i] = i;
+  std::sort(in_order_.begin(), in_order_.end(),
+            [&](std::uint32_t a, std::uint32_t b) { return reshade_reps_[a] < reshade_reps_[b]; });
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, traced, 16), [&](const auto& r) {
     WarpStats& st = p.local.local();
-    for (std::size_t i = r.begin(); i != r.end(); ++i) {
+    for (std::size_t k = r.begin(); k != r.end(); ++k) {
+      const std::uint32_t i = in_order_[k];
       const std::uint32_t q = reshade_reps_[i];
       const std::uint64_t missed = st.rehit_missed;
       const std::optional<glm::vec3> c = reshaded_colour(p, q, st);
@@ -787,10 +795,12 @@ void Warper::reshade_candidates(Pass& p, std::size_t rays, WarpStats& st) {
 void Warper::trace_detail(Pass& p, std::size_t rays, WarpStats& st) {
   // The most-changed edges and detail, traced exactly for the current camera.
   const std::size_t traced = std::min(rays, ranked_detail_.size());
+  in_order_.assign(ranked_detail_.begin(), ranked_detail_.begin() + static_cast<std::ptrdiff_t>(traced));
+  std::sort(in_order_.begin(), in_order_.end());  // in the order of the image, for the caches
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, traced, 32), [&](const auto& r) {
     WarpStats& local = p.local.local();
     for (std::size_t i = r.begin(); i != r.end(); ++i) {
-      const std::uint32_t q = ranked_detail_[i];
+      const std::uint32_t q = in_order_[i];
       ++local.rays.primary;
       p.out.pixels()[q] = full_.trace(p.to.primary(static_cast<int>(q % p.w), static_cast<int>(q / p.w)), 0, local.rays);
     }

@@ -174,6 +174,13 @@ class Warper {
   WarpStats warp(const GBuffer& gbuffer, const Image& source, std::span<const PixelClass> classes,
                  const InstanceSet& o, const Camera& camera, Image& out, const WarpBudget& spend = {});
 
+  // What warp() first takes from a source (its points, objects, ranges), computed ahead:
+  // while the view rests, so that the first frame of a move does not pay for it.
+  void prepare(const GBuffer& gbuffer, const Image& source) {
+    WarpStats ignored;
+    prepare_source(gbuffer, source, ignored);
+  }
+
   std::size_t budget() const { return budget_; }
 
  private:
@@ -237,6 +244,7 @@ class Warper {
   std::vector<std::uint32_t> reshade_reps_;             // the pixels re-shaded
   std::vector<std::uint32_t> reshade_block_;            // per block of the re-shade scale: its rep
   std::vector<glm::vec3> reshade_delta_;                // per rep (by its index): new colour less warped
+  std::vector<std::uint32_t> in_order_;                 // what is traced, in the order of the image
   // The source's world positions and what the re-shade takes from its G-buffer, computed
   // once per source (a camera motion warps the same source many times).
   struct Points {
