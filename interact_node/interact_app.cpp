@@ -82,6 +82,8 @@ void budget_json(nlohmann::json& j, const FrameStats& s) {
     j["asked"] = camera_json(*s.asked);
     j["ask_ahead_ms"] = s.ask_ahead_ms;
   }
+  if (s.source != protocol::Transport::Self || s.link_ms > 0.0) j["link_ms"] = s.link_ms;
+  if (s.adopt_ms > 0.0) j["adopt_ms"] = s.adopt_ms;
 }
 
 nlohmann::json stats_json(int index, const FrameStats& s) {

@@ -1,6 +1,7 @@
 #include "interact_node/remote.h"
 
 #include <algorithm>
+#include <cmath>
 #include <ostream>
 #include <random>
 
@@ -293,14 +294,18 @@ void RemoteSource::handle(std::span<const std::uint8_t> bytes, std::shared_ptr<c
                                  ", not the band asked for (did it ignore the band?)");
       return;
     }
-    // From the state sent to its frame here: what a camera asked for now will be late by.
-    const double latency = std::chrono::duration<double, std::milli>(now - sent_at_[it - sent_.begin()]).count();
-    latency_ms_ = latency_ms_ > 0.0 ? latency_ms_ + kLatencyWeight * (latency - latency_ms_) : latency;
-    if (last_frame_at_) {
-      const double interval = std::chrono::duration<double, std::milli>(now - *last_frame_at_).count();
-      interval_ms_ = interval_ms_ > 0.0 ? interval_ms_ + kLatencyWeight * (interval - interval_ms_) : interval;
+    // From the state sent to its frame here: what a camera asked for now will be late by,
+    // per size of G-buffer (a navigation G-buffer comes sooner than the view's).
+    {
+      const double latency = std::chrono::duration<double, std::milli>(now - sent_at_[it - sent_.begin()]).count();
+      Timing& t = timing_[static_cast<std::size_t>(asked.width) * static_cast<std::size_t>(asked.height)];
+      t.latency_ms = t.latency_ms > 0.0 ? t.latency_ms + kLatencyWeight * (latency - t.latency_ms) : latency;
+      if (t.last) {
+        const double interval = std::chrono::duration<double, std::milli>(now - *t.last).count();
+        t.interval_ms = t.interval_ms > 0.0 ? t.interval_ms + kLatencyWeight * (interval - t.interval_ms) : interval;
+      }
+      t.last = now;
     }
-    last_frame_at_ = now;
     // The frame does not repeat the state it was computed for: fill it in from ours.
     auto g = std::make_shared<GBuffer>(*f->gbuffer);
     g->state.selection = it->selection;
@@ -312,10 +317,10 @@ void RemoteSource::handle(std::span<const std::uint8_t> bytes, std::shared_ptr<c
     RemoteFrame frame{std::move(g), via, f->state_version, f->compute_ms, f->sent_ns};
     if (f->state_version != version_) {
       ++counters_.frames_stale;
-      // Of an earlier state: it may still be warped to the current camera. Not one read in
-      // place from the ring, whose slot is only kept for the current frame.
-      if (via != protocol::Transport::Shm && (!newest_ || newest_->state_version < f->state_version))
-        newest_ = std::move(frame);
+      // Of an earlier state: it may still be warped to the current camera (one read in
+      // place from the ring keeps the ring's claim while it is the newest; a warp takes
+      // what it needs of it when it adopts it).
+      if (!newest_ || newest_->state_version < f->state_version) newest_ = std::move(frame);
       return;
     }
     current_ = std::move(frame);
@@ -360,8 +365,10 @@ void RemoteSource::poll_ring() {
   // Read in place: the frame's layers point into the mapping, which the ring keeps; the
   // claim keeps the writer out of the slot while the frame is in use.
   const auto* before = current_ ? current_->gbuffer.get() : nullptr;
+  const auto* newest_before = newest_ ? newest_->gbuffer.get() : nullptr;
   handle(claim->bytes, ring_, protocol::Transport::Shm);
   if (current_ && current_->gbuffer.get() != before) claim_ = claim;
+  else if (!current_ && newest_ && newest_->gbuffer.get() != newest_before) claim_ = claim;
 }
 
 // The bands' frames `parts` of one state, assembled into the view's. None where a band
@@ -492,15 +499,28 @@ const RemoteFrame* RemoteSource::current() const { return current_ ? &*current_ 
 
 const RemoteFrame* RemoteSource::newest_earlier() const { return newest_ ? &*newest_ : nullptr; }
 
-double RemoteSource::latency_ms() const {
-  double most = latency_ms_;
-  for (const auto& b : bands_) most = std::max(most, b->latency_ms());
+const RemoteSource::Timing* RemoteSource::timing(std::size_t pixels) const {
+  // The size's own, else the nearest size measured.
+  const Timing* best = nullptr;
+  double off = 0.0;
+  for (const auto& [size, t] : timing_) {
+    const double d = std::abs(std::log(static_cast<double>(size) / static_cast<double>(std::max<std::size_t>(pixels, 1))));
+    if (!best || d < off) best = &t, off = d;
+  }
+  return best;
+}
+
+double RemoteSource::latency_ms(std::size_t pixels) const {
+  double most = 0.0;
+  if (const Timing* t = timing(pixels)) most = t->latency_ms;
+  for (const auto& b : bands_) most = std::max(most, b->latency_ms(pixels));
   return most;
 }
 
-double RemoteSource::frame_interval_ms() const {
-  double most = interval_ms_;
-  for (const auto& b : bands_) most = std::max(most, b->frame_interval_ms());
+double RemoteSource::frame_interval_ms(std::size_t pixels) const {
+  double most = 0.0;
+  if (const Timing* t = timing(pixels)) most = t->interval_ms;
+  for (const auto& b : bands_) most = std::max(most, b->frame_interval_ms(pixels));
   return most;
 }
 

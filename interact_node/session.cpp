@@ -31,6 +31,9 @@ constexpr double kRestMs = 100.0;
 // The camera's speed is taken over the frames of at least this long before.
 constexpr double kVelocityWindowMs = 100.0;
 constexpr double kMotionKeptMs = 1000.0;
+// With a budget, a newer source replaces the one warped from only if its distance from
+// the camera (CameraDistance::share) is at most this share of the one's.
+constexpr double kAdoptShare = 0.75;
 
 // The gap between two boxes (0 where they touch or overlap).
 float gap(const Bounds& a, const Bounds& b) {
@@ -177,6 +180,13 @@ void Session::set_warp_budget(double fraction) {
   warper_.reset();
 }
 
+Warper& Session::the_warper() {
+  if (!warper_)
+    warper_ = std::make_unique<Warper>(scene_, depth_,
+                                       static_cast<std::size_t>(warp_budget_ * static_cast<double>(width_) * height_));
+  return *warper_;
+}
+
 int Session::navigation_scale(bool moving) const {
   if (!budget_.on() || !moving) return 1;
   // A warp's work besides its rays, at the view's size, against the budget.
@@ -200,9 +210,7 @@ std::optional<FrameStats> Session::render_warped(FrameStats& s, const char* why)
     s.warp_refused = "the last exact frame is of another state (size, depth, selection or R)";
     return std::nullopt;
   }
-  if (!warper_)
-    warper_ = std::make_unique<Warper>(
-        scene_, depth_, static_cast<std::size_t>(warp_budget_ * static_cast<double>(width_) * height_));
+  Warper& warper = the_warper();
   if (full_image_.width() != width_ || full_image_.height() != height_) full_image_ = Image(width_, height_);
   // At a navigation scale, into an image of that size, shown stretched; a navigation
   // G-buffer is warped at its own scale (into more pixels than it has, it would be holes).
@@ -220,7 +228,7 @@ std::optional<FrameStats> Session::render_warped(FrameStats& s, const char* why)
                                 (nav > 1 ? budget_.upsample_ms(static_cast<std::size_t>(width_) * height_) : 0.0));
     w.predicted_ms = std::min(spend.ms, budget_.warp_fixed_ms(pixels));
   }
-  w.warp = warper_->warp(*gbuffer_, frame_->image(), frame_->classes(), frame_->o_set(), camera_, into, spend);
+  w.warp = warper.warp(*gbuffer_, frame_->image(), frame_->classes(), frame_->o_set(), camera_, into, spend);
   if (!w.warp.refused && nav > 1) {
     const auto u0 = std::chrono::steady_clock::now();
     upsample_bilinear(nav_image_, full_image_);
@@ -249,9 +257,12 @@ std::optional<FrameStats> Session::render_warped(FrameStats& s, const char* why)
 
 bool Session::nearer_source(const GBuffer& candidate) const {
   if (!gbuffer_ || !warpable(*gbuffer_)) return true;
-  // The nearer of the two to the current camera; the newer where they are as near.
-  return camera_distance(scene_, candidate.state.camera, camera_).share() <=
-         camera_distance(scene_, gbuffer_->state.camera, camera_).share();
+  // The nearer of the two to the current camera; the newer where they are as near. With
+  // a frame budget, only one that is clearly nearer: taking a source in costs its frame
+  // the rays of its preparation.
+  const double candidate_share = camera_distance(scene_, candidate.state.camera, camera_).share(),
+               share = camera_distance(scene_, gbuffer_->state.camera, camera_).share();
+  return budget_.on() ? candidate_share <= kAdoptShare * share : candidate_share <= share;
 }
 
 void Session::adopt(const RemoteFrame& f) {
@@ -287,6 +298,12 @@ FrameStats Session::render() {
   while (motion_.size() > 2 && std::chrono::duration<double, std::milli>(frame_start_ - motion_.front().first).count() >
                                    kMotionKeptMs)
     motion_.pop_front();
+  // At rest on an exact frame, with a budget: what a warp takes from it is made ready now,
+  // so that the first frame of the next move does not pay for it.
+  if (!changed_ && last_exact_ && budget_.on() && frame_ && gbuffer_ && frame_->gbuffer() == gbuffer_.get() &&
+      !last_coarse_ && warpable(*gbuffer_)) {
+    the_warper().prepare(*gbuffer_, frame_->image());
+  }
   if (!changed_ && last_exact_ && max_spp_ > 1) {
     FrameStats s = refine();
     ++still_frames_;
@@ -372,7 +389,8 @@ Camera Session::asked_camera(FrameStats& s) const {
   if (!(span > 0.0) || from->second == current || from->second.screen != current.screen) return camera_;
   // The G-buffer asked for now arrives after the link's latency and is the newest for
   // about a frame interval of the link: asked for the middle of that.
-  const double ahead = remote_->latency_ms() + 0.5 * remote_->frame_interval_ms();
+  const auto pixels = static_cast<std::size_t>(width_ / s.nav_scale) * static_cast<std::size_t>(height_ / s.nav_scale);
+  const double ahead = remote_->latency_ms(pixels) + 0.5 * remote_->frame_interval_ms(pixels);
   if (!(ahead > 0.0)) return camera_;
   Camera ask = camera_at(from->second, 0.0, current, span, span + ahead);
   if (!camera_problem(ask).empty()) return camera_;
@@ -385,9 +403,11 @@ FrameStats Session::render_remote(FrameStats s) {
   // While the camera moves, a navigation G-buffer (at the navigation scale) is asked for;
   // once it holds, the view's, for the exact frame.
   s.nav_scale = navigation_scale(moving_);
+  const auto link_start = std::chrono::steady_clock::now();
   remote_->set_state(asked_camera(s), width_ / s.nav_scale, height_ / s.nav_scale, depth_, selection_);
   send_hints();
   remote_->poll(std::chrono::milliseconds(0));
+  s.link_ms = ms_since(link_start);
   const RemoteFrame* f = remote_->current();
   if (f && f->gbuffer->state.serves(scene_, camera_, width_, height_, depth_, selection_)) {
     if (f->gbuffer != gbuffer_) adopt(*f);
@@ -417,12 +437,14 @@ FrameStats Session::render_remote(FrameStats s) {
   for (const RemoteFrame* e : {f, remote_->newest_earlier()}) {
     if (!e || e->gbuffer == gbuffer_ || !warpable(*e->gbuffer) || !nearer_source(*e->gbuffer))
       continue;
+    const auto adopt_start = std::chrono::steady_clock::now();
     adopt(*e);
     try {
       frame_->update();
     } catch (const Error& err) {
       return reject_received(err, s);
     }
+    s.adopt_ms += ms_since(adopt_start);
   }
   if (auto w = render_warped(s, "the precompute node's frame for this camera has not arrived")) {
     w->source = source_;

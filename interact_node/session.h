@@ -58,6 +58,8 @@ struct FrameStats {
   // is predicted to be when the G-buffer arrives) and how far ahead.
   std::optional<Camera> asked;
   double ask_ahead_ms = 0.0;
+  double link_ms = 0.0;   // with a precompute node: the state sent, what arrived read (and decoded)
+  double adopt_ms = 0.0;  // a newer G-buffer taken in to warp from: its exact frame made
   WarpStats warp;
   UpdateStats update;
   RayCounts precompute_rays, full_rays;
@@ -71,7 +73,7 @@ struct RemoteFrame;
 // the view's size, from a navigation G-buffer of that size, shown stretched
 // (docs/warping.md, "Navigation scale").
 inline constexpr int kNavigationScale = 2;
-inline constexpr double kNavigationWarpShare = 0.5;
+inline constexpr double kNavigationWarpShare = 0.75;
 
 // What a click on `id` selects: the smallest group containing it, or `id` alone.
 std::vector<ObjectId> click_set(const Scene& scene, ObjectId id);
@@ -172,6 +174,7 @@ class Session {
   // kNavigationScale while the camera is `moving` and a warp at the view's size would not
   // leave rays in the budget; else 1.
   int navigation_scale(bool moving) const;
+  Warper& the_warper();  // made the first time it is wanted
   // Whether `g` may be warped to the current camera: the state but for the camera, the
   // view's size or a navigation G-buffer's.
   bool warpable(const GBuffer& g) const;
