@@ -766,26 +766,43 @@ void Warper::reshade_candidates(Pass& p, std::size_t rays, WarpStats& st) {
     st.reshade_left = ranked_.size() - traced;
     return;
   }
-  // The blocks' other candidates on the rep's surface (its object, its depth within 5%).
-  const int bw = (w + scale - 1) / scale;
+  // The blocks' other candidates take the changes of the traced blocks around them,
+  // blended bilinearly between the blocks' centres (a square of one change would show),
+  // of those on their surface (its object, its depth within kSameSurfaceDepth).
+  const int bw = (w + scale - 1) / scale, bh = (h + scale - 1) / scale;
   auto depth_of = [&](std::size_t q) { return std::bit_cast<float>(static_cast<std::uint32_t>(zbuffer_[q] >> 32)); };
   std::uint64_t upsampled = 0, left = 0;
+  const float inv = 1.0f / static_cast<float>(scale);
   for (std::uint32_t q : ranked_) {
-    const std::uint32_t rep = reshade_block_[static_cast<std::size_t>(q / w / scale) * bw + (q % w) / scale];
-    if (rep >= traced) {
+    const int x = static_cast<int>(q % static_cast<std::uint32_t>(w)), y = static_cast<int>(q / static_cast<std::uint32_t>(w));
+    const std::uint32_t own = reshade_block_[static_cast<std::size_t>(y / scale) * bw + x / scale];
+    if (own < traced && reshade_reps_[own] == q) continue;  // traced itself
+    const float fx = (static_cast<float>(x) + 0.5f) * inv - 0.5f, fy = (static_cast<float>(y) + 0.5f) * inv - 0.5f;
+    const int bx0 = static_cast<int>(std::floor(fx)), by0 = static_cast<int>(std::floor(fy));
+    const float ax = fx - static_cast<float>(bx0), ay = fy - static_cast<float>(by0);
+    const std::uint16_t obj = objects_[source_of_[q]];
+    const float dq = depth_of(q);
+    glm::vec3 sum(0.0f);
+    float weight = 0.0f;
+    for (int dy = 0; dy < 2; ++dy)
+      for (int dx = 0; dx < 2; ++dx) {
+        const int bx = bx0 + dx, by = by0 + dy;
+        if (bx < 0 || by < 0 || bx >= bw || by >= bh) continue;
+        const std::uint32_t rep = reshade_block_[static_cast<std::size_t>(by) * bw + bx];
+        if (rep >= traced || !std::isfinite(reshade_delta_[rep].x)) continue;
+        const std::uint32_t rq = reshade_reps_[rep];
+        if (objects_[source_of_[rq]] != obj || zbuffer_[rq] == kEmpty ||
+            std::abs(dq - depth_of(rq)) > kSameSurfaceDepth * depth_of(rq))
+          continue;
+        const float wt = (dx ? ax : 1.0f - ax) * (dy ? ay : 1.0f - ay) + 1e-6f;
+        sum += wt * reshade_delta_[rep];
+        weight += wt;
+      }
+    if (!(weight > 0.0f) || zbuffer_[q] == kEmpty) {
       ++left;
       continue;
     }
-    const std::uint32_t rq = reshade_reps_[rep];
-    if (rq == q) continue;
-    const glm::vec3& delta = reshade_delta_[rep];
-    if (!std::isfinite(delta.x) || objects_[source_of_[q]] != objects_[source_of_[rq]] ||
-        zbuffer_[q] == kEmpty || zbuffer_[rq] == kEmpty ||
-        std::abs(depth_of(q) - depth_of(rq)) > 0.05f * depth_of(rq)) {
-      ++left;
-      continue;
-    }
-    p.out.pixels()[q] = glm::max(p.out.pixels()[q] + delta, glm::vec3(0.0f));
+    p.out.pixels()[q] = glm::max(p.out.pixels()[q] + sum / weight, glm::vec3(0.0f));
     ++upsampled;
   }
   st.reshade_upsampled = upsampled;
