@@ -5,6 +5,7 @@
 // a full trace at the finest reduced resolution that fits, refined over the frames after.
 #pragma once
 
+#include <algorithm>
 #include <cstddef>
 
 #include "core/warp.h"
@@ -44,8 +45,10 @@ class FrameBudget {
   // `ms`: the time a frame has (0: no budget: every frame as exact as it can be).
   explicit FrameBudget(double ms = 0.0) : ms_(ms) {}
   double ms() const { return ms_; }
+  // The time the frame's other work takes (the window's presenting it), off the plan.
+  void set_other_ms(double ms) { other_ms_ = std::max(ms, 0.0); }
   bool on() const { return ms_ > 0.0; }
-  double planned_ms() const { return kPlannedShare * ms_; }
+  double planned_ms() const { return std::max(kPlannedShare * ms_ - other_ms_, 0.25 * ms_); }
 
   // What was measured: a trace (full, reduced, or tiles of one) of `pixels` pixels that
   // took `ms`, of which `upsample_ms` went to upsampling a reduced one; a warp.
@@ -70,6 +73,7 @@ class FrameBudget {
 
  private:
   double ms_;
+  double other_ms_ = 0.0;
   Ema pixel_ns_{kFirstPixelNs};        // a traced pixel
   Ema upsample_ns_{5.0};               // a reduced trace's upsampled pixel
   Ema hole_ns_{kFirstPixelNs};         // a warp's traced hole

@@ -20,7 +20,7 @@ using Clock = std::chrono::steady_clock;
 // States sent that frames may still name: with a state a frame while the camera moves,
 // a second of them at 120 Hz, so that a precompute node a second behind is still heard.
 constexpr std::size_t kStatesKept = 128;
-// The weight of a new measurement in the link's latency and frame interval.
+// The weight of a new measurement in the link's latency.
 constexpr double kLatencyWeight = 0.25;
 
 }  // namespace
@@ -82,6 +82,9 @@ void RemoteSource::set_state(const Camera& camera, int width, int height, int de
   end_rest();
   s.version = ++version_;
   state_ = s;
+  // The current state's frame is now of an earlier one: still a source to warp from.
+  if (current_ && !current_->candidate && (!newest_ || newest_->state_version < current_->state_version))
+    newest_ = std::move(current_);
   current_.reset();
   // A candidate that serves the new state: the precompute node need not compute it.
   use_candidate();
@@ -270,6 +273,7 @@ void RemoteSource::handle(std::span<const std::uint8_t> bytes, std::shared_ptr<c
     // The answer to our hello: the precompute node gets the whole state and one credit.
     log_ << "interact_node: precompute node connected" << std::endl;
     session_.open();
+    opened_at_ = now;
     send_state();
     send_hints();
     if (rest_.samples > 1) send_rest();  // a restarted node does not know of the rest
@@ -297,14 +301,12 @@ void RemoteSource::handle(std::span<const std::uint8_t> bytes, std::shared_ptr<c
     // From the state sent to its frame here: what a camera asked for now will be late by,
     // per size of G-buffer (a navigation G-buffer comes sooner than the view's).
     {
-      const double latency = std::chrono::duration<double, std::milli>(now - sent_at_[it - sent_.begin()]).count();
-      Timing& t = timing_[static_cast<std::size_t>(asked.width) * static_cast<std::size_t>(asked.height)];
-      t.latency_ms = t.latency_ms > 0.0 ? t.latency_ms + kLatencyWeight * (latency - t.latency_ms) : latency;
-      if (t.last) {
-        const double interval = std::chrono::duration<double, std::milli>(now - *t.last).count();
-        t.interval_ms = t.interval_ms > 0.0 ? t.interval_ms + kLatencyWeight * (interval - t.interval_ms) : interval;
-      }
-      t.last = now;
+      // From when it was sent, or from when the link opened (a state sent before the node
+      // answered waited for the handshake, not for its precompute).
+      const double latency =
+          std::chrono::duration<double, std::milli>(now - std::max(sent_at_[it - sent_.begin()], opened_at_)).count();
+      double& t = latency_[static_cast<std::size_t>(asked.width) * static_cast<std::size_t>(asked.height)];
+      t = t > 0.0 ? t + kLatencyWeight * (latency - t) : latency;
     }
     // The frame does not repeat the state it was computed for: fill it in from ours.
     auto g = std::make_shared<GBuffer>(*f->gbuffer);
@@ -499,28 +501,15 @@ const RemoteFrame* RemoteSource::current() const { return current_ ? &*current_ 
 
 const RemoteFrame* RemoteSource::newest_earlier() const { return newest_ ? &*newest_ : nullptr; }
 
-const RemoteSource::Timing* RemoteSource::timing(std::size_t pixels) const {
-  // The size's own, else the nearest size measured.
-  const Timing* best = nullptr;
-  double off = 0.0;
-  for (const auto& [size, t] : timing_) {
-    const double d = std::abs(std::log(static_cast<double>(size) / static_cast<double>(std::max<std::size_t>(pixels, 1))));
-    if (!best || d < off) best = &t, off = d;
-  }
-  return best;
-}
-
 double RemoteSource::latency_ms(std::size_t pixels) const {
-  double most = 0.0;
-  if (const Timing* t = timing(pixels)) most = t->latency_ms;
+  // The size's own, else the nearest size measured.
+  double most = 0.0, off = 0.0;
+  bool found = false;
+  for (const auto& [size, ms] : latency_) {
+    const double d = std::abs(std::log(static_cast<double>(size) / static_cast<double>(std::max<std::size_t>(pixels, 1))));
+    if (!found || d < off) most = ms, off = d, found = true;
+  }
   for (const auto& b : bands_) most = std::max(most, b->latency_ms(pixels));
-  return most;
-}
-
-double RemoteSource::frame_interval_ms(std::size_t pixels) const {
-  double most = 0.0;
-  if (const Timing* t = timing(pixels)) most = t->interval_ms;
-  for (const auto& b : bands_) most = std::max(most, b->frame_interval_ms(pixels));
   return most;
 }
 

@@ -127,12 +127,10 @@ class RemoteSource {
   // Tcp or Ipc: the link's kind.
   protocol::Transport link_kind() const { return link_kind_; }
   const RemoteCounters& counters() const { return counters_; }
-  // From sending a state to its frame arriving, and between frames arriving (moving
-  // averages, ms, for G-buffers of `pixels` pixels, else of the nearest size measured; 0
-  // until measured): how late a G-buffer asked for now will come, and how long it will be
-  // the newest.
+  // From sending a state to its frame arriving (a moving average, ms, for G-buffers of
+  // `pixels` pixels, else of the nearest size measured; 0 until measured): how late a
+  // G-buffer asked for now will come.
   double latency_ms(std::size_t pixels) const;
-  double frame_interval_ms(std::size_t pixels) const;
   // The precompute node's counters, as it last sent them (once a second).
   const std::optional<protocol::Stats>& peer_stats() const { return peer_stats_; }
 
@@ -174,12 +172,8 @@ class RemoteSource {
   protocol::ViewStateMsg state_;          // the current state (version_)
   std::deque<protocol::ViewStateMsg> sent_;  // recent states, for the frames that name them
   std::deque<std::chrono::steady_clock::time_point> sent_at_;  // when each was sent
-  struct Timing {
-    double latency_ms = 0.0, interval_ms = 0.0;
-    std::optional<std::chrono::steady_clock::time_point> last;
-  };
-  std::map<std::size_t, Timing> timing_;  // by the G-buffer's pixels
-  const Timing* timing(std::size_t pixels) const;
+  std::map<std::size_t, double> latency_;  // by the G-buffer's pixels
+  std::chrono::steady_clock::time_point opened_at_;  // when the session last opened
   std::uint64_t version_ = 0;
   bool has_state_ = false;  // set_state() has been called
   protocol::PeerSession session_;  // with the precompute node: open once it answered our hello

@@ -31,6 +31,8 @@ constexpr double kRestMs = 100.0;
 // The camera's speed is taken over the frames of at least this long before.
 constexpr double kVelocityWindowMs = 100.0;
 constexpr double kMotionKeptMs = 1000.0;
+// How far ahead the camera asked for is, in latencies of the link (asked_camera()).
+constexpr double kAskAhead = 1.5;
 // With a budget, a newer source replaces the one warped from only if its distance from
 // the camera (CameraDistance::share) is at most this share of the one's.
 constexpr double kAdoptShare = 0.75;
@@ -387,10 +389,11 @@ Camera Session::asked_camera(FrameStats& s) const {
     if (std::chrono::duration<double, std::milli>(now - m.first).count() >= kVelocityWindowMs) from = &m;
   const double span = std::chrono::duration<double, std::milli>(now - from->first).count();
   if (!(span > 0.0) || from->second == current || from->second.screen != current.screen) return camera_;
-  // The G-buffer asked for now arrives after the link's latency and is the newest for
-  // about a frame interval of the link: asked for the middle of that.
+  // The G-buffer asked for now arrives after the link's latency L, and the next after
+  // about another L (the precompute node works on the newest state, one after another):
+  // asked for the middle of the time it is the newest, 1.5 L ahead.
   const auto pixels = static_cast<std::size_t>(width_ / s.nav_scale) * static_cast<std::size_t>(height_ / s.nav_scale);
-  const double ahead = remote_->latency_ms(pixels) + 0.5 * remote_->frame_interval_ms(pixels);
+  const double ahead = kAskAhead * remote_->latency_ms(pixels);
   if (!(ahead > 0.0)) return camera_;
   Camera ask = camera_at(from->second, 0.0, current, span, span + ahead);
   if (!camera_problem(ask).empty()) return camera_;

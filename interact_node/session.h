@@ -102,6 +102,8 @@ class Session {
   // is where it will be when the G-buffer arrives (unless `predict` is off).
   void set_frame_budget(double ms) { budget_ = FrameBudget(ms); }
   void set_predict(bool predict) { predict_ = predict; }
+  // What each frame spends besides rendering (presenting it), taken off the budget's plan.
+  void set_present_ms(double ms) { budget_.set_other_ms(ms); }
   const FrameBudget& frame_budget() const { return budget_; }
 
   void set_camera(const Camera& camera);

@@ -68,6 +68,7 @@ int run_window(const InteractOptions& o, Scene& scene, RemoteSource* remote, std
   const auto t_start = std::chrono::steady_clock::now();
   Rate render_rate(t_start), precompute_rate(t_start);
   FrameStats last;
+  Ema present(0.0);  // the time each frame takes to be shown
   double last_precompute_ms = 0.0;
   long frames = 0;
   // Since the window opened: the first frame shown, and the image refined to --max-spp.
@@ -184,6 +185,10 @@ int run_window(const InteractOptions& o, Scene& scene, RemoteSource* remote, std
 
     draw(now);
     glfwSwapBuffers(window);
+    // Presenting is part of the frame: the budget plans the render for what is left.
+    const double present_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - now).count();
+    present.add(present_ms);
+    session->set_present_ms(present.value());
   }
 
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();

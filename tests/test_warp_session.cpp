@@ -100,5 +100,84 @@ TEST(WarpSession, ACameraJumpBehindASlowPrecomputeNodeIsNeverABrokenPicture) {
   }
 }
 
+// With a frame budget, a camera jump past the warp rule is not a full trace's hitch: a
+// reduced-resolution trace within the budget, then, while the camera holds, its tiles at
+// the full resolution until it is the full trace, bit for bit.
+TEST(WarpSession, ARefusedWarpShowsAReducedTraceThenRefinesItToTheFullTrace) {
+  Scene scene(demo_scene());
+  const int w = 160, h = 90;
+  Session session(scene, w, h, 2, RenderMode::Split);
+  ASSERT_TRUE(session.render().exact);  // no budget yet: the exact frame to warp from
+  session.set_frame_budget(1.0);        // far less than a trace of the frame takes here
+  Camera c = scene.camera();
+  const glm::mat4 r = glm::rotate(glm::mat4(1.0f), glm::radians(30.0f), c.up);
+  c.target = c.eye + glm::vec3(r * glm::vec4(c.target - c.eye, 0.0f));
+  session.set_camera(c);
+  FrameStats s = session.render();
+  EXPECT_EQ(s.mode, RenderMode::Coarse);
+  EXPECT_EQ(s.warp_refused, "camera turned too far");
+  EXPECT_GT(s.coarse_scale, 1);
+  EXPECT_FALSE(s.exact);
+  std::size_t left = s.coarse_tiles_left;
+  int refined = 0;
+  while (!s.exact) {
+    s = session.render();
+    ++refined;
+    if (s.exact) break;
+    ASSERT_EQ(s.mode, RenderMode::Coarse);
+    EXPECT_LT(s.coarse_tiles_left, left);  // each frame sharper
+    left = s.coarse_tiles_left;
+  }
+  EXPECT_GT(refined, 1);
+  EXPECT_EQ(s.mode, RenderMode::Full);
+  scene.set_eye(c.eye);
+  EXPECT_EQ(max_abs_diff(session.image(), Tracer(scene, 2).render(c, w, h)), 0.0f);
+}
+
+// Over a precompute node while the camera orbits in real time: the camera asked for runs
+// ahead of the camera shown (where it will be when its G-buffer arrives), and the frames
+// are warped from those G-buffers: a warp's source is a camera that was asked for.
+TEST(WarpSession, APredictedSourceIsAskedForAndUsed) {
+  test::TempDir tmp;
+  const SceneDesc desc = demo_scene();
+  const Camera c0 = desc.camera;
+  nlohmann::json frames = nlohmann::json::array();
+  frames.push_back({{"t_ms", 0}});
+  for (int i = 0; i <= 30; ++i) {
+    // 60 degrees a second about the target's vertical, from 0.6 s to 2.1 s.
+    const glm::mat4 r = glm::rotate(glm::mat4(1.0f), glm::radians(3.0f * static_cast<float>(i)), c0.up);
+    const glm::vec3 eye = c0.target + glm::vec3(r * glm::vec4(c0.eye - c0.target, 0.0f));
+    frames.push_back({{"t_ms", 600 + 50 * i}, {"camera", {{"eye", {eye.x, eye.y, eye.z}}}}});
+  }
+  frames.push_back({{"t_ms", 2600}});
+  test::write_text(tmp.file("s.json"), nlohmann::json{{"frames", frames}}.dump());
+  const std::string endpoint = "tcp://127.0.0.1:" + std::to_string(test::free_port());
+  test::Background pre(test::precompute_args(endpoint));
+  const std::string out = tmp.file("o");
+  const auto r = test::run_interact({"--headless", "--size", "160x90", "--depth", "2", "--script", tmp.file("s.json"),
+                                     "--out", out, "--realtime", "--stats-only", "--max-spp", "1", "--connect", endpoint});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  pre.signal(SIGTERM);
+  EXPECT_EQ(pre.wait(10.0), 0) << pre.err();
+  const auto stats = test::stats_of(out)["frames"];
+  std::vector<glm::vec3> asked;
+  int ahead = 0, from_asked = 0, exact_after = 0;
+  auto vec = [](const nlohmann::json& j) { return glm::vec3(j[0].get<float>(), j[1].get<float>(), j[2].get<float>()); };
+  for (const auto& f : stats) {
+    SCOPED_TRACE(f.dump());
+    const double t = f["t_ms"].get<double>();
+    if (f.contains("asked")) {
+      asked.push_back(vec(f["asked"]["eye"]));
+      ahead += glm::length(asked.back() - vec(f["camera"]["eye"])) > 1e-3f && f["ask_ahead_ms"].get<double>() > 0.0;
+    }
+    if (f["mode"] == "warped" && t > 600.0)
+      for (const glm::vec3& a : asked) from_asked += glm::length(a - vec(f["warp_source"]["eye"])) < 1e-4f ? 1 : 0;
+    exact_after += t > 2100.0 && f["exact"].get<bool>();
+  }
+  EXPECT_GT(ahead, 5);       // asked ahead while it moved
+  EXPECT_GT(from_asked, 0);  // and warped from what it asked for
+  EXPECT_GT(exact_after, 0); // once it stopped, the exact frame
+}
+
 }  // namespace
 }  // namespace splitray
