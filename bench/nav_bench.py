@@ -2,7 +2,7 @@
 """nav_bench: what a user sees while the camera moves, in real time.
 
 Each case plays a timed script with interact_node --realtime --measure-error: the camera
-rests a second (its exact frame arrives: what a user looks at before moving), then moves
+rests two seconds (its exact frame arrives: what a user looks at before moving), then moves
 for --seconds (an orbit about the target at 30 or 90 degrees a second, a pan (the
 camera turning in place), a dolly towards the target, a fly-through (forward and turning
 at once)), then stops and holds for --hold seconds. With a precompute node (tcp or shm),
@@ -21,11 +21,12 @@ the build before them: every frame exact, warped with every ray it wants, or tra
 usage: nav_bench.py BUILD_DIR [--scenes demo,mirrors] [--sizes 640x360,1280x720]
                     [--motions orbit30,orbit90,pan,dolly,fly] [--links tcp,shm,embedded]
                     [--seconds 2] [--hold 1.5] [--target-hz 30 (60 at 640x360)] [--before]
-                    [--no-predict-too] [--all]
+                    [--no-predict-too] [--all] [--keep DIR]
 Default: the demo at 640x360, an orbit at 30 degrees a second over tcp, now and before.
 --all: both scenes, both sizes, every motion, tcp and embedded (and shm), now and before,
        with and without prediction (several minutes: each frame shown is traced again to
        measure it).
+--keep DIR: each case's stats.json kept in DIR/CASE/ (else in a temporary folder).
 """
 import json
 import math
@@ -95,8 +96,9 @@ def camera_at(start, motion, t, size):
 
 
 # The camera rests this long first, as a user looks before moving: the exact frame there
-# is what the motion starts from. Not measured.
-LEAD_IN_S = 1.0
+# (a 1280x720 precompute on one core here takes up to a second) is what the motion starts
+# from. Not measured.
+LEAD_IN_S = 2.0
 
 
 def script(start, motion, seconds, hold, size):
@@ -218,7 +220,7 @@ def main():
         return 0
     build = args[0]
     scenes, sizes, motions, links = ["demo"], ["640x360"], ["orbit30"], ["tcp"]
-    seconds, hold, target_hz, before, no_predict = 2.0, 1.5, None, True, False
+    seconds, hold, target_hz, before, no_predict, keep = 2.0, 1.5, None, True, False, None
     i = 1
     while i < len(args):
         a = args[i]
@@ -249,12 +251,16 @@ def main():
             hold = float(v)
         elif a == "--target-hz":
             target_hz = float(v)
+        elif a == "--keep":
+            keep = v
         else:
             print(f"nav_bench: unknown option '{a}'", file=sys.stderr)
             return 1
         i += 2
     results = []
-    with tempfile.TemporaryDirectory() as tmp:
+    with tempfile.TemporaryDirectory() as scratch:
+        tmp = keep or scratch
+        os.makedirs(tmp, exist_ok=True)
         for scene in scenes:
             for size in sizes:
                 start, scene_size = start_camera(build, scene, size, tmp)

@@ -332,6 +332,9 @@ void Warper::splat(Pass& p) {
   auto target_row = [&](int source_row) {
     return static_cast<int>(std::floor(static_cast<double>(source_row) * p.h / static_cast<double>(h)));
   };
+  // A source k times the target's size (a view's G-buffer warped at a navigation scale)
+  // is splatted one sample a k x k block: as many samples as the target has pixels.
+  const int stride = std::max(1, std::min(w / std::max(p.w, 1), h / std::max(p.h, 1)));
   no_classes_.resize(w);  // a row of no pixel of O, where the frame has no classes
   for (auto& outside : outside_window_) outside.clear();
   auto splat_band = [&](int b) {
@@ -341,7 +344,7 @@ void Warper::splat(Pass& p) {
     const float *sx = projected.data(), *sy = sx + w, *sz = sy + w;
     const int window_lo = target_row(b * kSplatBandRows - kSplatBandRows / 2),
               window_hi = target_row(b * kSplatBandRows + 3 * kSplatBandRows / 2);
-    for (int y = b * kSplatBandRows; y < std::min(h, (b + 1) * kSplatBandRows); ++y) {
+    for (int y = b * kSplatBandRows; y < std::min(h, (b + 1) * kSplatBandRows); y += stride) {
       const std::size_t row = static_cast<std::size_t>(y) * w;
       auto of_row = [&](const std::vector<float>& v) { return std::span<const float>(v.data() + row, w); };
       const std::span<float> all(projected);
@@ -349,7 +352,7 @@ void Warper::splat(Pass& p) {
                    all.subspan(w, w), all.last(w));
       targets(sx, sy, sz, p.classes.empty() ? no_classes_.data() : p.classes.data() + row, w, p.w, p.h, window_lo,
               window_hi, target.data());
-      for (int x = 0; x < w; ++x) {
+      for (int x = 0; x < w; x += stride) {
         const std::uint32_t t = target[x];
         if (t == kNoTarget) continue;
         const std::uint64_t k = key(sz[x], static_cast<std::uint32_t>(row + x));
@@ -583,9 +586,14 @@ void Warper::rank_candidates(Pass& p) {
   const float pixel_angle = p.pixel_angle;
   const float source_per_target = static_cast<float>(p.sw) / static_cast<float>(p.w);
   const bool reshade = options_.reshade, reshade_all = options_.reshade_all, detail_on = options_.detail;
+  static_assert(kRankRows % 2 == 0, "a chunk starts on an even row: the 2x2 blocks' first rows");
   tbb::parallel_for(0, chunks, [&](int chunk) {
     std::uint32_t* counts = chunk_counts_.data() + static_cast<std::size_t>(chunk) * 2 * kChangeBuckets;
-    for (int y = chunk * kRankRows; y < std::min(p.h, (chunk + 1) * kRankRows); ++y)
+    // The view's change at the even columns of the last even row, by column.
+    std::vector<float> reuse_view(static_cast<std::size_t>(p.w), 0.0f);
+    std::vector<std::uint16_t> reuse_object(static_cast<std::size_t>(p.w), GBuffer::kMiss);
+    for (int y = chunk * kRankRows; y < std::min(p.h, (chunk + 1) * kRankRows); ++y) {
+      if (!(y & 1)) std::fill(reuse_object.begin(), reuse_object.end(), GBuffer::kMiss);
       for (int x = 0; x < p.w; ++x) {
         const std::size_t q = static_cast<std::size_t>(y) * p.w + x;
         buckets[q] = kNoBucket;
@@ -602,6 +610,10 @@ void Warper::rank_candidates(Pass& p) {
         if (reshade && obj != GBuffer::kMiss && view_dependent[obj]) {
           if (reshade_all) {
             view = kReshadeMinChange * 0x1p20f;  // every one, alike, in the top bucket
+          } else if ((x & 1 || y & 1) && reuse_object[x & ~1] == obj) {
+            // The view's change varies slowly over a surface: a 2x2 block's first pixel's
+            // serves the block (on the same object), a quarter of the work.
+            view = reuse_view[x & ~1];
           } else {
             // The turn of the view direction at the point: |a x b| / (|a| |b|), its sine.
             const glm::vec3 at(px[sp], py[sp], pz[sp]);
@@ -613,6 +625,10 @@ void Warper::rank_candidates(Pass& p) {
             const float moved = mirror[obj] * std::min(motion, 1.0f);
             if (motion >= kReshadeMinMotionPx && moved >= kReshadeMinChange)
               view = std::max(view, moved * range_around(sx, sy, motion * source_per_target));
+            if (!(x & 1) && !(y & 1)) {
+              reuse_view[x] = view;
+              reuse_object[x] = obj;
+            }
           }
         }
         // A re-shade at the full resolution traces the pixel exactly: detail included.
@@ -623,6 +639,7 @@ void Warper::rank_candidates(Pass& p) {
         buckets[q] = static_cast<std::uint8_t>(bucket | (as_view ? 0 : kDetail));
         ++counts[(as_view ? 0 : kChangeBuckets) + bucket];
       }
+    }
   });
   // Where each chunk's pixels of each bucket go: buckets from the most changed, chunks in order.
   std::vector<std::uint32_t> start(chunk_counts_.size());
@@ -720,6 +737,11 @@ void Warper::reshade_candidates(Pass& p, std::size_t rays, WarpStats& st) {
   const int w = p.w, h = p.h;
   int scale = 1;
   reshade_reps_.clear();
+  st.reshade_candidates = ranked_.size();
+  if (rays == 0 || ranked_.empty()) {
+    st.reshade_left = ranked_.size();
+    return;
+  }
   for (int s : kReshadeScales) {
     scale = s;
     if (s == 1) {
@@ -761,7 +783,6 @@ void Warper::reshade_candidates(Pass& p, std::size_t rays, WarpStats& st) {
     }
   });
   st.reshade_scale = scale;
-  st.reshade_candidates = ranked_.size();
   if (scale == 1) {
     st.reshade_left = ranked_.size() - traced;
     return;

@@ -85,7 +85,7 @@ inline constexpr int kReshadeScales[] = {1, 2, 4, 8};
 // by half of it. Such pixels are traced again, ranked with the re-shade by their change;
 // where both want rays, the re-shade keeps at least kReshadeShare of them.
 inline constexpr float kDetailShare = 0.5f;  // of the local range, off an edge
-inline constexpr float kReshadeShare = 0.5f;
+inline constexpr float kReshadeShare = 0.75f;
 // A warped pixel's colour is the source's, resampled where its sample came from: the
 // new camera's ray through the pixel's centre, at the source sample's depth, seen from
 // the source camera, interpolated bilinearly over the source pixels on the same surface

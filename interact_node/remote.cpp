@@ -502,12 +502,14 @@ const RemoteFrame* RemoteSource::current() const { return current_ ? &*current_ 
 const RemoteFrame* RemoteSource::newest_earlier() const { return newest_ ? &*newest_ : nullptr; }
 
 double RemoteSource::latency_ms(std::size_t pixels) const {
-  // The size's own, else the nearest size measured.
+  // The size's own, else the nearest size measured scaled by the pixels (the precompute
+  // is most of it).
   double most = 0.0, off = 0.0;
   bool found = false;
   for (const auto& [size, ms] : latency_) {
-    const double d = std::abs(std::log(static_cast<double>(size) / static_cast<double>(std::max<std::size_t>(pixels, 1))));
-    if (!found || d < off) most = ms, off = d, found = true;
+    const double ratio = static_cast<double>(std::max<std::size_t>(pixels, 1)) / static_cast<double>(size);
+    const double d = std::abs(std::log(ratio));
+    if (!found || d < off) most = ms * ratio, off = d, found = true;
   }
   for (const auto& b : bands_) most = std::max(most, b->latency_ms(pixels));
   return most;
