@@ -110,6 +110,9 @@ class Service {
     while (!stop.load()) {
       receive(std::chrono::milliseconds(work_waiting() || candidate_waiting() || refinement_waiting() ? 0 : 10));
       keep_alive();
+      // A frame that waited for credit goes as soon as the credit came, before the next
+      // compute would replace it unseen.
+      deliver();
       compute();
       // The credit for the frame just computed most often came while it was computed:
       // read before delivering, or the frame would wait a whole compute for it and be
