@@ -21,11 +21,13 @@ the build before them: every frame exact, warped with every ray it wants, or tra
 usage: nav_bench.py BUILD_DIR [--scenes demo,mirrors] [--sizes 640x360,1280x720]
                     [--motions orbit30,orbit90,pan,dolly,fly] [--links tcp,shm,embedded]
                     [--seconds 2] [--hold 1.5] [--target-hz 30 (60 at 640x360)] [--before]
-                    [--no-predict-too] [--all] [--keep DIR]
+                    [--no-predict-too] [--window] [--all] [--keep DIR]
 Default: the demo at 640x360, an orbit at 30 degrees a second over tcp, now and before.
 --all: both scenes, both sizes, every motion, tcp and embedded (and shm), now and before,
        with and without prediction (several minutes: each frame shown is traced again to
        measure it).
+--window: also the window's rate under Xvfb (embedded, both cores) while an input script
+          orbits (middle drags), now and with no budget.
 --keep DIR: each case's stats.json kept in DIR/CASE/ (else in a temporary folder).
 """
 import json
@@ -213,6 +215,31 @@ def run_case(build, scene, size, motion, link, policy, seconds, hold, target_hz,
     }
 
 
+def window_rate(build, scene, size, policy, tmp):
+    """The window's rate under Xvfb (embedded, both cores) while an input script orbits:
+    middle drags of 300 pixels in 30 steps (0.3 degrees a pixel: 3 degrees a frame)."""
+    import shutil
+    xvfb = shutil.which("xvfb-run")
+    if not xvfb:
+        return None
+    events = [{"wait": 5}] + [{"drag": {"from": [200, 150], "to": [500, 150], "steps": 30, "button": "middle"}}] * 6
+    path = os.path.join(tmp, f"window-{scene}-{size}-{policy}.json")
+    with open(path, "w") as f:
+        json.dump({"events": events}, f)
+    w, h = size.split("x")
+    args = [xvfb, "-a", "-s", f"-screen 0 {int(w) + 64}x{int(h) + 64}x24", interact(build), "--scene", scene, "--size",
+            size, "--input-script", path, "--auto-exit-after-frames", "5"]
+    if policy == "before":
+        args += ["--target-hz", "0"]
+    out = subprocess.run(args, capture_output=True, text=True, timeout=1200).stdout
+    line = next((l for l in out.splitlines() if l.startswith("window: ")), None)
+    if not line:
+        return None
+    # "window: N frames in S s (R Hz) at WxH; ..."
+    return {"case": f"window-{scene}-{size}-{policy}", "scene": scene, "size": size, "policy": policy,
+            "rate_hz": float(line.split("(")[1].split(" Hz")[0]), "line": line}
+
+
 def main():
     args = sys.argv[1:]
     if not args or args[0] in ("-h", "--help"):
@@ -220,17 +247,19 @@ def main():
         return 0
     build = args[0]
     scenes, sizes, motions, links = ["demo"], ["640x360"], ["orbit30"], ["tcp"]
-    seconds, hold, target_hz, before, no_predict, keep = 2.0, 1.5, None, True, False, None
+    seconds, hold, target_hz, before, no_predict, keep, window = 2.0, 1.5, None, True, False, None, False
     i = 1
     while i < len(args):
         a = args[i]
         if a == "--all":
             scenes, sizes = ["demo", "mirrors"], ["640x360", "1280x720"]
             motions, links, no_predict = ["orbit30", "orbit90", "pan", "dolly", "fly"], ["tcp", "shm", "embedded"], True
+            window = True
             i += 1
             continue
-        if a in ("--before", "--no-predict-too"):
+        if a in ("--before", "--no-predict-too", "--window"):
             before, no_predict = before or a == "--before", no_predict or a == "--no-predict-too"
+            window = window or a == "--window"
             i += 1
             continue
         if i + 1 >= len(args):
@@ -278,7 +307,17 @@ def main():
                             print(f"nav_bench: {r['case']}: {r['rate_hz']:.1f} Hz, PSNR min "
                                   f"{r['psnr_db']['min']}, stop to exact {r['stop_to_exact_ms']} ms",
                                   file=sys.stderr)
-    print(json.dumps({"benchmark": "nav_bench", "seconds": seconds, "hold": hold, "results": results}, indent=2))
+        windows = []
+        if window:
+            for scene in scenes:
+                for size in sizes:
+                    for policy in ("now", "before"):
+                        r = window_rate(build, scene, size, policy, tmp)
+                        if r:
+                            windows.append(r)
+                            print(f"nav_bench: {r['case']}: {r['rate_hz']:.1f} Hz", file=sys.stderr)
+    print(json.dumps({"benchmark": "nav_bench", "seconds": seconds, "hold": hold, "results": results,
+                      "window": windows}, indent=2))
     return 0
 
 

@@ -520,8 +520,8 @@ int Warper::choose_hole_scale(std::size_t rays, int w, int h) {
 float Warper::range_around(int x, int y, float radius) const {
   // The level whose blocks are at least `radius` wide: the block and its neighbours
   // cover every pixel that near.
-  const int k = std::clamp(static_cast<int>(std::bit_width(static_cast<unsigned>(std::ceil(std::max(radius, 1.0f))))), 1,
-                           kRangeLevels);
+  const float pixels = std::clamp(radius, 1.0f, static_cast<float>(1 << kRangeLevels));  // NaN-safe below too
+  const int k = std::clamp(static_cast<int>(std::bit_width(static_cast<unsigned>(std::ceil(pixels)))), 1, kRangeLevels);
   const int bw = (positions_of_->width() + (1 << k) - 1) >> k;
   return static_cast<float>(halo_[k][static_cast<std::size_t>(y >> k) * bw + (x >> k)]) * (1.0f / 255.0f);
 }
@@ -683,8 +683,11 @@ glm::vec3 Warper::resampled(const Pass& p, int x, int y, std::uint32_t sp) const
   const glm::vec3 s = p.from.project(p.to.eye() + ((depth - p.eye_depth) / along) * dir);
   if (!(s.z > 0.0f)) return px[sp];
   const float fx = s.x - 0.5f, fy = s.y - 0.5f;
+  // Not the sample's neighbourhood (checked before any conversion to int: a point near
+  // the eye's plane projects anywhere).
+  if (!(std::abs(fx - static_cast<float>(sx0)) < 2.0f && std::abs(fy - static_cast<float>(sy0)) < 2.0f)) return px[sp];
   const int x0 = static_cast<int>(std::floor(fx)), y0 = static_cast<int>(std::floor(fy));
-  if (std::abs(x0 - sx0) > 1 || std::abs(y0 - sy0) > 1) return px[sp];  // not the sample's neighbourhood
+  if (std::abs(x0 - sx0) > 1 || std::abs(y0 - sy0) > 1) return px[sp];
   const float ax = fx - static_cast<float>(x0), ay = fy - static_cast<float>(y0);
   const std::uint16_t obj = objects_[sp];
   glm::vec3 sum(0.0f);

@@ -77,7 +77,9 @@ void budget_json(nlohmann::json& j, const FrameStats& s) {
   if (s.budget_ms <= 0.0) return;
   j["budget_ms"] = s.budget_ms;
   j["chosen"] = s.chosen;
-  j["predicted_ms"] = s.predicted_ms;
+  // What the budget planned for a frame it chose (a warp, a reduced trace); an exact frame
+  // is exact whatever it costs, and not planned.
+  if (s.predicted_ms > 0.0) j["predicted_ms"] = s.predicted_ms;
   if (s.asked) {
     j["asked"] = camera_json(*s.asked);
     j["ask_ahead_ms"] = s.ask_ahead_ms;
@@ -225,6 +227,33 @@ void check_output_names(const InteractOptions& o) {
 class ErrorMeter {
  public:
   ErrorMeter(Scene& scene, int depth) : scene_(scene), tracer_(scene, depth) {}
+  // Measures the frame of `stats` (its psnr_db) unless it says it is exact.
+  void measure(nlohmann::json& stats, const Image& shown, const Camera& camera, const std::vector<glm::mat4>& transforms) {
+    if (stats["exact"].get<bool>()) {
+      ++exact_;
+      return;
+    }
+    stats["psnr_db"] = psnr_db(shown, camera, transforms);
+    if (stats["psnr_db"].is_number()) db_.push_back(stats["psnr_db"].get<double>());
+  }
+  // The figures of the frames measured: min, 5th percentile, median (none: none measured).
+  nlohmann::json summary() const {
+    nlohmann::json j{{"frames_measured", db_.size()}, {"frames_exact", exact_}};
+    if (db_.empty()) return j;
+    std::vector<double> db = db_;
+    std::sort(db.begin(), db.end());
+    j["psnr_min_db"] = db.front();
+    j["psnr_p5_db"] = db[db.size() / 20];
+    j["psnr_median_db"] = db[db.size() / 2];
+    return j;
+  }
+  static std::vector<glm::mat4> transforms_of(const Scene& scene) {
+    std::vector<glm::mat4> t;
+    for (ObjectId id = 0; id < scene.object_count(); ++id) t.push_back(scene.transform(id));
+    return t;
+  }
+
+ private:
   nlohmann::json psnr_db(const Image& shown, const Camera& camera, const std::vector<glm::mat4>& transforms) {
     const std::vector<glm::mat4> now = transforms_of(scene_);
     set_transforms(transforms);
@@ -237,13 +266,6 @@ class ErrorMeter {
     if (!std::isfinite(db)) return nullptr;
     return db;
   }
-  static std::vector<glm::mat4> transforms_of(const Scene& scene) {
-    std::vector<glm::mat4> t;
-    for (ObjectId id = 0; id < scene.object_count(); ++id) t.push_back(scene.transform(id));
-    return t;
-  }
-
- private:
   void set_transforms(const std::vector<glm::mat4>& t) {
     for (ObjectId id = 0; id < t.size(); ++id)
       if (scene_.transform(id) != t[id]) scene_.set_transform(id, t[id]);
@@ -251,17 +273,26 @@ class ErrorMeter {
   Scene& scene_;
   Tracer tracer_;
   Image reference_;
+  std::vector<double> db_;
+  std::size_t exact_ = 0;
 };
 
-// The PSNR figures of the frames measured: min, 5th percentile, median (null: none measured).
-nlohmann::json psnr_summary(std::vector<double> db, std::size_t exact) {
-  nlohmann::json j{{"frames_measured", db.size()}, {"frames_exact", exact}};
-  if (db.empty()) return j;
-  std::sort(db.begin(), db.end());
-  j["psnr_min_db"] = db.front();
-  j["psnr_p5_db"] = db[db.size() / 20];
-  j["psnr_median_db"] = db[db.size() / 2];
-  return j;
+// The members that end a script's stats.json: how it stopped (a signal), the link's
+// counters; then written into place.
+void finish_report(ScriptReport& report, nlohmann::json tail, const InteractOptions& o, std::size_t planned,
+                   RemoteSource* remote) {
+  if (stop_requested()) {
+    tail["stopped"] = {{"by", stop_signal_name()}, {"frames_planned", planned}};
+    std::cerr << "interact_node: stopped by " << stop_signal_name() << " after " << report.frames() << " of "
+              << planned << " frames; " << o.out << " has them" << std::endl;
+  }
+  if (remote) {
+    nlohmann::json link = link_report(*remote);
+    link["endpoint"] = o.connect;
+    link["shm"] = o.shm;
+    tail["link"] = link;
+  }
+  report.finish(tail);
 }
 
 // A script in real time (--realtime): frames are shown at most at the target rate, each
@@ -285,6 +316,7 @@ void run_realtime(const InteractOptions& o, const std::string& script, std::size
   };
   std::vector<Shown> shown;
   const bool keep = !o.stats_only || o.measure_error;
+  Ema present(0.0);
   stop_on_signals();
   Timeline timeline(session, step_ms);
   const auto start = std::chrono::steady_clock::now();
@@ -301,8 +333,13 @@ void run_realtime(const InteractOptions& o, const std::string& script, std::size
     j["t_ms"] = t;
     j["render_ms"] = render_ms;
     j["camera"] = camera_json(session.camera());
+    // Keeping the frame is this run's presenting it (a window uploads it): its time comes
+    // off the budget's plan as a window's does.
+    const auto keep_start = std::chrono::steady_clock::now();
     shown.push_back({keep ? session.image() : Image(), session.camera(),
                      o.measure_error ? ErrorMeter::transforms_of(scene) : std::vector<glm::mat4>{}, std::move(j)});
+    present.add(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - keep_start).count());
+    session.set_present_ms(present.value());
     if (hz > 0.0)
       for (double left = t + step_ms - elapsed_ms(); left > 0.0 && !stop_requested(); left = t + step_ms - elapsed_ms()) {
         const auto wait = std::chrono::milliseconds(std::max(1, static_cast<int>(std::min(left, 5.0))));
@@ -324,18 +361,9 @@ void run_realtime(const InteractOptions& o, const std::string& script, std::size
   // Written (and measured) after the run.
   std::unique_ptr<ErrorMeter> meter;
   if (o.measure_error) meter = std::make_unique<ErrorMeter>(scene, o.depth);
-  std::vector<double> db;
-  std::size_t exact = 0;
   for (std::size_t i = 0; i < shown.size(); ++i) {
     Shown& f = shown[i];
-    if (meter) {
-      if (f.stats["exact"].get<bool>()) {
-        ++exact;
-      } else {
-        f.stats["psnr_db"] = meter->psnr_db(f.image, f.camera, f.transforms);
-        if (f.stats["psnr_db"].is_number()) db.push_back(f.stats["psnr_db"].get<double>());
-      }
-    }
+    if (meter) meter->measure(f.stats, f.image, f.camera, f.transforms);
     if (!o.stats_only)
       write_image((std::filesystem::path(o.out) / frame_name(static_cast<int>(i), o.frame_png)).string(), f.image,
                   o.exr_pixel);
@@ -346,19 +374,8 @@ void run_realtime(const InteractOptions& o, const std::string& script, std::size
   nlohmann::json tail = {{"run_ms", run_ms},
                          {"frames_shown", shown.size()},
                          {"rate_hz", run_ms > 0.0 ? 1000.0 * static_cast<double>(shown.size()) / run_ms : 0.0}};
-  if (meter) tail["error"] = psnr_summary(db, exact);
-  if (stop_requested()) {
-    tail["stopped"] = {{"by", stop_signal_name()}, {"frames_planned", planned}};
-    std::cerr << "interact_node: stopped by " << stop_signal_name() << " after " << report.frames() << " frames; "
-              << o.out << " has them" << std::endl;
-  }
-  if (remote) {
-    nlohmann::json link = link_report(*remote);
-    link["endpoint"] = o.connect;
-    link["shm"] = o.shm;
-    tail["link"] = link;
-  }
-  report.finish(tail);
+  if (meter) tail["error"] = meter->summary();
+  finish_report(report, std::move(tail), o, planned, remote);
 }
 
 // A script's frames, each written whole as it is done, and stats.json streamed beside
@@ -367,8 +384,6 @@ void run_script(const InteractOptions& o, const std::string& script, std::size_t
                 Session& session, RemoteSource* remote) {
   std::unique_ptr<ErrorMeter> meter;
   if (o.measure_error) meter = std::make_unique<ErrorMeter>(scene, o.depth);
-  std::vector<double> db;
-  std::size_t exact = 0;
   make_output_folder(o.out);
   std::error_code ec;
   // A stats.json in the folder is this run's or none: an earlier run's would describe frames
@@ -402,32 +417,14 @@ void run_script(const InteractOptions& o, const std::string& script, std::size_t
     // When the frame began, since the script's start, and how long its render took.
     j["start_ms"] = std::chrono::duration<double, std::milli>(start - script_start).count();
     j["render_ms"] = render_ms;
-    if (meter) {
-      if (j["exact"].get<bool>()) {
-        ++exact;
-      } else {
-        j["psnr_db"] = meter->psnr_db(session.image(), session.camera(), ErrorMeter::transforms_of(scene));
-        if (j["psnr_db"].is_number()) db.push_back(j["psnr_db"].get<double>());
-      }
-    }
+    if (meter) meter->measure(j, session.image(), session.camera(), ErrorMeter::transforms_of(scene));
     report.add_frame(j);
     return !stop_requested();
   });
   if (report.frames() > 0) write_last_outputs(o, scene, session);
   nlohmann::json tail = nlohmann::json::object();
-  if (meter) tail["error"] = psnr_summary(db, exact);
-  if (stop_requested()) {
-    tail["stopped"] = {{"by", stop_signal_name()}, {"frames_planned", planned}};
-    std::cerr << "interact_node: stopped by " << stop_signal_name() << " after " << report.frames() << " of "
-              << planned << " frames; " << o.out << " has them" << std::endl;
-  }
-  if (remote) {
-    nlohmann::json link = link_report(*remote);
-    link["endpoint"] = o.connect;
-    link["shm"] = o.shm;
-    tail["link"] = link;
-  }
-  report.finish(tail);
+  if (meter) tail["error"] = meter->summary();
+  finish_report(report, std::move(tail), o, planned, remote);
 }
 
 }  // namespace

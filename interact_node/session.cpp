@@ -225,10 +225,12 @@ std::optional<FrameStats> Session::render_warped(FrameStats& s, const char* why)
   FrameStats w = s;
   const auto t0 = std::chrono::steady_clock::now();
   WarpBudget spend;
+  double planned = 0.0;  // the frame's time as planned: so far, the warp's, the stretch
   if (budget_.on()) {
-    spend = budget_.warp_budget(budget_.planned_ms() - frame_elapsed_ms() -
-                                (nav > 1 ? budget_.upsample_ms(static_cast<std::size_t>(width_) * height_) : 0.0));
-    w.predicted_ms = std::min(spend.ms, budget_.warp_fixed_ms(pixels));
+    const double stretch = nav > 1 ? budget_.upsample_ms(static_cast<std::size_t>(width_) * height_) : 0.0;
+    spend = budget_.warp_budget(budget_.planned_ms() - frame_elapsed_ms() - stretch);
+    // Its rays take the time left; the rest of it is not less than it is measured to be.
+    planned = frame_elapsed_ms() + std::max(spend.ms, budget_.warp_fixed_ms(pixels)) + stretch;
   }
   w.warp = warper.warp(*gbuffer_, frame_->image(), frame_->classes(), frame_->o_set(), camera_, into, spend);
   if (!w.warp.refused && nav > 1) {
@@ -249,8 +251,8 @@ std::optional<FrameStats> Session::render_warped(FrameStats& s, const char* why)
   w.warp_source = gbuffer_->state.camera;
   w.frames_since_precompute = frames_since_precompute_;
   if (budget_.on()) {
-    w.chosen = "warp";
-    w.predicted_ms = spend.ms;
+    w.chosen = nav > 1 ? "warp at the navigation scale" : "warp";
+    w.predicted_ms = planned;
   }
   last_full_ = true;
   last_coarse_ = false;
@@ -318,7 +320,6 @@ FrameStats Session::render() {
   FrameStats s = render_frame();
   ++still_frames_;
   last_exact_ = s.exact;
-  if (budget_.on() && s.predicted_ms == 0.0) s.predicted_ms = frame_elapsed_ms();
   present();
   return s;
 }

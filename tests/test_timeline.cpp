@@ -100,7 +100,10 @@ TEST(Timeline, InRealTimeEachFrameIsTheStateAtItsStartAndExactFramesAreExact) {
     last_t = t;
     const Camera want = t < 500.0 ? camera_along(c0, c1, t / 500.0) : c1;
     EXPECT_LE(glm::length(vec_of(f["camera"]["eye"]) - want.eye), 1e-4f);
-    EXPECT_TRUE(f.contains("chosen") && f.contains("predicted_ms") && f.contains("budget_ms"));
+    EXPECT_TRUE(f.contains("chosen") && f.contains("budget_ms"));
+    if (!f["exact"].get<bool>()) {
+      EXPECT_TRUE(f.contains("predicted_ms"));  // what the budget planned
+    }
     if (f["exact"].get<bool>()) {
       ++exact;
       Camera c = c0;
