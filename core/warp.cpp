@@ -771,6 +771,7 @@ void Warper::reshade_candidates(Pass& p, std::size_t rays, WarpStats& st) {
   for (std::uint32_t i = 0; i < traced; ++i) in_order_[i] = i;
   std::sort(in_order_.begin(), in_order_.end(),
             [&](std::uint32_t a, std::uint32_t b) { return reshade_reps_[a] < reshade_reps_[b]; });
+  const auto rays_start = std::chrono::steady_clock::now();
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, traced, 16), [&](const auto& r) {
     WarpStats& st = p.local.local();
     for (std::size_t k = r.begin(); k != r.end(); ++k) {
@@ -785,6 +786,7 @@ void Warper::reshade_candidates(Pass& p, std::size_t rays, WarpStats& st) {
       p.out.pixels()[q] = *c;
     }
   });
+  st.rays_ms += ms_between(rays_start, std::chrono::steady_clock::now());
   st.reshade_scale = scale;
   if (scale == 1) {
     st.reshade_left = ranked_.size() - traced;
@@ -797,8 +799,23 @@ void Warper::reshade_candidates(Pass& p, std::size_t rays, WarpStats& st) {
   auto depth_of = [&](std::size_t q) { return std::bit_cast<float>(static_cast<std::uint32_t>(zbuffer_[q] >> 32)); };
   std::uint64_t upsampled = 0, left = 0;
   const float inv = 1.0f / static_cast<float>(scale);
+  // Only candidates in a traced block or next to one can take a change: found by the
+  // blocks, so that a few rays cost a few blocks' work, not a pass over all candidates.
+  near_traced_.assign(static_cast<std::size_t>(bw) * bh, 0);
+  for (std::size_t i = 0; i < traced; ++i) {
+    const std::uint32_t q = reshade_reps_[i];
+    const int bx = static_cast<int>(q % static_cast<std::uint32_t>(w)) / scale,
+              by = static_cast<int>(q / static_cast<std::uint32_t>(w)) / scale;
+    for (int ny = std::max(by - 1, 0); ny <= std::min(by + 1, bh - 1); ++ny)
+      for (int nx = std::max(bx - 1, 0); nx <= std::min(bx + 1, bw - 1); ++nx)
+        near_traced_[static_cast<std::size_t>(ny) * bw + nx] = 1;
+  }
   for (std::uint32_t q : ranked_) {
     const int x = static_cast<int>(q % static_cast<std::uint32_t>(w)), y = static_cast<int>(q / static_cast<std::uint32_t>(w));
+    if (!near_traced_[static_cast<std::size_t>(y / scale) * bw + x / scale]) {
+      ++left;
+      continue;
+    }
     const std::uint32_t own = reshade_block_[static_cast<std::size_t>(y / scale) * bw + x / scale];
     if (own < traced && reshade_reps_[own] == q) continue;  // traced itself
     const float fx = (static_cast<float>(x) + 0.5f) * inv - 0.5f, fy = (static_cast<float>(y) + 0.5f) * inv - 0.5f;
@@ -838,6 +855,7 @@ void Warper::trace_detail(Pass& p, std::size_t rays, WarpStats& st) {
   const std::size_t traced = std::min(rays, ranked_detail_.size());
   in_order_.assign(ranked_detail_.begin(), ranked_detail_.begin() + static_cast<std::ptrdiff_t>(traced));
   std::sort(in_order_.begin(), in_order_.end());  // in the order of the image, for the caches
+  const auto rays_start = std::chrono::steady_clock::now();
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, traced, 32), [&](const auto& r) {
     WarpStats& local = p.local.local();
     for (std::size_t i = r.begin(); i != r.end(); ++i) {
@@ -846,6 +864,7 @@ void Warper::trace_detail(Pass& p, std::size_t rays, WarpStats& st) {
       p.out.pixels()[q] = full_.trace(p.to.primary(static_cast<int>(q % p.w), static_cast<int>(q / p.w)), 0, local.rays);
     }
   });
+  st.rays_ms += ms_between(rays_start, std::chrono::steady_clock::now());
   st.detail_candidates = ranked_detail_.size();
   st.detail_traced = traced;
 }
@@ -1045,10 +1064,9 @@ std::pair<glm::vec3, glm::vec3> Warper::children(const LocalShading& s, RayCount
   return out;
 }
 
-double psnr(const Image& image, const Image& reference) {
-  if (image.width() != reference.width() || image.height() != reference.height())
+double psnr(const Image8& a, const Image8& b) {
+  if (a.width != b.width || a.height != b.height || a.rgb.size() != b.rgb.size())
     throw Error("psnr: images of different sizes");
-  const Image8 a = to_srgb8(image), b = to_srgb8(reference);
   double se = 0.0;
   for (std::size_t i = 0; i < a.rgb.size(); ++i) {
     const double d = (static_cast<double>(a.rgb[i]) - static_cast<double>(b.rgb[i])) / 255.0;
@@ -1056,6 +1074,12 @@ double psnr(const Image& image, const Image& reference) {
   }
   if (se == 0.0) return std::numeric_limits<double>::infinity();
   return 10.0 * std::log10(static_cast<double>(a.rgb.size()) / se);
+}
+
+double psnr(const Image& image, const Image& reference) {
+  if (image.width() != reference.width() || image.height() != reference.height())
+    throw Error("psnr: images of different sizes");
+  return psnr(to_srgb8(image), to_srgb8(reference));
 }
 
 }  // namespace splitray

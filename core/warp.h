@@ -155,6 +155,7 @@ struct WarpStats {
   // the holes' rays, the upsampling and fill.
   double prepare_ms = 0.0, splat_ms = 0.0, resolve_ms = 0.0, o_ms = 0.0, plan_ms = 0.0, reshade_ms = 0.0,
          holes_ms = 0.0, finish_ms = 0.0;
+  double rays_ms = 0.0;  // of reshade_ms, the re-shade's and the detail's rays alone (what a ray costs)
 };
 
 class Warper {
@@ -245,6 +246,7 @@ class Warper {
   std::vector<std::uint32_t> reshade_block_;            // per block of the re-shade scale: its rep
   std::vector<glm::vec3> reshade_delta_;                // per rep (by its index): new colour less warped
   std::vector<std::uint32_t> in_order_;                 // what is traced, in the order of the image
+  std::vector<std::uint8_t> near_traced_;               // per block of the re-shade scale: a traced one is in or next to it
   // The source's world positions and what the re-shade takes from its G-buffer, computed
   // once per source (a camera motion warps the same source many times).
   struct Points {
@@ -292,5 +294,7 @@ class Warper {
 // PSNR in dB of `image` against `reference` on display values (sRGB-encoded, clamped to
 // [0, 1]); infinity when they are equal.
 double psnr(const Image& image, const Image& reference);
+// The same of images already encoded (what a window shows).
+double psnr(const Image8& image, const Image8& reference);
 
 }  // namespace splitray

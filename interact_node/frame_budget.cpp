@@ -15,10 +15,13 @@ void FrameBudget::traced(double ms, std::size_t pixels, double upsample_ms, std:
 void FrameBudget::warped(const WarpStats& s, std::size_t pixels) {
   const std::uint64_t holes = s.retraced, shaded = s.reshaded + s.detail_traced;
   if (holes > 0) hole_ns_.add(s.holes_ms * 1e6 / static_cast<double>(holes));
-  if (shaded > 0) reshade_ns_.add(s.reshade_ms * 1e6 / static_cast<double>(shaded));
+  // A ray's cost is its loop's alone: the re-shade's choosing and spreading of blocks is
+  // work besides the rays (counted in as if a ray's, a few rays would look dear, and get
+  // fewer and fewer).
+  if (shaded > 0) reshade_ns_.add(s.rays_ms * 1e6 / static_cast<double>(shaded));
   // Besides its rays: O's pass depends on O's size on screen, counted with the rest. A
   // new source's preparation is a cost of its own (prepare_ms), not of every warp.
-  const double fixed = s.splat_ms + s.resolve_ms + s.o_ms + s.plan_ms + s.finish_ms;
+  const double fixed = s.splat_ms + s.resolve_ms + s.o_ms + s.plan_ms + s.finish_ms + (s.reshade_ms - s.rays_ms);
   if (pixels > 0) warp_pixel_ns_.add(fixed * 1e6 / static_cast<double>(pixels));
 }
 

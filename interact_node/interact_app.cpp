@@ -8,11 +8,13 @@
 #include <iostream>
 #include <memory>
 #include <thread>
+#include <type_traits>
 #include <cctype>
 #include <chrono>
 
 #include <nlohmann/json.hpp>
 #include <tbb/global_control.h>
+#include <tbb/parallel_for.h>
 
 #include "core/error.h"
 #include "interact_node/memory_budget.h"
@@ -228,7 +230,9 @@ class ErrorMeter {
  public:
   ErrorMeter(Scene& scene, int depth) : scene_(scene), tracer_(scene, depth) {}
   // Measures the frame of `stats` (its psnr_db) unless it says it is exact.
-  void measure(nlohmann::json& stats, const Image& shown, const Camera& camera, const std::vector<glm::mat4>& transforms) {
+  // `shown` is the frame as linear radiance, or as shown (8-bit sRGB).
+  template <class Shown>
+  void measure(nlohmann::json& stats, const Shown& shown, const Camera& camera, const std::vector<glm::mat4>& transforms) {
     if (stats["exact"].get<bool>()) {
       ++exact_;
       return;
@@ -254,15 +258,24 @@ class ErrorMeter {
   }
 
  private:
-  nlohmann::json psnr_db(const Image& shown, const Camera& camera, const std::vector<glm::mat4>& transforms) {
+  static int width_of(const Image& i) { return i.width(); }
+  static int height_of(const Image& i) { return i.height(); }
+  static int width_of(const Image8& i) { return i.width; }
+  static int height_of(const Image8& i) { return i.height; }
+  template <class Shown>
+  nlohmann::json psnr_db(const Shown& shown, const Camera& camera, const std::vector<glm::mat4>& transforms) {
     const std::vector<glm::mat4> now = transforms_of(scene_);
     set_transforms(transforms);
     scene_.set_eye(camera.eye);
-    if (reference_.width() != shown.width() || reference_.height() != shown.height())
-      reference_ = Image(shown.width(), shown.height());
+    if (reference_.width() != width_of(shown) || reference_.height() != height_of(shown))
+      reference_ = Image(width_of(shown), height_of(shown));
     tracer_.render(camera, reference_);
     set_transforms(now);
-    const double db = psnr(shown, reference_);
+    double db;
+    if constexpr (std::is_same_v<Shown, Image>)
+      db = psnr(shown, reference_);
+    else
+      db = psnr(shown, to_srgb8(reference_));
     if (!std::isfinite(db)) return nullptr;
     return db;
   }
@@ -309,13 +322,30 @@ void run_realtime(const InteractOptions& o, const std::string& script, std::size
   ScriptReport report(stats_path, {{"scene", o.scene}, {"width", o.width}, {"height", o.height}, {"depth", o.depth},
                                    {"realtime", true}, {"target_hz", hz}});
   struct Shown {
-    Image image;
+    Image image;   // as rendered, for EXR frames
+    Image8 shown;  // as a window shows it (8-bit sRGB), for PNG frames and the error
     Camera camera;
     std::vector<glm::mat4> transforms;
     nlohmann::json stats;
   };
   std::vector<Shown> shown;
   const bool keep = !o.stats_only || o.measure_error;
+  // A frame kept as shown is a quarter of the memory and of the copying, and the error is
+  // measured on display values anyway; EXR frames keep the linear values.
+  const bool keep_linear = !o.stats_only && !o.frame_png;
+  const SrgbEncoder encode;
+  auto as_shown = [&](const Image& image) {
+    Image8 out{image.width(), image.height(), std::vector<std::uint8_t>(3 * image.pixels().size())};
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, image.pixels().size(), 16384), [&](const auto& r) {
+      for (std::size_t i = r.begin(); i != r.end(); ++i) {
+        const glm::vec3& p = image.pixels()[i];
+        out.rgb[3 * i] = encode(p.x);
+        out.rgb[3 * i + 1] = encode(p.y);
+        out.rgb[3 * i + 2] = encode(p.z);
+      }
+    });
+    return out;
+  };
   Ema present(0.0);
   stop_on_signals();
   Timeline timeline(session, step_ms);
@@ -336,7 +366,8 @@ void run_realtime(const InteractOptions& o, const std::string& script, std::size
     // Keeping the frame is this run's presenting it (a window uploads it): its time comes
     // off the budget's plan as a window's does.
     const auto keep_start = std::chrono::steady_clock::now();
-    shown.push_back({keep ? session.image() : Image(), session.camera(),
+    shown.push_back({keep && keep_linear ? session.image() : Image(),
+                     keep && !keep_linear ? as_shown(session.image()) : Image8{}, session.camera(),
                      o.measure_error ? ErrorMeter::transforms_of(scene) : std::vector<glm::mat4>{}, std::move(j)});
     present.add(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - keep_start).count());
     session.set_present_ms(present.value());
@@ -363,12 +394,22 @@ void run_realtime(const InteractOptions& o, const std::string& script, std::size
   if (o.measure_error) meter = std::make_unique<ErrorMeter>(scene, o.depth);
   for (std::size_t i = 0; i < shown.size(); ++i) {
     Shown& f = shown[i];
-    if (meter) meter->measure(f.stats, f.image, f.camera, f.transforms);
-    if (!o.stats_only)
-      write_image((std::filesystem::path(o.out) / frame_name(static_cast<int>(i), o.frame_png)).string(), f.image,
-                  o.exr_pixel);
+    if (meter) {
+      if (keep_linear)
+        meter->measure(f.stats, f.image, f.camera, f.transforms);
+      else
+        meter->measure(f.stats, f.shown, f.camera, f.transforms);
+    }
+    const std::string path = (std::filesystem::path(o.out) / frame_name(static_cast<int>(i), o.frame_png)).string();
+    if (!o.stats_only) {
+      if (keep_linear)
+        write_image(path, f.image, o.exr_pixel);
+      else
+        write_png(path, f.shown);
+    }
     report.add_frame(f.stats);
     f.image = Image();
+    f.shown = Image8{};
   }
   if (report.frames() > 0) write_last_outputs(o, scene, session);
   nlohmann::json tail = {{"run_ms", run_ms},
@@ -475,7 +516,8 @@ int run_interact(const InteractOptions& o, std::ostream& out) {
     // rate's interval, each an image of the size.
     if (o.realtime && (!o.stats_only || o.measure_error)) {
       const double frames = until_ms / 1000.0 * hz + 2.0;
-      const double bytes = frames * static_cast<double>(o.width) * o.height * sizeof(glm::vec3) +
+      const double per_pixel = !o.stats_only && !o.frame_png ? sizeof(glm::vec3) : 3.0;  // as run_realtime keeps them
+      const double bytes = frames * static_cast<double>(o.width) * o.height * per_pixel +
                            static_cast<double>(estimate_render_bytes(o.width, o.height, o.depth, !o.full_mode));
       const double bound = o.max_memory_mib > 0 ? static_cast<double>(o.max_memory_mib) * 1048576.0
                                                 : static_cast<double>(default_memory_bound());

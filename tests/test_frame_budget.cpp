@@ -30,7 +30,8 @@ TEST(FrameBudget, TheFinestReducedResolutionThatFitsFromWhatWasMeasured) {
   s.holes_ms = 2.0;
   s.reshaded = 3000;
   s.detail_traced = 1000;
-  s.reshade_ms = 8.0;
+  s.reshade_ms = 9.0;
+  s.rays_ms = 8.0;  // the rest, 1 ms, is the re-shade's work besides its rays
   s.splat_ms = 3.0;
   s.resolve_ms = 2.0;
   b.warped(s, 230400);
@@ -38,7 +39,7 @@ TEST(FrameBudget, TheFinestReducedResolutionThatFitsFromWhatWasMeasured) {
   EXPECT_EQ(wb.ms, 20.0);
   EXPECT_NEAR(wb.hole_ns, 2000.0, 1e-6);
   EXPECT_NEAR(wb.reshade_ns, 2000.0, 1e-6);
-  EXPECT_NEAR(b.warp_fixed_ms(230400), 5.0, 1e-6);
+  EXPECT_NEAR(b.warp_fixed_ms(230400), 6.0, 1e-6);
   // What presenting takes comes off the plan.
   b.set_other_ms(10.0);
   EXPECT_NEAR(b.planned_ms(), kPlannedShare * 1000.0 / 30.0 - 10.0, 1e-9);
