@@ -24,7 +24,7 @@ const char* window_controls_help() {
                          view axis; elsewhere: dolly the camera
   middle drag, alt+left  orbit the camera about its target
   W A S D, Q E           fly: forward, left, back, right, down, up
-  p                      save the frame as frame_NNNN.exr and .png (in --out, or here)
+  p                      save the exact frame as frame_NNNN.exr and .png (in --out, or here)
   g                      save the G-buffer as gbuffer_NNNN.exr (split mode)
   h                      print these controls (and show them in the window)
   Esc                    quit

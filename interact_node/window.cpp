@@ -75,22 +75,32 @@ int run_window(const InteractOptions& o, Scene& scene, RemoteSource* remote, std
   auto since_start = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count(); };
   double first_frame_s = -1.0, refined_s = -1.0;
 
+  bool save_pending = false;
+  auto is_final = [](const FrameStats& f) { return f.exact || f.mode == RenderMode::Refined; };
+  auto save_image = [&] {
+    const std::string exr = next_free(save_dir, "frame_%04d.exr");
+    const std::string png = exr.substr(0, exr.size() - 4) + ".png";
+    write_exr(exr, session->image(), o.exr_pixel);
+    write_png(png, session->image());
+    out << "saved " << exr << " and " << png << (is_final(last) ? "" : " (approximate: no exact frame came)")
+        << std::endl;
+    save_pending = false;
+  };
+  auto save_if_final = [&] {
+    if (save_pending && frames > 0 && is_final(last)) save_image();
+  };
+
   auto act = [&](WindowAction a) {
     switch (a) {
       case WindowAction::None:
         break;
-      case WindowAction::SaveFrame: {
-        if (frames == 0) {
-          out << "no frame yet" << std::endl;
-          break;
-        }
-        const std::string exr = next_free(save_dir, "frame_%04d.exr");
-        const std::string png = exr.substr(0, exr.size() - 4) + ".png";
-        write_exr(exr, session->image(), o.exr_pixel);
-        write_png(png, session->image());
-        out << "saved " << exr << " and " << png << std::endl;
+      case WindowAction::SaveFrame:
+        // The image saved is the exact one of the state shown: while the frame on screen
+        // is approximate (warped, coarse, at a navigation scale), the save waits for it.
+        save_pending = true;
+        if (frames == 0 || !is_final(last)) out << "saving the next exact frame" << std::endl;
+        save_if_final();
         break;
-      }
       case WindowAction::SaveGBuffer:
         if (frames == 0 || !session->gbuffer()) {
           out << "no G-buffer: this frame was traced fully (--mode full, or R not received yet)" << std::endl;
@@ -166,6 +176,7 @@ int run_window(const InteractOptions& o, Scene& scene, RemoteSource* remote, std
 
     last = session->render();
     ++frames;
+    save_if_final();
     if (frames == 1) first_frame_s = since_start();
     if (last.spp >= o.max_spp && refined_s < 0.0) refined_s = since_start();
     if (last.mode != RenderMode::Refined) refined_s = -1.0;
@@ -192,6 +203,7 @@ int run_window(const InteractOptions& o, Scene& scene, RemoteSource* remote, std
   }
 
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  if (save_pending && frames > 0) save_image();  // asked for and never exact: what was shown, said so
   if (!o.window_dump.empty()) {
     // The last frame once more, read back before it is shown: what the screen had.
     draw(std::chrono::steady_clock::now());
