@@ -115,7 +115,8 @@ TEST(Speculative, ACandidateForAnEarlierCameraIsRefused) {
                                              nlohmann::json::array(), &script, 15);
   const auto& f = run.stats["frames"];
   ASSERT_GT(f.size(), static_cast<std::size_t>(click));
-  EXPECT_NE(f[click]["mode"], "split") << f[click].dump();
+  // It is traced or warped, or split on the node's own frame for this state where that
+  // came in time (a small view precomputes in a few ms): never split on the candidate.
   EXPECT_FALSE(f[click].value("candidate", false)) << f[click].dump();
   // Candidates were made (for the hover), and the click waited for its own precompute.
   EXPECT_GE(run.stats["link"]["candidates"].get<int>(), 1) << run.stats["link"].dump();
