@@ -43,11 +43,69 @@ using nlohmann::json;
 
 // tinygltf hands over each image's bytes (from a data URI, a GLB buffer view or a file
 // beside the glTF); they are decoded later, once a material says whether they are sRGB.
-using ImageBytes = std::map<int, std::vector<unsigned char>>;
-bool keep_image(tinygltf::Image*, const int index, std::string*, std::string*, int, int, const unsigned char* bytes,
-                int size, void* user) {
-  if (bytes && size > 0) (*static_cast<ImageBytes*>(user))[index].assign(bytes, bytes + size);
+// An image whose buffer view lies outside its buffer is not read (tinygltf does not check
+// it): it gets a warning, as a missing image does.
+struct ImageBytes {
+  const tinygltf::Model* model = nullptr;  // its buffers and views are read before its images
+  std::map<int, std::vector<unsigned char>> bytes;
+  std::map<int, std::string> problems;  // image -> why it was not read
+};
+bool keep_image(tinygltf::Image* image, const int index, std::string*, std::string*, int, int,
+                const unsigned char* bytes, int size, void* user) {
+  ImageBytes& images = *static_cast<ImageBytes*>(user);
+  if (image && image->bufferView >= 0) {
+    // tinygltf has checked that the view and its buffer exist, not their extents.
+    const tinygltf::BufferView& view = images.model->bufferViews.at(static_cast<std::size_t>(image->bufferView));
+    const std::size_t buffer_size = images.model->buffers.at(static_cast<std::size_t>(view.buffer)).data.size();
+    if (view.byteOffset > buffer_size || view.byteLength > buffer_size - view.byteOffset ||
+        view.byteLength > static_cast<std::size_t>(std::numeric_limits<int>::max())) {
+      images.problems[index] = "its bufferView " + std::to_string(image->bufferView) + " (bytes " +
+                               std::to_string(view.byteOffset) + " + " + std::to_string(view.byteLength) +
+                               ") lies outside buffer " + std::to_string(view.buffer) + " (" +
+                               std::to_string(buffer_size) + " bytes)";
+      return true;
+    }
+  }
+  if (bytes && size > 0) images.bytes[index].assign(bytes, bytes + size);
   return true;  // a missing or broken image is a warning later, not a failed load
+}
+
+// The files a glTF names (buffers, images), through referenced_file(): in the glTF's
+// folder or below, regular files, never the working folder (tinygltf's fallback). Why a
+// file was refused is kept for the warning or error that follows.
+struct SceneFolder {
+  std::filesystem::path folder;
+  std::map<std::string, std::string> refused;  // name as in the file -> why
+};
+std::optional<std::string> name_in(const SceneFolder& f, const std::string& joined) {
+  const std::filesystem::path rel = std::filesystem::path(joined).lexically_relative(f.folder);
+  if (rel.empty()) return std::nullopt;  // the working folder's candidate of a folder elsewhere
+  return rel.generic_string();
+}
+bool file_exists(const std::string& joined, void* user) {
+  SceneFolder& f = *static_cast<SceneFolder*>(user);
+  const auto name = name_in(f, joined);
+  if (!name) return false;
+  try {
+    referenced_file(f.folder, *name);
+    return true;
+  } catch (const Error& e) {
+    f.refused.emplace(*name, e.what());
+    return false;
+  }
+}
+std::string expand_file_path(const std::string& path, void*) { return path; }  // no ~ or $VAR
+bool read_whole_file(std::vector<unsigned char>* out, std::string* err, const std::string& joined, void* user) {
+  SceneFolder& f = *static_cast<SceneFolder*>(user);
+  const auto name = name_in(f, joined);
+  try {
+    if (!name) throw Error("'" + joined + "' lies outside the scene's folder");
+    *out = read_referenced_file(f.folder, *name);
+    return true;
+  } catch (const Error& e) {
+    if (err) *err += e.what();
+    return false;
+  }
 }
 
 // ---------------------------------------------------------------------------------------
@@ -83,8 +141,9 @@ constexpr std::size_t kMaxGroupEntries = std::size_t{1} << 26;
 
 class Converter {
  public:
-  Converter(const tinygltf::Model& model, const ImageBytes& images, const std::string& path)
-      : m_(model), images_(images), path_(path) {}
+  Converter(const tinygltf::Model& model, const ImageBytes& images, const SceneFolder& folder,
+            const std::string& path)
+      : m_(model), images_(images), folder_(folder), path_(path) {}
 
   SceneDesc run() {
     check_hierarchy();
@@ -623,9 +682,9 @@ class Converter {
                                                                           ? std::string()
                                                                           : " ('" + img.uri + "')");
       int slot = -1;
-      const auto bytes = images_.find(tex.source);
-      if (bytes == images_.end()) {
-        warn(what + ": " + name + " could not be read; using the factor alone");
+      const auto bytes = images_.bytes.find(tex.source);
+      if (bytes == images_.bytes.end()) {
+        warn(what + ": " + name + " " + why_unread(tex.source, img) + "; using the factor alone");
       } else {
         try {
           scene_.textures.push_back(decode_texture(bytes->second, name, srgb));
@@ -674,8 +733,18 @@ class Converter {
 
   void warn(const std::string& line) { scene_.warnings.push_back(path_ + ": " + line); }
 
+  // Why an image has no bytes: its view outside its buffer, its file refused, or not read.
+  std::string why_unread(int index, const tinygltf::Image& img) const {
+    if (const auto p = images_.problems.find(index); p != images_.problems.end()) return "was not read: " + p->second;
+    // tinygltf joins the folder and the URI as they are: an absolute URI is looked for inside.
+    const std::string name = img.uri.substr(std::min(img.uri.find_first_not_of('/'), img.uri.size()));
+    if (const auto r = folder_.refused.find(name); r != folder_.refused.end()) return "was not read: " + r->second;
+    return "could not be read";
+  }
+
   const tinygltf::Model& m_;
   const ImageBytes& images_;
+  const SceneFolder& folder_;
   std::string path_;
   std::map<std::pair<int, bool>, int> decoded_;  // (image, sRGB) -> scene texture, -1: failed
   SceneDesc scene_;
@@ -696,12 +765,18 @@ SceneDesc load(const std::string& path) {
   const std::string& text = d.text;
 
   tinygltf::TinyGLTF loader;
-  ImageBytes images;
-  loader.SetImageLoader(keep_image, &images);
   tinygltf::Model model;
-  std::string err, warn;  // warnings are not fatal
+  ImageBytes images{.model = &model};
+  loader.SetImageLoader(keep_image, &images);
   std::string base_dir = std::filesystem::path(path).parent_path().string();
   if (base_dir.empty()) base_dir = ".";
+  SceneFolder folder{.folder = base_dir};
+  loader.SetFsCallbacks({.FileExists = file_exists,
+                         .ExpandFilePath = expand_file_path,
+                         .ReadWholeFile = read_whole_file,
+                         .WriteWholeFile = nullptr,
+                         .user_data = &folder});
+  std::string err, warn;  // warnings are not fatal
   bool ok;
   try {
     ok = binary ? loader.LoadBinaryFromMemory(&model, &err, &warn, bytes.data(),
@@ -716,11 +791,12 @@ SceneDesc load(const std::string& path) {
   }
   if (!ok) {
     std::string msg = one_line(err.empty() ? warn : err);
+    for (const auto& [name, why] : folder.refused) msg += " (" + why + ")";
     throw Error(msg.empty() ? "cannot be parsed as glTF" : msg);
   }
 
   decode_meshopt_views(model);
-  SceneDesc scene = Converter(model, images, path).run();
+  SceneDesc scene = Converter(model, images, folder, path).run();
   scene.validate();
   return scene;
 }

@@ -13,6 +13,7 @@
 #include <map>
 #include <new>
 #include <optional>
+#include <sstream>
 #include <string>
 #include <string_view>
 #include <tuple>
@@ -23,6 +24,7 @@
 
 #include "core/error.h"
 #include "core/scene_desc.h"
+#include "core/scene_io.h"
 #include "core/scene_io.h"
 
 namespace splitray {
@@ -60,18 +62,6 @@ bool has_vertex_colors(const std::string& text) {
     pos = end + 1;
   }
   return false;
-}
-
-std::vector<std::uint8_t> read_image_file(const std::filesystem::path& file) {
-  std::error_code ec;
-  if (!std::filesystem::is_regular_file(file, ec)) throw Error(file.string() + ": no such image file");
-  const auto size = std::filesystem::file_size(file, ec);
-  if (ec || size > (std::uintmax_t{1} << 30)) throw Error(file.string() + ": cannot read the image (too large?)");
-  std::ifstream in(file, std::ios::binary);
-  std::vector<std::uint8_t> bytes(static_cast<std::size_t>(size));
-  if (!in.read(reinterpret_cast<char*>(bytes.data()), static_cast<std::streamsize>(bytes.size())))
-    throw Error(file.string() + ": cannot read the image");
-  return bytes;
 }
 
 void check_vertex_lines(const std::string& text) {
@@ -197,25 +187,50 @@ SceneDesc load(const std::string& path) {
   }
   check_vertex_lines(text);
 
-  tinyobj::ObjReaderConfig config;
-  config.triangulate = true;
-  config.vertex_color = true;  // "v x y z r g b": colours, where every vertex has them
-  config.mtl_search_path = std::filesystem::path(path).parent_path().string();
-  if (config.mtl_search_path.empty()) config.mtl_search_path = ".";
-  tinyobj::ObjReader reader;
-  if (!reader.ParseFromFile(path, config)) {
-    const std::string msg = one_line(reader.Error());
+  // The material libraries through referenced_file(): in the OBJ's folder, regular files.
+  const std::filesystem::path folder = std::filesystem::path(path).parent_path();
+  std::vector<std::string> library_warnings;
+  class Libraries : public tinyobj::MaterialReader {
+   public:
+    Libraries(const std::filesystem::path& folder, std::vector<std::string>& warnings)
+        : folder_(folder), warnings_(warnings) {}
+    bool operator()(const std::string& name, std::vector<tinyobj::material_t>* materials,
+                    std::map<std::string, int>* names, std::string* warn, std::string* err) override {
+      std::string file = name;
+      std::replace(file.begin(), file.end(), '\\', '/');
+      try {
+        const std::vector<std::uint8_t> bytes = read_referenced_file(folder_, file);
+        std::istringstream in(std::string(bytes.begin(), bytes.end()));
+        tinyobj::LoadMtl(names, materials, &in, warn, err);
+        return true;
+      } catch (const Error& e) {
+        warnings_.push_back(std::string("material library ") + e.what() + "; its materials are the default");
+        return false;
+      }
+    }
+
+   private:
+    std::filesystem::path folder_;
+    std::vector<std::string>& warnings_;
+  } libraries(folder, library_warnings);
+  tinyobj::attrib_t attrib;
+  std::vector<tinyobj::shape_t> shapes;
+  std::vector<tinyobj::material_t> materials;
+  std::string warn, err;
+  std::istringstream obj_in(text);
+  // Triangulated; "v x y z r g b": colours, where every vertex has them.
+  if (!tinyobj::LoadObj(&attrib, &shapes, &materials, &warn, &err, &obj_in, &libraries, true, true)) {
+    const std::string msg = one_line(err);
     throw Error(msg.empty() ? "cannot be parsed as OBJ" : msg);
   }
   // Warnings (a missing material library, an unknown material name) are not fatal: the
   // faces concerned get the default material.
 
-  const tinyobj::attrib_t& attrib = reader.GetAttrib();
   const std::size_t nv = attrib.vertices.size() / 3;
   const std::size_t nn = attrib.normals.size() / 3;
 
   SceneDesc scene;
-  const std::filesystem::path folder = std::filesystem::path(path).parent_path();
+  for (const std::string& line : library_warnings) scene.warnings.push_back(path + ": " + line);
   // A map of the MTL: the image beside the OBJ (backslashes, as Windows writes them, read
   // as slashes), decoded once per file and colour space, with its -s, -o and -clamp.
   std::map<std::pair<std::string, bool>, int> decoded;  // -> scene texture, -1: failed
@@ -229,7 +244,7 @@ SceneDesc load(const std::string& path) {
       std::string name = file_name;
       std::replace(name.begin(), name.end(), '\\', '/');
       try {
-        scene.textures.push_back(decode_texture(read_image_file(folder / name), file_name, srgb));
+        scene.textures.push_back(decode_texture(read_referenced_file(folder, name), file_name, srgb));
         slot = static_cast<int>(scene.textures.size()) - 1;
       } catch (const Error& e) {
         scene.warnings.push_back(path + ": material '" + material + "': " + e.what() + "; using " + fallback +
@@ -245,7 +260,7 @@ SceneDesc load(const std::string& path) {
     return ref;
   };
   std::map<std::pair<std::size_t, float>, int> bump_maps;  // height map and -bm: its normal map
-  for (const tinyobj::material_t& mt : reader.GetMaterials()) {
+  for (const tinyobj::material_t& mt : materials) {
     Material mat = convert_material(mt);
     mat.base_color_texture = texture_map(mt.diffuse_texname, mt.diffuse_texopt, true, mt.name, "Kd");
     mat.emissive_texture = texture_map(mt.emissive_texname, mt.emissive_texopt, true, mt.name, "Ke");
@@ -279,7 +294,6 @@ SceneDesc load(const std::string& path) {
   std::optional<MaterialId> default_material;
 
   NameSet names;
-  const auto& shapes = reader.GetShapes();
   for (std::size_t s = 0; s < shapes.size(); ++s) {
     const tinyobj::shape_t& shape = shapes[s];
     const tinyobj::mesh_t& m = shape.mesh;

@@ -354,33 +354,12 @@ TEST(GltfLoader, HierarchyLightsCameraAndMaterials) {
   EXPECT_EQ(s.background, glm::vec3(0.5f));
 }
 
-std::vector<unsigned char> make_glb(const std::string& json_text, const std::vector<unsigned char>& bin) {
-  std::string j = json_text;
-  while (j.size() % 4) j += ' ';
-  std::vector<unsigned char> b = bin;
-  while (b.size() % 4) b.push_back(0);
-  std::vector<unsigned char> out;
-  auto u32 = [&](std::uint32_t v) {
-    for (int i = 0; i < 4; ++i) out.push_back(static_cast<unsigned char>(v >> (8 * i)));
-  };
-  for (char c : std::string("glTF")) out.push_back(static_cast<unsigned char>(c));
-  u32(2);
-  u32(static_cast<std::uint32_t>(12 + 8 + j.size() + 8 + b.size()));
-  u32(static_cast<std::uint32_t>(j.size()));
-  u32(0x4E4F534A);
-  out.insert(out.end(), j.begin(), j.end());
-  u32(static_cast<std::uint32_t>(b.size()));
-  u32(0x004E4942);
-  out.insert(out.end(), b.begin(), b.end());
-  return out;
-}
-
 // A .glb with its buffer in the BIN chunk and no camera: the default camera frames it.
 TEST(GltfLoader, GlbWithDefaultCamera) {
   TempDir dir;
   TriangleGltf g;
   g.doc["buffers"] = json::array({{{"byteLength", g.bin.bytes.size()}}});
-  const std::vector<unsigned char> glb = make_glb(g.doc.dump(), g.bin.bytes);
+  const std::vector<unsigned char> glb = test::make_glb(g.doc.dump(), g.bin.bytes);
   const std::string path = dir.file("tri.glb");
   write_text(path, std::string(glb.begin(), glb.end()));
   const SceneDesc s = load_scene_file(path);
@@ -992,13 +971,13 @@ TEST(BrokenScene, GlbTruncated) {
   TempDir dir;
   TriangleGltf g;
   g.doc["buffers"] = json::array({{{"byteLength", g.bin.bytes.size()}}});
-  std::vector<unsigned char> glb = make_glb(g.doc.dump(), g.bin.bytes);
+  std::vector<unsigned char> glb = test::make_glb(g.doc.dump(), g.bin.bytes);
   glb.resize(glb.size() / 2);
   const std::string path = dir.file("cut.glb");
   write_text(path, std::string(glb.begin(), glb.end()));
   expect_load_error(path, "GLB");
   // A header whose lengths disagree with each other.
-  std::vector<unsigned char> bad = make_glb(g.doc.dump(), g.bin.bytes);
+  std::vector<unsigned char> bad = test::make_glb(g.doc.dump(), g.bin.bytes);
   bad[8] = 8, bad[9] = bad[10] = bad[11] = 0;  // total length 8
   const std::string lying = dir.file("lying.glb");
   write_text(lying, std::string(bad.begin(), bad.end()));

@@ -2,6 +2,8 @@
 // where the texture coordinates say, and files that carry them (glTF and OBJ/MTL).
 #include <cmath>
 #include <cstring>
+#include <filesystem>
+#include <sys/stat.h>
 #include <numbers>
 
 #include <gtest/gtest.h>
@@ -305,14 +307,23 @@ TEST(Texture, FarAwayTheMipLevelsTakeTheMean) {
 // Files
 
 // A square of TEXCOORD_0 with a base colour texture `image` (a uri), sampler and transform.
-json textured_gltf(const std::string& image_uri, const json& sampler, const json& transform) {
+// A card's positions (48 bytes), uvs (32) and indices (12), one after the other.
+constexpr std::size_t kCardPositions = 48, kCardUvs = 32, kCardIndices = 12;
+std::vector<unsigned char> card_bin() {
   const float pos[] = {-1, 1, 0, 1, 1, 0, 1, -1, 0, -1, -1, 0};
   const float uv[] = {0, 0, 1, 0, 1, 1, 0, 1};
   const std::uint16_t ind[] = {0, 3, 2, 0, 2, 1};
+  static_assert(sizeof pos == kCardPositions && sizeof uv == kCardUvs && sizeof ind == kCardIndices);
   std::vector<unsigned char> bin(sizeof pos + sizeof uv + sizeof ind);
   std::memcpy(bin.data(), pos, sizeof pos);
   std::memcpy(bin.data() + sizeof pos, uv, sizeof uv);
   std::memcpy(bin.data() + sizeof pos + sizeof uv, ind, sizeof ind);
+  return bin;
+}
+
+json textured_gltf(const std::string& image_uri, const json& sampler, const json& transform) {
+  const std::vector<unsigned char> bin = card_bin();
+  const std::size_t pos = kCardPositions, uv = kCardUvs, ind = kCardIndices;
   json info = {{"index", 0}};
   if (!transform.is_null()) info["extensions"] = {{"KHR_texture_transform", transform}};
   json doc = {
@@ -330,9 +341,9 @@ json textured_gltf(const std::string& image_uri, const json& sampler, const json
       {"accessors", json::array({{{"bufferView", 0}, {"componentType", 5126}, {"count", 4}, {"type", "VEC3"}},
                                  {{"bufferView", 1}, {"componentType", 5126}, {"count", 4}, {"type", "VEC2"}},
                                  {{"bufferView", 2}, {"componentType", 5123}, {"count", 6}, {"type", "SCALAR"}}})},
-      {"bufferViews", json::array({{{"buffer", 0}, {"byteOffset", 0}, {"byteLength", sizeof pos}},
-                                   {{"buffer", 0}, {"byteOffset", sizeof pos}, {"byteLength", sizeof uv}},
-                                   {{"buffer", 0}, {"byteOffset", sizeof pos + sizeof uv}, {"byteLength", sizeof ind}}})},
+      {"bufferViews", json::array({{{"buffer", 0}, {"byteOffset", 0}, {"byteLength", pos}},
+                                   {{"buffer", 0}, {"byteOffset", pos}, {"byteLength", uv}},
+                                   {{"buffer", 0}, {"byteOffset", pos + uv}, {"byteLength", ind}}})},
       {"buffers", json::array({{{"byteLength", bin.size()}}})},
   };
   doc["buffers"][0]["uri"] = test::data_uri(bin);
@@ -451,6 +462,119 @@ TEST(TextureFiles, AMissingOrBrokenImageIsAWarningNotAFailure) {
     EXPECT_NE(s.warnings[0].find("factor alone"), std::string::npos) << s.warnings[0];
     EXPECT_EQ(s.warnings[0].find('\n'), std::string::npos);
   }
+}
+
+void expect_one_warning(const SceneDesc& s, const std::string& part, const std::string& what) {
+  EXPECT_FALSE(s.materials.at(0).base_color_texture.present()) << what;
+  ASSERT_EQ(s.warnings.size(), 1u) << what;
+  EXPECT_NE(s.warnings[0].find(part), std::string::npos) << what << ": " << s.warnings[0];
+  EXPECT_NE(s.warnings[0].find("factor alone"), std::string::npos) << s.warnings[0];
+  EXPECT_EQ(s.warnings[0].find('\n'), std::string::npos);
+}
+
+// An image in a buffer view that reaches past its buffer (by 1 MiB, or 4 KB too long;
+// in a GLB's BIN chunk or a data-URI buffer) is not read: tinygltf checks neither.
+TEST(TextureFiles, AnImageViewOutsideItsBufferIsAWarningNotARead) {
+  test::TempDir dir;
+  std::vector<unsigned char> bin = card_bin();
+  bin.resize(300);
+  struct Case { const char* what; std::size_t offset, length; };
+  for (const Case c : {Case{"1 MiB past", bin.size() + (1u << 20), 64}, Case{"4 KB too long", 200, 4096 + 100},
+                       Case{"2 GiB long", 0, std::size_t{1} << 31}}) {
+    json doc = textured_gltf("unused.png", json::object(), nullptr);
+    doc["images"][0] = {{"bufferView", 3}, {"mimeType", "image/png"}};
+    doc["bufferViews"].push_back({{"buffer", 0}, {"byteOffset", c.offset}, {"byteLength", c.length}});
+    doc["buffers"][0] = {{"byteLength", bin.size()}, {"uri", test::data_uri(bin)}};
+    test::write_text(dir.file("uri.gltf"), doc.dump());
+    expect_one_warning(load_scene_file(dir.file("uri.gltf")), "lies outside buffer 0", std::string(c.what) + ", data URI");
+
+    doc["buffers"][0].erase("uri");
+    const std::vector<unsigned char> glb = test::make_glb(doc.dump(), bin);
+    test::write_text(dir.file("bin.glb"), std::string(glb.begin(), glb.end()));
+    expect_one_warning(load_scene_file(dir.file("bin.glb")), "lies outside buffer 0", std::string(c.what) + ", GLB");
+  }
+}
+
+// What a scene shows depends on its own folder alone: a file above it, at an absolute path,
+// behind a link that leads out, or only in the folder a node was started in, is not read.
+TEST(TextureFiles, FilesOutsideTheScenesFolderAreNotRead) {
+  test::TempDir dir;
+  namespace fs = std::filesystem;
+  fs::create_directories(dir.file("scene/maps"));
+  fs::create_directories(dir.file("started_here"));
+  write_checker_png(dir.file("secret.png"));
+  write_checker_png(dir.file("started_here/only_here.png"));
+  write_checker_png(dir.file("scene/maps/checker.png"));
+  fs::create_symlink(dir.file("secret.png"), dir.file("scene/maps/link.png"));
+  const std::string scene = dir.file("scene/card.gltf");
+  // Inside the folder, through a sub-folder and a `..` that stays in: read.
+  test::write_text(scene, textured_gltf("maps/../maps/checker.png", json::object(), nullptr).dump());
+  EXPECT_TRUE(load_scene_file(scene).materials.at(0).base_color_texture.present());
+  for (const std::string& uri :
+       std::vector<std::string>{"../secret.png", "maps/../../secret.png", dir.file("secret.png"), "maps/link.png"}) {
+    test::write_text(scene, textured_gltf(uri, json::object(), nullptr).dump());
+    // (an absolute URI is looked for inside the folder, as tinygltf joins them)
+    expect_one_warning(load_scene_file(scene), uri[0] == '/' ? "no such file" : "outside the scene's folder", uri);
+  }
+  {
+    const fs::path was = fs::current_path();
+    fs::current_path(dir.file("started_here"));
+    test::write_text(scene, textured_gltf("only_here.png", json::object(), nullptr).dump());
+    const SceneDesc s = load_scene_file(scene);
+    fs::current_path(was);
+    expect_one_warning(s, "no such file", "the working folder's file");
+  }
+  // A buffer outside is an error that says why; an OBJ's library and maps likewise.
+  json doc = textured_gltf("maps/checker.png", json::object(), nullptr);
+  const std::vector<unsigned char> bin = card_bin();
+  test::write_text(dir.file("card.bin"), std::string(bin.begin(), bin.end()));
+  doc["buffers"][0]["uri"] = "../card.bin";
+  test::write_text(scene, doc.dump());
+  try {
+    load_scene_file(scene);
+    ADD_FAILURE() << "a buffer outside the folder was read";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("outside the scene's folder"), std::string::npos) << e.what();
+  }
+  test::write_text(dir.file("outside.mtl"), "newmtl card\nKd 1 0 0\n");
+  test::write_text(dir.file("scene/card.mtl"), "newmtl card\nKd 1 1 1\nmap_Kd ../secret.png\n");
+  for (const char* lib : {"../outside.mtl", "card.mtl"}) {
+    test::write_text(dir.file("scene/card.obj"), std::string("mtllib ") + lib +
+                                                     "\nv -1 -1 0\nv 1 -1 0\nv 1 1 0\nvt 0 0\nvt 1 0\nvt 1 1\n"
+                                                     "usemtl card\nf 1/1 2/2 3/3\n");
+    const SceneDesc s = load_scene_file(dir.file("scene/card.obj"));
+    ASSERT_EQ(s.warnings.size(), 1u) << lib;
+    EXPECT_NE(s.warnings[0].find("outside the scene's folder"), std::string::npos) << s.warnings[0];
+    EXPECT_TRUE(s.textures.empty()) << lib;
+    if (std::string(lib) != "card.mtl") {
+      EXPECT_EQ(s.materials.at(0).name, "default");
+    }
+  }
+}
+
+// A FIFO or a folder where a file is named is refused at once, never opened: a FIFO would
+// hang the load, a folder was "out of memory".
+TEST(TextureFiles, AFifoOrAFolderAsAFileIsRefusedNotWaitedOn) {
+  test::TempDir dir;
+  ASSERT_EQ(::mkfifo(dir.file("pipe").c_str(), 0600), 0);
+  std::filesystem::create_directories(dir.file("folder"));
+  for (const std::string uri : {"pipe", "folder", "folder/", "./"}) {
+    test::write_text(dir.file("card.gltf"), textured_gltf(uri, json::object(), nullptr).dump());
+    expect_one_warning(load_scene_file(dir.file("card.gltf")), "is not a regular file", uri);
+  }
+  json doc = textured_gltf("folder", json::object(), nullptr);
+  doc["buffers"][0]["uri"] = "pipe";
+  test::write_text(dir.file("card.gltf"), doc.dump());
+  try {
+    load_scene_file(dir.file("card.gltf"));
+    ADD_FAILURE() << "a FIFO was read as a buffer";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("is not a regular file"), std::string::npos) << e.what();
+  }
+  test::write_text(dir.file("card.obj"), "mtllib pipe\nv -1 -1 0\nv 1 -1 0\nv 1 1 0\nf 1 2 3\n");
+  const SceneDesc s = load_scene_file(dir.file("card.obj"));
+  ASSERT_EQ(s.warnings.size(), 1u);
+  EXPECT_NE(s.warnings[0].find("is not a regular file"), std::string::npos) << s.warnings[0];
 }
 
 TEST(TextureFiles, ObjMapKdWithWindowsSeparatorsAndVertexColours) {

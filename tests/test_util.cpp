@@ -53,6 +53,27 @@ std::string data_uri(std::span<const unsigned char> in) {
   return out;
 }
 
+std::vector<unsigned char> make_glb(const std::string& json_text, const std::vector<unsigned char>& bin) {
+  std::string j = json_text;
+  while (j.size() % 4) j += ' ';
+  std::vector<unsigned char> b = bin;
+  while (b.size() % 4) b.push_back(0);
+  std::vector<unsigned char> out;
+  auto u32 = [&](std::uint32_t v) {
+    for (int i = 0; i < 4; ++i) out.push_back(static_cast<unsigned char>(v >> (8 * i)));
+  };
+  for (char c : std::string("glTF")) out.push_back(static_cast<unsigned char>(c));
+  u32(2);
+  u32(static_cast<std::uint32_t>(12 + 8 + j.size() + 8 + b.size()));
+  u32(static_cast<std::uint32_t>(j.size()));
+  u32(0x4E4F534A);
+  out.insert(out.end(), j.begin(), j.end());
+  u32(static_cast<std::uint32_t>(b.size()));
+  u32(0x004E4942);
+  out.insert(out.end(), b.begin(), b.end());
+  return out;
+}
+
 std::string read_text(const std::string& path) {
   std::ifstream f(path, std::ios::binary);
   return std::string(std::istreambuf_iterator<char>(f), {});

@@ -42,6 +42,8 @@ void write_text(const std::string& path, const std::string& text);
 std::string read_text(const std::string& path);
 // The bytes as a glTF buffer's data URI (base64).
 std::string data_uri(std::span<const unsigned char> bytes);
+// A GLB file of a JSON chunk and a BIN chunk, each padded to 4 bytes.
+std::vector<unsigned char> make_glb(const std::string& json_text, const std::vector<unsigned char>& bin);
 
 struct ProcessResult {
   int exit_code = -1;  // -1 if killed by a signal
