@@ -42,9 +42,9 @@ void sync_folder(const std::string& path) {
 
 }  // namespace
 
-AtomicFile::AtomicFile(std::string path) : path_(std::move(path)), temp_(temp_name(path_)) {
+AtomicFile::AtomicFile(std::string path, FileAccess access) : path_(std::move(path)), temp_(temp_name(path_)) {
   if (std::filesystem::is_directory(path_)) throw Error(path_ + ": is a folder, not a file");
-  fd_ = ::open(temp_.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
+  fd_ = ::open(temp_.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, access == FileAccess::OwnerOnly ? 0600 : 0666);
   if (fd_ < 0) throw Error(path_ + ": cannot write: " + errno_text(errno));
 }
 
@@ -85,8 +85,8 @@ void AtomicFile::commit() {
   sync_folder(path_);
 }
 
-void write_file_atomically(const std::string& path, std::string_view text) {
-  AtomicFile file(path);
+void write_file_atomically(const std::string& path, std::string_view text, FileAccess access) {
+  AtomicFile file(path, access);
   file.write(text);
   file.commit();
 }

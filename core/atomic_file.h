@@ -11,16 +11,22 @@
 
 namespace splitray {
 
-// Writes `bytes` to `path` whole, replacing what was there. Throws Error naming the path.
+// Who may read a file written: everyone (0666 less the umask), or its owner alone (0600:
+// a secret key).
+enum class FileAccess { Shared, OwnerOnly };
+
+// Writes `bytes` to `path` whole, replacing what was there (a symbolic link at `path` is
+// replaced, its target never written). Throws Error naming the path.
 void write_file_atomically(const std::string& path, std::span<const std::uint8_t> bytes);
-void write_file_atomically(const std::string& path, std::string_view text);
+void write_file_atomically(const std::string& path, std::string_view text, FileAccess access = FileAccess::Shared);
 
 // A file written piece by piece (a report that grows frame by frame) that appears under
 // its name only at commit(): until then the pieces go to the temporary, which the
 // destructor removes if commit() was never reached. Not copyable; one writer.
 class AtomicFile {
  public:
-  explicit AtomicFile(std::string path);  // creates the temporary; throws Error
+  // Creates the temporary; throws Error.
+  explicit AtomicFile(std::string path, FileAccess access = FileAccess::Shared);
   ~AtomicFile();
   AtomicFile(const AtomicFile&) = delete;
   AtomicFile& operator=(const AtomicFile&) = delete;

@@ -20,9 +20,7 @@ int main(int argc, char** argv) {
     const splitray::PrecomputeOptions options = splitray::parse_precompute_options(argc, argv, std::cout);
     if (options.help) return 0;
     if (!options.make_keys.empty()) {
-      const auto keys = splitray::protocol::make_curve_keys();
-      splitray::protocol::write_curve_keys(options.make_keys, keys, true);
-      splitray::protocol::write_curve_keys(options.make_keys + ".pub", keys, false);
+      splitray::protocol::make_curve_key_files(options.make_keys);
       std::printf("wrote %s (keep it secret) and %s.pub\n", options.make_keys.c_str(), options.make_keys.c_str());
       return 0;
     }

@@ -52,7 +52,8 @@ PrecomputeOptions parse_precompute_options(int argc, const char* const* argv, st
       ->take_all()
       ->default_str("");
   app.add_option("--make-keys", o.make_keys,
-                 "write a new CURVE key pair to PATH (secret: keep it) and its public half to PATH.pub, and exit")
+                 "write a new CURVE key pair to PATH (secret: keep it; mode 0600) and its public half to PATH.pub, "
+                 "and exit; refused where either exists")
       ->type_name("PATH");
   app.add_flag("--scene-hash", o.print_scene,
                "print the scene's protocol hash (hex) and object count, and exit: what a client in another language "

@@ -4,6 +4,7 @@
 #include <atomic>
 #include <charconv>
 #include <cstring>
+#include <filesystem>
 #include <set>
 #include <fstream>
 #include <map>
@@ -19,6 +20,7 @@
 
 #include <zmq.hpp>
 
+#include "core/atomic_file.h"
 #include "core/error.h"
 #include "protocol/messages.h"
 
@@ -259,10 +261,21 @@ CurveClient load_curve_client(const std::string& keys_path, const std::string& s
 }
 
 void write_curve_keys(const std::string& path, const CurveKeys& keys, bool with_secret) {
-  std::ofstream f(path);
-  f << "public " << keys.public_key << '\n';
-  if (with_secret) f << "secret " << keys.secret_key << '\n';
-  if (!f) throw Error(path + ": cannot write the key file");
+  std::string text = "public " + keys.public_key + "\n";
+  if (with_secret) text += "secret " + keys.secret_key + "\n";
+  write_file_atomically(path, text, with_secret ? FileAccess::OwnerOnly : FileAccess::Shared);
+}
+
+void make_curve_key_files(const std::string& path) {
+  for (const std::string& p : {path, path + ".pub"}) {
+    std::error_code ec;
+    if (std::filesystem::symlink_status(p, ec).type() != std::filesystem::file_type::not_found)
+      throw Error(p + ": exists; a key pair is never replaced (the .pub files deployed would stop matching): "
+                      "remove it first or choose another name");
+  }
+  const CurveKeys keys = make_curve_keys();
+  write_curve_keys(path, keys, true);
+  write_curve_keys(path + ".pub", keys, false);
 }
 
 namespace {

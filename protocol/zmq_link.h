@@ -34,6 +34,10 @@ CurveKeys make_curve_keys();
 // public key handed to the other side). Throws Error naming the file.
 CurveKeys read_curve_keys(const std::string& path);
 void write_curve_keys(const std::string& path, const CurveKeys& keys, bool with_secret);
+// A new key pair: `path` (secret, readable by its owner alone) and `path`.pub. Refused,
+// before either is written, where either path exists (a file, a folder, a symbolic link):
+// a pair is never replaced, as the .pub files deployed would stop matching it.
+void make_curve_key_files(const std::string& path);
 
 // The server's side: its key pair, and the clients' public keys it lets in (none: any
 // client that knows the server's public key).

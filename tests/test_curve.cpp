@@ -1,7 +1,11 @@
 // CURVE on the ZeroMQ link: the right keys get through, every other client is refused
 // and the refusal told once.
+#include <algorithm>
 #include <chrono>
+#include <filesystem>
 #include <thread>
+
+#include <sys/stat.h>
 
 #include <gtest/gtest.h>
 
@@ -82,6 +86,34 @@ TEST(Curve, KeyFilesRoundTripAndBadOnesAreErrors) {
   test::write_text(dir.file("odd"), "private " + keys.secret_key + "\n");
   EXPECT_THROW(read_curve_keys(dir.file("odd")), Error);
   EXPECT_THROW(read_curve_keys(dir.file("missing")), Error);
+}
+
+// `--make-keys` never replaces a pair or writes through a link, and keeps the secret private.
+TEST(Curve, MakeKeysRefusesWhatExistsAndKeepsTheSecretToItsOwner) {
+  test::TempDir dir;
+  auto make_keys = [&](const std::string& path) { return test::run_process({test::kPrecompute, "--make-keys", path}); };
+  ASSERT_EQ(make_keys(dir.file("node")).exit_code, 0);
+  struct stat st {};
+  ASSERT_EQ(::stat(dir.file("node").c_str(), &st), 0);
+  EXPECT_EQ(st.st_mode & 0777, 0600u);
+  const std::string secret = test::read_text(dir.file("node")), pub = test::read_text(dir.file("node.pub"));
+  // Again: refused, both files as they were.
+  auto r = make_keys(dir.file("node"));
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.err.find("exists"), std::string::npos) << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  EXPECT_EQ(test::read_text(dir.file("node")), secret);
+  EXPECT_EQ(test::read_text(dir.file("node.pub")), pub);
+  // Only the .pub there, or a link where the secret would go: refused, nothing written.
+  test::write_text(dir.file("other.pub"), "deployed\n");
+  EXPECT_NE(make_keys(dir.file("other")).exit_code, 0);
+  EXPECT_FALSE(std::filesystem::exists(dir.file("other")));
+  EXPECT_EQ(test::read_text(dir.file("other.pub")), "deployed\n");
+  test::write_text(dir.file("target"), "precious\n");
+  std::filesystem::create_symlink(dir.file("target"), dir.file("linked"));
+  EXPECT_NE(make_keys(dir.file("linked")).exit_code, 0);
+  EXPECT_EQ(test::read_text(dir.file("target")), "precious\n");
+  EXPECT_FALSE(std::filesystem::exists(dir.file("linked.pub")));
 }
 
 }  // namespace
