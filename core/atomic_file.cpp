@@ -85,6 +85,17 @@ void AtomicFile::commit() {
   sync_folder(path_);
 }
 
+void check_writable(const std::string& path) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (fs::is_directory(path, ec)) throw Error(path + ": is a folder, not a file");
+  fs::path folder = fs::path(path).parent_path();
+  if (folder.empty()) folder = ".";
+  if (!fs::exists(folder, ec)) throw Error(path + ": the folder " + folder.string() + " does not exist");
+  if (!fs::is_directory(folder, ec)) throw Error(path + ": " + folder.string() + " is not a folder");
+  if (::access(folder.c_str(), W_OK) != 0) throw Error(path + ": cannot write in " + folder.string() + ": " + errno_text(errno));
+}
+
 void write_file_atomically(const std::string& path, std::string_view text, FileAccess access) {
   AtomicFile file(path, access);
   file.write(text);

@@ -20,6 +20,11 @@ enum class FileAccess { Shared, OwnerOnly };
 void write_file_atomically(const std::string& path, std::span<const std::uint8_t> bytes);
 void write_file_atomically(const std::string& path, std::string_view text, FileAccess access = FileAccess::Shared);
 
+// Throws Error (naming the path and why) unless a file could be written at `path` now: its
+// folder exists and may be written, and `path` is not a folder. What a command line
+// checks of each output before any work, so that a long run is not lost at its end.
+void check_writable(const std::string& path);
+
 // A file written piece by piece (a report that grows frame by frame) that appears under
 // its name only at commit(): until then the pieces go to the temporary, which the
 // destructor removes if commit() was never reached. Not copyable; one writer.

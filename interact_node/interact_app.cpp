@@ -16,6 +16,7 @@
 #include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
 
+#include "core/atomic_file.h"
 #include "core/error.h"
 #include "interact_node/memory_budget.h"
 #include "core/scene.h"
@@ -212,8 +213,6 @@ int render_still(const InteractOptions& o, Scene& scene, RemoteSource* remote, s
 void check_output_names(const InteractOptions& o) {
   if (!o.export_scene.empty()) check_gltf_path(o.export_scene);
   if (o.headless && o.script.empty() && o.subscribe.empty() && !o.out.empty()) (void)image_format(o.out);
-  if (!o.script.empty() && !o.out.empty() && std::filesystem::exists(o.out) && !std::filesystem::is_directory(o.out))
-    throw Error(o.out + ": with --script, --out names a folder (for the frames and stats.json), and this is a file");
   if (o.headless && !o.script.empty() && names_an_image(o.out))
     throw Error("with --script, --out names a folder for the frames and stats.json, got '" + o.out +
                 "' (for PNG frames add --frame-format png)");
@@ -222,6 +221,20 @@ void check_output_names(const InteractOptions& o) {
   if (!o.debug_out.empty()) (void)image_format(o.debug_out);
   if (!o.window_dump.empty() && o.subscribe.empty() && image_format(o.window_dump) != ImageFormat::Png)
     throw Error(o.window_dump + ": --window-dump writes a PNG: name it .png");
+  // Each file's folder exists and may be written; --out, where it names a folder (a
+  // script's, the window's saves, a wall's), is made now.
+  for (const std::string* file : {&o.export_scene, &o.gbuffer_out, &o.debug_out, &o.window_dump, &o.state_out})
+    if (!file->empty()) check_writable(*file);
+  if (o.out.empty()) return;
+  const bool out_is_a_file = o.headless && o.script.empty() && o.subscribe.empty() && o.publish.empty();
+  if (out_is_a_file) {
+    check_writable(o.out);
+  } else {
+    if (std::filesystem::exists(o.out) && !std::filesystem::is_directory(o.out))
+      throw Error(o.out + ": --out names a folder here (for the frames and stats.json), and this is a file");
+    make_output_folder(o.out);
+    check_writable((std::filesystem::path(o.out) / "stats.json").string());
+  }
 }
 
 // --measure-error: a frame that is not exact against the full trace of its state (its

@@ -204,18 +204,29 @@ int run_window(const InteractOptions& o, Scene& scene, RemoteSource* remote, std
 
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   if (save_pending && frames > 0) save_image();  // asked for and never exact: what was shown, said so
+  // Each output on its own: one that fails does not keep the others from being written.
+  std::vector<std::string> failed;
+  auto write_output = [&](auto&& write) {
+    try {
+      write();
+    } catch (const Error& e) {
+      failed.push_back(e.what());
+    }
+  };
+  if (!o.state_out.empty()) write_output([&] { write_file_atomically(o.state_out, controls.log_json()); });
   if (!o.window_dump.empty()) {
     // The last frame once more, read back before it is shown: what the screen had.
     draw(std::chrono::steady_clock::now());
-    write_png(o.window_dump, read_back(fb_w, fb_h));
+    write_output([&] { write_png(o.window_dump, read_back(fb_w, fb_h)); });
   }
-  if (!o.state_out.empty()) write_file_atomically(o.state_out, controls.log_json());
   if (o.auto_exit_after_frames > 0)
     out << "window: " << frames << " frames in " << seconds << " s ("
         << (seconds > 0 ? frames / seconds : 0.0) << " Hz) at " << fb_w << "x" << fb_h << "; first frame at "
         << first_frame_s << " s, " << o.max_spp << " spp at " << refined_s << " s" << std::endl;
   display.reset();
-  return 0;
+  if (failed.empty()) return 0;
+  for (std::size_t i = 1; i < failed.size(); ++i) std::cerr << "interact_node: " << failed[i] << std::endl;
+  throw Error(failed.front());
 }
 
 }  // namespace splitray

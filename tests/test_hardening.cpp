@@ -300,7 +300,19 @@ TEST(Hardening, OutputNamesAreCheckedBeforeAnyWork) {
        "g.png: --gbuffer-out writes a multi-layer EXR"},
       {{"--scene", missing, "--headless", "--out", tmp.file("x.png"), "--debug-out", tmp.file("d.tif")},
        "d.tif: unknown image format"},
+      // Each output's folder exists: else the render (a window session, a wall) is lost at its end.
+      {{"--scene", missing, "--headless", "--out", tmp.file("nowhere/x.png")}, "nowhere does not exist"},
+      {{"--scene", missing, "--state-out", tmp.file("nowhere/s.json")}, "nowhere does not exist"},
+      {{"--scene", missing, "--window-dump", tmp.file("nowhere/w.png")}, "nowhere does not exist"},
+      {{"--scene", missing, "--headless", "--out", tmp.file("x.png"), "--gbuffer-out", tmp.file("nowhere/g.exr")},
+       "nowhere does not exist"},
+      {{"--scene", missing, "--headless", "--out", tmp.file("a_folder.png")}, "a_folder.png: is a folder, not a file"},
+      {{"--scene", missing, "--wall", test::kCave3Wall, "--publish", "ipc://" + tmp.file("bus"), "--out",
+        tmp.file("a_file")},
+       "a_file: --out names a folder here"},
   };
+  fs::create_directories(tmp.file("a_folder.png"));
+  test::write_text(tmp.file("a_file"), "kept\n");
   for (const auto& [args, want] : cases) {
     std::vector<std::string> argv = {kInteract};
     argv.insert(argv.end(), args.begin(), args.end());
@@ -311,6 +323,8 @@ TEST(Hardening, OutputNamesAreCheckedBeforeAnyWork) {
   }
   // The demo exports fine as .gltf, and nothing was written under the wrong name.
   EXPECT_FALSE(fs::exists(tmp.file("x.obj")));
+  EXPECT_FALSE(fs::exists(tmp.file("nowhere")));
+  EXPECT_EQ(test::read_text(tmp.file("a_file")), "kept\n");
   EXPECT_EQ(test::run_process({kInteract, "--export-scene", tmp.file("x.gltf")}, {}, 60.0).exit_code, 0);
   EXPECT_NO_THROW(load_scene_file(tmp.file("x.gltf")));
 }
