@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <utility>
 
@@ -148,9 +149,21 @@ std::shared_ptr<const TextureImage> decode_texture(std::span<const std::uint8_t>
     throw Error(name + ": not an image (" + std::to_string(bytes.size()) + " bytes)");
   const int len = static_cast<int>(bytes.size());
   int w = 0, h = 0, n = 0;
-  // The declared size first: a small file may claim a huge image.
-  if (!stbi_info_from_memory(bytes.data(), len, &w, &h, &n))
+  // The declared size first: a small file may claim a huge image. stb_image refuses a
+  // header it finds too large without saying its size: a PNG's is read from its IHDR.
+  if (!stbi_info_from_memory(bytes.data(), len, &w, &h, &n)) {
+    static constexpr std::uint8_t kPng[] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+    auto be32 = [&](std::size_t at) {
+      return (std::uint32_t{bytes[at]} << 24) | (std::uint32_t{bytes[at + 1]} << 16) |
+             (std::uint32_t{bytes[at + 2]} << 8) | std::uint32_t{bytes[at + 3]};
+    };
+    if (bytes.size() >= 24 && std::equal(std::begin(kPng), std::end(kPng), bytes.begin()) &&
+        std::memcmp(bytes.data() + 12, "IHDR", 4) == 0 &&
+        (be32(16) > static_cast<std::uint32_t>(kMaxTextureSide) || be32(20) > static_cast<std::uint32_t>(kMaxTextureSide)))
+      throw Error(name + ": image of " + std::to_string(be32(16)) + "x" + std::to_string(be32(20)) +
+                  " texels (at most " + std::to_string(kMaxTextureSide) + " a side)");
     throw Error(name + ": not a PNG or JPEG image stb_image can read" + reason());
+  }
   if (w <= 0 || h <= 0 || w > kMaxTextureSide || h > kMaxTextureSide)
     throw Error(name + ": image of " + std::to_string(w) + "x" + std::to_string(h) + " texels (at most " +
                 std::to_string(kMaxTextureSide) + " a side)");

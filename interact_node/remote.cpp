@@ -475,6 +475,8 @@ std::vector<std::string> split_endpoints(const std::string& connect) {
     const std::size_t end = connect.find(',', begin);
     out.push_back(connect.substr(begin, end == std::string::npos ? std::string::npos : end - begin));
     if (out.back().empty()) throw Error("--connect '" + connect + "' has an empty endpoint");
+    if (std::find(out.begin(), out.end() - 1, out.back()) != out.end() - 1)
+      throw Error("--connect names " + out.back() + " twice: each band of rows is a precompute node of its own");
     if (end == std::string::npos) return out;
     begin = end + 1;
   }

@@ -69,6 +69,10 @@ std::vector<TrackedBody> parse_dtrack(const std::string& datagram) {
       const std::vector<float> id = bracket(line, pos, 2, what);
       const std::vector<float> p = bracket(line, pos, 6, what);
       const std::vector<float> r = bracket(line, pos, 9, what);
+      // A body id is a small whole number (DTrack counts them from 0); anything else would
+      // be an undefined conversion.
+      if (!(id[0] >= 0.0f && id[0] <= 1.0e6f) || id[0] != std::floor(id[0]))
+        throw Error(what + ": id " + std::to_string(id[0]) + " is not a body number");
       TrackedBody b;
       b.id = static_cast<int>(id[0]);
       b.quality = id[1];

@@ -67,6 +67,8 @@ TEST(Cli, CombinationsThatDoNothingAreRefused) {
       {{"--headless", "--out", dir.file("f.png"), "--no-overlay"}, "--no-overlay is for the window"},
       {{"--headless", "--out", dir.file("f.png"), "--until-version", "3"}, "--until-version needs --subscribe"},
       {{"--headless", "--out", dir.file("f.png"), "--shm", "/x"}, "--shm needs --connect"},
+      {{"--headless", "--out", dir.file("f.png"), "--connect", "tcp://127.0.0.1:9,tcp://127.0.0.1:9"},
+       "--connect names tcp://127.0.0.1:9 twice"},
       {{"--headless"}, "--headless needs --out"},
       {{"--headless", "--out", dir.file("o"), "--wall", dir.file("w.json"), "--subscribe", "tcp://127.0.0.1:9",
         "--view", "front", "--max-spp", "4"},

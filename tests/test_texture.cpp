@@ -93,6 +93,16 @@ TEST(Texture, BrokenImagesAreRefusedInOneLine) {
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("junk.png"), std::string::npos) << e.what();
   }
+  // A PNG header of 60000x60000 (stb_image refuses it as "too large" without its size).
+  std::vector<std::uint8_t> huge = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n', 0, 0, 0, 13, 'I', 'H', 'D', 'R'};
+  for (int i = 0; i < 2; ++i) huge.insert(huge.end(), {0x00, 0x00, 0xEA, 0x60});  // 60000, big-endian
+  huge.insert(huge.end(), {8, 6, 0, 0, 0, 0, 0, 0, 0});
+  try {
+    decode_texture(huge, "huge.png", true);
+    ADD_FAILURE() << "decoded a 60000x60000 header";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("60000x60000 texels (at most 16384 a side)"), std::string::npos) << e.what();
+  }
 }
 
 // A unit quad facing +Z that fills a 45-degree camera's view exactly, uv (0, 0) at its upper

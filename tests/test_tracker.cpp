@@ -59,7 +59,10 @@ TEST(Tracker, ParsesTheSixDofBodiesOfADatagram) {
   EXPECT_NEAR(glm::length(h.right - glm::vec3(0, 0, -1)), 0.0f, 1e-5f);
 
   for (const char* bad : {"6d 1 [0 1.0][1 2 3][1 0 0 0 1 0 0 0 1]", "6d 1 [0 1.0][1 2 nan 0 0 0][1 0 0 0 1 0 0 0 1]",
-                          "6d 2 [0 1.0][1 2 3 0 0 0][1 0 0 0 1 0 0 0 1]", "6d x", "6d 1 [0 1.0][1 2 3 0 0 0][1 0 0"}) {
+                          "6d 2 [0 1.0][1 2 3 0 0 0][1 0 0 0 1 0 0 0 1]", "6d x", "6d 1 [0 1.0][1 2 3 0 0 0][1 0 0",
+                          // body ids no int holds, or not whole numbers: once an undefined conversion
+                          "6d 1 [1e10 1.0][1 2 3 0 0 0][1 0 0 0 1 0 0 0 1]", "6d 1 [-3 1.0][1 2 3 0 0 0][1 0 0 0 1 0 0 0 1]",
+                          "6d 1 [2.5 1.0][1 2 3 0 0 0][1 0 0 0 1 0 0 0 1]", "6d 1 [nan 1.0][1 2 3 0 0 0][1 0 0 0 1 0 0 0 1]"}) {
     EXPECT_THROW(parse_dtrack(bad), Error) << bad;
   }
   EXPECT_TRUE(parse_dtrack("fr 1\n3d 1 [0 1.0][1 2 3]\n").empty());
