@@ -221,20 +221,22 @@ void check_output_names(const InteractOptions& o) {
   if (!o.debug_out.empty()) (void)image_format(o.debug_out);
   if (!o.window_dump.empty() && o.subscribe.empty() && image_format(o.window_dump) != ImageFormat::Png)
     throw Error(o.window_dump + ": --window-dump writes a PNG: name it .png");
-  // Each file's folder exists and may be written; --out, where it names a folder (a
-  // script's, the window's saves, a wall's), is made now.
+  // --out, where it names a folder (a script's, the window's saves, a wall's), is made
+  // now; then each file's folder exists and may be written (a wall view's --window-dump
+  // is the start of its files' names, in --out or elsewhere).
+  if (!o.out.empty()) {
+    const bool out_is_a_file = o.headless && o.script.empty() && o.subscribe.empty() && o.publish.empty();
+    if (out_is_a_file) {
+      check_writable(o.out);
+    } else {
+      if (std::filesystem::exists(o.out) && !std::filesystem::is_directory(o.out))
+        throw Error(o.out + ": --out names a folder here (for the frames and stats.json), and this is a file");
+      make_output_folder(o.out);
+      check_writable((std::filesystem::path(o.out) / "stats.json").string());
+    }
+  }
   for (const std::string* file : {&o.export_scene, &o.gbuffer_out, &o.debug_out, &o.window_dump, &o.state_out})
     if (!file->empty()) check_writable(*file);
-  if (o.out.empty()) return;
-  const bool out_is_a_file = o.headless && o.script.empty() && o.subscribe.empty() && o.publish.empty();
-  if (out_is_a_file) {
-    check_writable(o.out);
-  } else {
-    if (std::filesystem::exists(o.out) && !std::filesystem::is_directory(o.out))
-      throw Error(o.out + ": --out names a folder here (for the frames and stats.json), and this is a file");
-    make_output_folder(o.out);
-    check_writable((std::filesystem::path(o.out) / "stats.json").string());
-  }
 }
 
 // --measure-error: a frame that is not exact against the full trace of its state (its

@@ -119,7 +119,7 @@ std::string head_problem(const WallConfig& wall, const HeadPose& head) {
 
 TrackerListener::TrackerListener(const std::string& endpoint, int body, glm::mat4 to_room, const WallConfig& wall,
                                  std::ostream& log)
-    : body_(body), to_room_(to_room), wall_(wall), log_(log) {
+    : body_(body), to_room_(to_room), wall_(wall), log_(log), said_(log, "interact_node: tracker") {
   const std::string prefix = "udp://";
   const auto colon = endpoint.rfind(':');
   if (endpoint.rfind(prefix, 0) != 0 || colon == std::string::npos || colon < prefix.size())
@@ -167,9 +167,7 @@ void TrackerListener::run() {
   auto refuse = [&](const std::string& why) {
     ++refused_;
     std::lock_guard lock(mutex_);
-    if (std::find(logged_.begin(), logged_.end(), why) != logged_.end()) return;
-    logged_.push_back(why);
-    log_ << "interact_node: tracker: " << why << " (refused; said once)" << std::endl;
+    said_.say(why, why + " (refused; said once)");
   };
   while (!stop_) {
     const ssize_t n = ::recv(fd_, buf.data(), buf.size(), 0);

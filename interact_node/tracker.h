@@ -14,6 +14,7 @@
 #include <glm/glm.hpp>
 
 #include "interact_node/script.h"
+#include "protocol/peer.h"
 
 namespace splitray {
 
@@ -70,7 +71,7 @@ class TrackerListener {
   std::atomic<std::uint64_t> refused_{0};
   mutable std::mutex mutex_;
   std::optional<std::pair<std::uint64_t, HeadPose>> latest_;
-  std::vector<std::string> logged_;  // problems said once
+  protocol::SaidOnce said_;  // problems, each kind said once (under mutex_)
   std::thread thread_;
 };
 

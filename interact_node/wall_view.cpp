@@ -29,7 +29,7 @@ std::uint64_t realtime_ns() {
 
 WallViewNode::WallViewNode(const InteractOptions& o, Scene& scene, std::ostream& log)
     : o_(o), log_(log), wall_(load_wall(o.wall)), output_(find_output(wall_, o.view)),
-      limits_(protocol::limits_for(scene.desc())), started_(Clock::now()), last_hello_(started_), t0_(started_) {
+      limits_(protocol::limits_for(scene.desc())), said_(log, "interact_node"), started_(Clock::now()), last_hello_(started_), t0_(started_) {
   for (const WallView& v : output_.views) {
     Eye e;
     e.view = v;
@@ -63,10 +63,6 @@ WallViewNode::WallViewNode(const InteractOptions& o, Scene& scene, std::ostream&
 
 WallViewNode::~WallViewNode() = default;
 
-void WallViewNode::log_once(const std::string& line) {
-  if (logged_.insert(line).second) log_ << "interact_node: " << line << std::endl;
-}
-
 void WallViewNode::receive(std::chrono::milliseconds wait) {
   for (int i = 0; i < 256; ++i) {
     auto r = bus_->receive(i == 0 ? wait : std::chrono::milliseconds(0));
@@ -94,8 +90,8 @@ void WallViewNode::receive(std::chrono::milliseconds wait) {
           d && (d->kind() == protocol::DecodeError::Kind::WrongScene ||
                 d->kind() == protocol::DecodeError::Kind::WrongVersion))
         owner_known_ = false;
-      log_once(std::string("dropped a message from the state owner: ") + one_line(e.what()) +
-               " (more are counted, not logged)");
+      const std::string why = one_line(e.what());
+      said_.say("drop:" + why, "dropped a message from the state owner: " + why + " (more are counted, not logged)");
     }
   }
   // A failed part is said, not waited for.
@@ -164,9 +160,9 @@ bool WallViewNode::step(std::chrono::milliseconds wait, const std::function<void
     }
     if (!fits) {
       ++dropped_;
-      log_once("a state without view " + std::to_string(eyes_.front().view.id) + " of " +
-               std::to_string(wall_.width) + "x" + std::to_string(wall_.height) +
-               ": is the state owner's wall file this one?");
+      said_.say("no-view", "a state without view " + std::to_string(eyes_.front().view.id) + " of " +
+                               std::to_string(wall_.width) + "x" + std::to_string(wall_.height) +
+                               ": is the state owner's wall file this one?");
     } else {
       leave();
       version_ = next.version;

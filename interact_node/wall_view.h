@@ -19,6 +19,7 @@
 
 #include "core/scene.h"
 #include "protocol/messages.h"
+#include "protocol/peer.h"
 #include "interact_node/options.h"
 #include "interact_node/session.h"
 #include "interact_node/wall.h"
@@ -77,7 +78,6 @@ class WallViewNode {
   void send_ready(std::uint64_t shown_version, std::uint64_t shown_ns);
   void shown(std::uint64_t version, bool late, const std::function<void(std::uint64_t)>& show);
   void leave();
-  void log_once(const std::string& line);
 
   const InteractOptions& o_;
   std::ostream& log_;
@@ -98,7 +98,7 @@ class WallViewNode {
   std::uint64_t swap_seen_ = 0;                 // the newest Swap received
   bool shown_ = false;                          // the frames of version_ in hand were shown
   bool ready_sent_ = false;
-  std::set<std::string> logged_;
+  protocol::SaidOnce said_;  // each line once, bounded
   std::uint64_t states_ = 0, dropped_ = 0, renders_ = 0, late_ = 0;
   double render_ms_ = 0.0;
   std::map<std::string, std::uint64_t> modes_;

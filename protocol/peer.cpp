@@ -39,7 +39,17 @@ void PeerSession::spend() {
 }
 
 bool SaidOnce::say(const std::string& kind, const std::string& line) {
-  if (!said_.insert(kind).second) return false;
+  if (said_.contains(kind)) {
+    ++unsaid_;
+    return false;
+  }
+  if (said_.size() >= kMaxKinds) {
+    if (unsaid_past_limit_++ == 0)
+      log_ << who_ << ": more than " << kMaxKinds << " kinds of problem; the rest are counted, not logged" << std::endl;
+    ++unsaid_;
+    return false;
+  }
+  said_.insert(kind);
   log_ << who_ << ": " << line << std::endl;
   return true;
 }

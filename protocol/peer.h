@@ -104,19 +104,25 @@ class PeerSession {
 };
 
 // What a node says about its peers once: the first line of each kind is logged, as
-// "<who>: <line>", the rest left unsaid (the node counts them).
+// "<who>: <line>", the rest left unsaid and counted. Bounded whatever the input: a kind
+// may hold the bad value itself, so at most kMaxKinds kinds are remembered; past them one
+// line says so and every further line is counted only.
 class SaidOnce {
  public:
+  static constexpr std::size_t kMaxKinds = 32;
   SaidOnce(std::ostream& log, std::string who) : log_(log), who_(std::move(who)) {}
-  // Logs `line` if nothing of `kind` was said before; true if it did.
+  // Logs `line` if nothing of `kind` was said before (and kinds are left); true if it did.
   bool say(const std::string& kind, const std::string& line);
   // A message that failed decode(): the first of its kind is said, with the reason.
   void dropped(const DecodeError& e);
+  // Lines not logged: of a kind said before, or past kMaxKinds.
+  std::uint64_t unsaid() const { return unsaid_; }
 
  private:
   std::ostream& log_;
   std::string who_;
   std::set<std::string> said_;
+  std::uint64_t unsaid_ = 0, unsaid_past_limit_ = 0;
 };
 
 }  // namespace splitray::protocol

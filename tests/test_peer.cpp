@@ -2,6 +2,7 @@
 // when a heartbeat is due, when a peer is silent or has never answered, the credit cap,
 // and what is logged once. And a frame's sent_ns stamped when it leaves.
 #include <cstring>
+#include <algorithm>
 #include <sstream>
 
 #include <gtest/gtest.h>
@@ -119,6 +120,22 @@ TEST(PeerSession, TheFirstLineOfEachKindIsSaidOnce) {
             "node: first b\n"
             "node: dropped a message: malformed: not a message (more of this kind are counted, not logged)\n"
             "node: dropped a message: oversized: too big (more of this kind are counted, not logged)\n");
+  EXPECT_EQ(said.unsaid(), 2u);
+}
+
+// A kind that holds the bad value (a flood of distinct bad datagrams or messages) is said
+// at most kMaxKinds times in all, then counted: the log and the memory stay bounded.
+TEST(PeerSession, DistinctKindsWithoutEndAreSaidABoundedNumberOfTimes) {
+  std::ostringstream log;
+  SaidOnce said(log, "node");
+  int lines_said = 0;
+  for (int i = 0; i < 100000; ++i) lines_said += said.say("bad value " + std::to_string(i), "bad value " + std::to_string(i));
+  EXPECT_EQ(lines_said, static_cast<int>(SaidOnce::kMaxKinds));
+  const std::string text = log.str();
+  EXPECT_EQ(std::count(text.begin(), text.end(), '\n'), static_cast<long>(SaidOnce::kMaxKinds) + 1) << text;
+  EXPECT_NE(text.find("the rest are counted, not logged"), std::string::npos);
+  EXPECT_EQ(said.unsaid(), 100000u - SaidOnce::kMaxKinds);
+  EXPECT_FALSE(said.say("bad value 0", "again"));  // a kind said before stays said
 }
 
 TEST(PeerSession, AFrameIsStampedWhenItLeaves) {

@@ -5,6 +5,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <csignal>
 #include <sstream>
@@ -108,6 +109,26 @@ TEST(Tracker, AListenerKeepsTheNewestGoodPoseAndRefusesTheRest) {
   send_udp(listener.port(), datagram(3, at - glm::vec3(50, 0, 0), 0));
   ASSERT_TRUE(wait_for([&] { return listener.latest()->first > first; }));
   EXPECT_NEAR(listener.latest()->second.position.x, wall.head.position.x - 0.05f, 1e-4f);
+}
+
+// A flood of distinct bad datagrams (each names its own bad value) is logged a bounded
+// number of times: it was a line each, and a linear search of all said before.
+TEST(Tracker, AFloodOfDistinctBadDatagramsIsLoggedBoundedly) {
+  const WallConfig wall = load_wall(test::kCave3Wall);
+  std::ostringstream log;
+  std::uint64_t refused = 0;
+  {
+    TrackerListener listener("udp://127.0.0.1:0", 3, wall.tracker_to_room, wall, log);
+    for (int i = 0; i < 2000; ++i)
+      send_udp(listener.port(), "6d 1 [" + std::to_string(i) + ".5 1.0][1 2 3 0 0 0][1 0 0 0 1 0 0 0 1]");
+    // UDP may drop some under load: wait for most, then stop the listener before reading.
+    for (int i = 0; i < 500 && listener.refused() < 1000; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    refused = listener.refused();
+  }
+  EXPECT_GT(refused, protocol::SaidOnce::kMaxKinds);
+  const std::string text = log.str();
+  EXPECT_LE(std::count(text.begin(), text.end(), '\n'), static_cast<long>(protocol::SaidOnce::kMaxKinds) + 1) << text;
+  EXPECT_NE(text.find("the rest are counted, not logged"), std::string::npos) << text;
 }
 
 // The state owner publishes a new state for each good pose, its views' eyes at the head.
