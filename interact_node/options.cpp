@@ -226,7 +226,8 @@ void declare(CLI::App& app, InteractOptions& o) {
                  "publish every view's state on ENDPOINT (tcp://HOST:PORT or ipc://PATH) until stopped")
       ->type_name("ENDPOINT")
       ->group(walls);
-  app.add_flag("--allow-remote", o.allow_remote, "with --publish: allow a tcp address other than loopback")->group(walls);
+  app.add_flag("--allow-remote", o.allow_remote,
+               "with --publish: allow a tcp address other than loopback, and a --tracker on any interface")->group(walls);
   app.add_option("--wait-subscribers", o.wait_subscribers, "with --publish: start the script once N views have subscribed")
       ->type_name("N")
       ->check(CLI::Range(0, 1024))

@@ -118,7 +118,7 @@ std::string head_problem(const WallConfig& wall, const HeadPose& head) {
 }
 
 TrackerListener::TrackerListener(const std::string& endpoint, int body, glm::mat4 to_room, const WallConfig& wall,
-                                 std::ostream& log)
+                                 std::ostream& log, bool allow_remote)
     : body_(body), to_room_(to_room), wall_(wall), log_(log), said_(log, "interact_node: tracker") {
   const std::string prefix = "udp://";
   const auto colon = endpoint.rfind(':');
@@ -135,6 +135,11 @@ TrackerListener::TrackerListener(const std::string& endpoint, int body, glm::mat
   addr.sin_addr.s_addr = htonl(INADDR_ANY);
   if (!host.empty() && host != "*" && inet_pton(AF_INET, host.c_str(), &addr.sin_addr) != 1)
     throw Error("--tracker: '" + host + "' is not an IPv4 address");
+  if (!allow_remote && (ntohl(addr.sin_addr.s_addr) >> 24) != 127)
+    throw Error("--tracker " + endpoint + " listens " +
+                (addr.sin_addr.s_addr == htonl(INADDR_ANY) ? std::string("on every interface") : "beyond this host") +
+                ", and any host could move the head (DTrack is not authenticated): add --allow-remote, or name "
+                "udp://127.0.0.1:" + port + " for a tracker on this host");
   fd_ = ::socket(AF_INET, SOCK_DGRAM, 0);
   if (fd_ < 0) throw Error(std::string("--tracker: cannot open a UDP socket: ") + std::strerror(errno));
   timeval tv{0, kPollMs * 1000};

@@ -47,10 +47,11 @@ std::string head_problem(const WallConfig& wall, const HeadPose& head);
 // problem logged once.
 class TrackerListener {
  public:
-  // `endpoint`: udp://:PORT or udp://HOST:PORT (the address to bind). Throws on a bad
-  // endpoint or a port that cannot be bound.
+  // `endpoint`: udp://:PORT or udp://HOST:PORT (the address to bind). DTrack is not
+  // authenticated: an address other than loopback (every interface, for udp://:PORT) needs
+  // `allow_remote`. Throws on a bad endpoint or a port that cannot be bound.
   TrackerListener(const std::string& endpoint, int body, glm::mat4 tracker_to_room, const WallConfig& wall,
-                  std::ostream& log);
+                  std::ostream& log, bool allow_remote = false);
   ~TrackerListener();
   TrackerListener(const TrackerListener&) = delete;
   TrackerListener& operator=(const TrackerListener&) = delete;

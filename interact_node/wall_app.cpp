@@ -51,7 +51,8 @@ int run_wall_owner(const InteractOptions& o, Scene& scene, std::ostream& log) {
   }
   std::unique_ptr<TrackerListener> tracker;
   if (!o.tracker.empty()) {
-    tracker = std::make_unique<TrackerListener>(o.tracker, o.tracker_body, wall.tracker_to_room, wall, log);
+    tracker = std::make_unique<TrackerListener>(o.tracker, o.tracker_body, wall.tracker_to_room, wall, log,
+                                               o.allow_remote);
     log << "interact_node: tracking body " << o.tracker_body << " on udp port " << tracker->port() << std::endl;
   }
   std::uint64_t tracked = 0;  // the serial of the tracker's pose in use

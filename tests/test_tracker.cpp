@@ -111,6 +111,28 @@ TEST(Tracker, AListenerKeepsTheNewestGoodPoseAndRefusesTheRest) {
   EXPECT_NEAR(listener.latest()->second.position.x, wall.head.position.x - 0.05f, 1e-4f);
 }
 
+// DTrack is not authenticated: listening beyond loopback is the user's explicit choice.
+TEST(Tracker, EveryInterfaceOrAnotherAddressNeedsAllowRemote) {
+  const WallConfig wall = load_wall(test::kCave3Wall);
+  std::ostringstream log;
+  for (const char* endpoint : {"udp://:0", "udp://*:0", "udp://0.0.0.0:0"}) {
+    try {
+      TrackerListener listener(endpoint, 3, wall.tracker_to_room, wall, log);
+      ADD_FAILURE() << endpoint << " listened without --allow-remote";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("--allow-remote"), std::string::npos) << e.what();
+    }
+    TrackerListener allowed(endpoint, 3, wall.tracker_to_room, wall, log, true);
+    EXPECT_GT(allowed.port(), 0) << endpoint;
+  }
+  // The owner refuses it at start, in one line.
+  test::TempDir tmp;
+  const auto r = test::run_process({SPLITRAY_INTERACT_NODE, "--wall", test::kCave3Wall, "--publish",
+                                    "ipc://" + tmp.file("bus"), "--size", "16x16", "--tracker", "udp://:0"});
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.err.find("listens on every interface"), std::string::npos) << r.err;
+}
+
 // A flood of distinct bad datagrams (each names its own bad value) is logged a bounded
 // number of times: it was a line each, and a linear search of all said before.
 TEST(Tracker, AFloodOfDistinctBadDatagramsIsLoggedBoundedly) {
