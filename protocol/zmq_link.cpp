@@ -485,11 +485,15 @@ struct PublishLink::Impl {
   // XPUB: a PUB that also tells of its subscribers.
   zmq::socket_t socket{context(), zmq::socket_type::xpub};
   std::optional<ServerSecurity> security;
-  int subscriptions = 0;
+  int subscriptions = 0;  // subscribers present: each subscription less each one ended
 
   void read_subscriptions() {
-    while (auto m = recv_part(socket))
-      if (m->size() > 0 && static_cast<const std::uint8_t*>(m->data())[0] == 1) ++subscriptions;
+    while (auto m = recv_part(socket)) {
+      if (m->size() == 0) continue;
+      const std::uint8_t what = static_cast<const std::uint8_t*>(m->data())[0];
+      if (what == 1) ++subscriptions;
+      if (what == 0) subscriptions = std::max(subscriptions - 1, 0);
+    }
   }
 };
 
@@ -499,7 +503,9 @@ PublishLink::PublishLink(const std::string& endpoint, bool allow_remote, const C
   check_endpoint(endpoint, allow_remote);
   common_options(impl_->socket);
   impl_->security.emplace(impl_->socket, curve, std::move(on_refusal));
-  impl_->socket.set(zmq::sockopt::xpub_verbose, 1);  // every subscription, not only the first
+  // Every subscription and every unsubscription (a subscriber that leaves), not only the
+  // first and the last: subscriptions() counts who is there, not who ever joined.
+  impl_->socket.set(zmq::sockopt::xpub_verboser, 1);
   bind_or_throw(impl_->socket, endpoint, impl_->ipc);
 }
 

@@ -110,7 +110,7 @@ class PublishLink {
 
   // To every subscriber connected now; never blocks.
   void publish(std::span<const std::uint8_t> bytes);
-  // Subscriptions seen so far (each subscriber's, again when it reconnects).
+  // Subscribers present now: each subscription seen, less each ended (a subscriber gone).
   int subscriptions();
   // The endpoint bound, as ZeroMQ reports it (see RouterLink::endpoint).
   std::string endpoint() const;

@@ -3,6 +3,10 @@
 // other the third screen's two) and six view nodes. Every frame a view calls exact must
 // be the full trace of its state version seen through its own off-axis frustum, and all
 // views must have rendered one state per version (no tearing between walls).
+#include <chrono>
+#include <csignal>
+#include <memory>
+#include <thread>
 #include <filesystem>
 #include <map>
 #include <set>
@@ -16,6 +20,7 @@
 #include "core/scene_builders.h"
 #include "interact_node/script.h"
 #include "interact_node/session.h"
+#include "protocol/zmq_link.h"
 #include "tests/test_util.h"
 #include "core/tracer.h"
 #include "interact_node/wall.h"
@@ -40,6 +45,38 @@ const char* kWallScript = R"({"frames": [
   {"head": {"position": [0.7, 1.6, 4.1], "right": [0.98, 0, 0.2]}},
   {"translate": {"object": "door", "by": [0.1, 0, 0.25]}},
   {"head": {"position": [0.2, 1.4, 4.6], "right": [1, 0, -0.1]}}]})";
+
+// --wait-subscribers counts the views present, not the joins: one that joins and leaves
+// twice does not start a wall of two.
+TEST(Wall, WaitSubscribersCountsThoseThereNotThoseThatCame) {
+  test::TempDir tmp;
+  const std::string bus = "ipc://" + tmp.file("bus");
+  test::Background owner({SPLITRAY_INTERACT_NODE, "--wall", test::kCave3Wall, "--publish", bus, "--size", "16x16",
+                          "--wait-subscribers", "2"});
+  auto said = [&](const std::string& what) { return owner.err().find(what) != std::string::npos; };
+  for (int i = 0; i < 3000 && !said("waiting for 2 views") && owner.running(); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  ASSERT_TRUE(said("waiting for 2 views")) << owner.err();
+  const std::string started = "state owner at version";
+  for (int round = 0; round < 2; ++round) {
+    auto sub = std::make_unique<protocol::SubscribeLink>(bus);
+    (void)sub->receive(std::chrono::milliseconds(300));  // joined: the owner's hellos reach it
+    sub.reset();
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  EXPECT_FALSE(said(started)) << "started with no view present: " << owner.err();
+  // Two present: it starts.
+  protocol::SubscribeLink one(bus), two(bus);
+  for (int i = 0; i < 1000 && !said(started) && owner.running(); ++i) {
+    (void)one.receive(std::chrono::milliseconds(0));
+    (void)two.receive(std::chrono::milliseconds(0));
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  EXPECT_TRUE(said(started)) << owner.err();
+  owner.signal(SIGTERM);
+  EXPECT_EQ(owner.wait(30.0), 0) << owner.err();
+}
 
 TEST(Wall, ThreeScreensInStereoAreEachExactAndNeverTorn) {
   test::TempDir tmp;
