@@ -206,10 +206,17 @@ class Converter {
     }
     if (triangles == 0) throw Error("contains no triangles");
 
-    // Groups: every named node with children selects the objects of its subtree.
+    // Groups: every named node with children selects the objects of its subtree: in the
+    // depth-first order a subtree is a run of nodes, so its objects are a run of
+    // `objects_in_order` (a deep chain of named nodes costs its groups' sizes, not the
+    // square of its depth).
     std::vector<std::size_t> objects_before(order_.size() + 1, 0);  // objects among order_[0, k)
-    for (std::size_t k = 0; k < order_.size(); ++k)
-      objects_before[k + 1] = objects_before[k] + (object_of[order_[k]] >= 0);
+    std::vector<ObjectId> objects_in_order;
+    for (std::size_t k = 0; k < order_.size(); ++k) {
+      const int id = object_of[order_[k]];
+      objects_before[k + 1] = objects_before[k] + (id >= 0);
+      if (id >= 0) objects_in_order.push_back(static_cast<ObjectId>(id));
+    }
     std::size_t entries = 0;
     for (std::size_t n = 0; n < m_.nodes.size(); ++n) {
       if (!reached_[n] || m_.nodes[n].children.empty() || m_.nodes[n].name.empty()) continue;
@@ -222,10 +229,9 @@ class Converter {
       const tinygltf::Node& node = m_.nodes[n];
       if (!reached_[n] || node.children.empty() || node.name.empty()) continue;
       Group g;
-      for (std::size_t k = order_pos_[n]; k < order_pos_[n] + subtree_size_[n]; ++k) {
-        int id = object_of[order_[k]];
-        if (id >= 0) g.objects.push_back(static_cast<ObjectId>(id));
-      }
+      g.objects.assign(objects_in_order.begin() + static_cast<std::ptrdiff_t>(objects_before[order_pos_[n]]),
+                       objects_in_order.begin() +
+                           static_cast<std::ptrdiff_t>(objects_before[order_pos_[n] + subtree_size_[n]]));
       if (g.objects.empty()) continue;
       std::sort(g.objects.begin(), g.objects.end());
       g.name = object_of[n] >= 0 ? scene_.objects[object_of[n]].name : names.take(node.name);
