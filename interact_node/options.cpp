@@ -264,6 +264,13 @@ void declare(CLI::App& app, InteractOptions& o) {
                  "the wall file's; --size instead opens a window of that size")
       ->type_name("NAME|N")
       ->group(walls);
+  app.add_option("--keep-frames", o.keep_frames,
+                 "with --subscribe: keep the frames of the newest N state versions in --out and --window-dump, "
+                 "removing older ones as new ones are written (0: keep all)")
+      ->type_name("N")
+      ->check(CLI::Range(0, 1000000000))
+      ->default_val(kDefaultKeptFrames)
+      ->group(walls);
   app.add_option("--until-version", o.until_version,
                  "with --subscribe: exit once state version N has been rendered exactly (from a precompute node's "
                  "G-buffer, with --connect)")
@@ -312,6 +319,8 @@ void validate(const InteractOptions& o) {
     throw Error("--allow-remote, --wait-subscribers and --tracker need --publish (the wall's state owner)");
   if (o.tracker.empty() && o.tracker_body != 0) throw Error("--tracker-body needs --tracker");
   if (o.subscribe.empty() && o.until_version > 0) throw Error("--until-version needs --subscribe (a wall's view)");
+  if (o.subscribe.empty() && o.keep_frames != kDefaultKeptFrames)
+    throw Error("--keep-frames needs --subscribe (a wall's view)");
 
   const bool window = !o.headless && !o.list_objects && o.export_scene.empty() && !wall_role;
   if (window && !o.script.empty()) throw Error("--script needs --headless (the window takes --input-script)");

@@ -21,6 +21,9 @@ inline constexpr int kMaxSpp = 4096;
 // A wall's swap barrier: how long the views of a version may take to be ready for it
 // before the owner swaps without the late ones.
 inline constexpr int kDefaultSwapTimeoutMs = 200;
+// A wall's view: the newest versions whose frames stay in --out and --window-dump (a
+// tracked head makes 60 versions a second: 5.7 MB/s of EXR at 640x360).
+inline constexpr int kDefaultKeptFrames = 256;
 
 // --camera: a preset framing of the scene's bounds, and fields that replace the start
 // camera's (the file's, or the preset's).
@@ -86,6 +89,7 @@ struct InteractOptions {
   int tracker_body = 0;         // the tracked body that is the head
   std::string barrier;          // the swap barrier's endpoint: the owner binds it, views connect
   int swap_timeout_ms = kDefaultSwapTimeoutMs;
+  int keep_frames = kDefaultKeptFrames;  // a view: the newest versions' frames kept (0: all)
   std::string monitor;          // a wall view's window: full screen on this monitor (name or index)
 };
 

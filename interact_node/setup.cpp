@@ -31,6 +31,19 @@ void make_output_folder(const std::string& dir) {
   if (!std::filesystem::is_directory(dir)) throw Error(dir + ": cannot create the output folder");
 }
 
+void KeptFiles::written(std::string path) {
+  paths_.push_back(std::move(path));
+  if (keep_ == 0) {
+    paths_.clear();  // all kept: none need be remembered
+    return;
+  }
+  while (paths_.size() > keep_) {
+    std::error_code ec;
+    std::filesystem::remove(paths_.front(), ec);
+    paths_.pop_front();
+  }
+}
+
 nlohmann::json link_report(const RemoteSource& remote) {
   const RemoteCounters& c = remote.counters();
   nlohmann::json link{{"received", c.received},       {"dropped_invalid", c.dropped_invalid},

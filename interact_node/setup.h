@@ -4,6 +4,8 @@
 #pragma once
 
 #include <memory>
+#include <cstddef>
+#include <deque>
 #include <string>
 
 #include <nlohmann/json.hpp>
@@ -27,6 +29,19 @@ RemoteConfig remote_config(const InteractOptions& options);
 // Creates the folder `dir` (with its parents) unless it exists; Error naming it if it
 // cannot be made a folder.
 void make_output_folder(const std::string& dir);
+
+// Files written one after another of which only the newest `keep` stay (0: all): a wall
+// view's frame a state version, which a tracked head makes 60 a second.
+class KeptFiles {
+ public:
+  explicit KeptFiles(std::size_t keep) : keep_(keep) {}
+  // `path` was written: the oldest beyond `keep` is removed.
+  void written(std::string path);
+
+ private:
+  std::size_t keep_;
+  std::deque<std::string> paths_;
+};
 
 // What crossed a precompute node's link, both ends' counters (the node's as it last sent
 // them): the "link" entry of every stats.json.

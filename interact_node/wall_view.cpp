@@ -29,7 +29,9 @@ std::uint64_t realtime_ns() {
 
 WallViewNode::WallViewNode(const InteractOptions& o, Scene& scene, std::ostream& log)
     : o_(o), log_(log), wall_(load_wall(o.wall)), output_(find_output(wall_, o.view)),
-      limits_(protocol::limits_for(scene.desc())), said_(log, "interact_node"), started_(Clock::now()), last_hello_(started_), t0_(started_) {
+      limits_(protocol::limits_for(scene.desc())), started_(Clock::now()), last_hello_(started_),
+      said_(log, "interact_node"),
+      frames_kept_(static_cast<std::size_t>(o.keep_frames) * output_.views.size()), t0_(started_) {
   for (const WallView& v : output_.views) {
     Eye e;
     e.view = v;
@@ -139,7 +141,9 @@ void WallViewNode::leave() {
       char name[48];
       std::snprintf(name, sizeof name, "frame_v%04llu%s.exr", static_cast<unsigned long long>(version_),
                     eyes_.size() == 1 ? "" : e.view.eye < 0 ? "_left" : "_right");
-      write_exr((std::filesystem::path(o_.out) / name).string(), e.session->image(), o_.exr_pixel);
+      const std::string path = (std::filesystem::path(o_.out) / name).string();
+      write_exr(path, e.session->image(), o_.exr_pixel);
+      frames_kept_.written(path);
     }
   for (Eye& e : eyes_) e.last.reset();
 }

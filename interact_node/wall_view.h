@@ -22,6 +22,7 @@
 #include "protocol/peer.h"
 #include "interact_node/options.h"
 #include "interact_node/session.h"
+#include "interact_node/setup.h"
 #include "interact_node/wall.h"
 
 namespace splitray {
@@ -105,6 +106,7 @@ class WallViewNode {
   std::optional<std::chrono::steady_clock::time_point> served_since_;
   std::uint64_t served_renders_ = 0;
   nlohmann::json written_ = nlohmann::json::array();
+  KeptFiles frames_kept_;  // the EXRs in --out
   nlohmann::json current_;  // what will be written for version_
   std::chrono::steady_clock::time_point t0_;
 };

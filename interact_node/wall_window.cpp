@@ -39,6 +39,7 @@ int run_wall_window(const InteractOptions& o, Scene& scene, std::ostream& log) {
   std::vector<std::unique_ptr<Display>> displays;
   for (std::size_t i = 0; i < node.eyes().size(); ++i) displays.push_back(std::make_unique<Display>());
   if (!o.window_dump.empty()) make_output_folder(o.window_dump);
+  KeptFiles dumps_kept(static_cast<std::size_t>(o.keep_frames));
   bool overlay = false;  // a wall shows the picture only; h shows the figures
   Rate shown_rate(std::chrono::steady_clock::now());
 
@@ -77,7 +78,9 @@ int run_wall_window(const InteractOptions& o, Scene& scene, std::ostream& log) {
       char name[40];
       std::snprintf(name, sizeof name, "shown_v%04llu.png", static_cast<unsigned long long>(version));
       if (out.layout == StereoMode::QuadBuffer) glReadBuffer(GL_BACK_LEFT);
-      write_png((std::filesystem::path(o.window_dump) / name).string(), read_back(fb.x, fb.y));
+      const std::string path = (std::filesystem::path(o.window_dump) / name).string();
+      write_png(path, read_back(fb.x, fb.y));
+      dumps_kept.written(path);
     }
     glfwSwapBuffers(gl.glfw());
   };

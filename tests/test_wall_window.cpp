@@ -7,6 +7,8 @@
 #include <filesystem>
 #include <thread>
 
+#include <set>
+
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -246,6 +248,30 @@ TEST(WallWindow, TheBarrierTakesCurveAsTheBusDoes) {
   int recorded = 0;
   for (const auto& r : b["versions"]) recorded += r["shown_ns"].contains("front.left");
   EXPECT_GE(recorded, 2) << b.dump();
+}
+
+// A headless view keeps the frames of the newest --keep-frames versions (a tracked head
+// makes 60 a second); its stats.json still lists every version.
+TEST(WallWindow, AViewKeepsTheNewestFramesOnly) {
+  const OwnedWall w("passive");
+  std::vector<std::string> argv = w.owner(300);
+  argv[std::find(argv.begin(), argv.end(), "--wait-subscribers") - argv.begin() + 1] = "1";
+  test::Background owner(argv);
+  test::Background view({SPLITRAY_INTERACT_NODE, "--headless", "--wall", w.tmp.file("wall.json"), "--subscribe", w.bus,
+                         "--view", "front.left", "--out", w.tmp.file("v"), "--until-version", std::to_string(kLast),
+                         "--threads", "1", "--keep-frames", "2"});
+  ASSERT_EQ(view.wait(120.0), 0) << view.err();
+  owner.signal(SIGTERM);
+  ASSERT_EQ(owner.wait(30.0), 0) << owner.err();
+  std::set<std::string> frames;
+  for (const auto& f : std::filesystem::directory_iterator(w.tmp.file("v")))
+    if (f.path().extension() == ".exr") frames.insert(f.path().filename().string());
+  char newest[32], before[32];
+  std::snprintf(newest, sizeof newest, "frame_v%04llu.exr", static_cast<unsigned long long>(kLast));
+  std::snprintf(before, sizeof before, "frame_v%04llu.exr", static_cast<unsigned long long>(kLast - 1));
+  EXPECT_EQ(frames, (std::set<std::string>{before, newest}));
+  const nlohmann::json s = nlohmann::json::parse(test::read_text(w.tmp.file("v") + "/stats.json"));
+  EXPECT_GE(s["versions"].size(), kLast) << s.dump();
 }
 
 // The owner dies: its views say so in one line and exit non-zero, rather than wait forever.
