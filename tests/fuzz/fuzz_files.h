@@ -15,12 +15,18 @@ inline const std::filesystem::path& scratch_dir() {
   static const std::filesystem::path dir = [] {
     std::string pattern = (std::filesystem::temp_directory_path() / "splitray-fuzz-XXXXXX").string();
     if (!mkdtemp(pattern.data())) std::abort();
-    std::atexit([] {
-      std::error_code ec;
-      std::filesystem::remove_all(scratch_dir(), ec);
-    });
     return std::filesystem::path(pattern);
   }();
+  // Registered once `dir` is made, so that it runs before `dir` is destroyed (exit runs
+  // them in reverse): registered inside dir's initializer, it found `dir` gone and left
+  // the folder behind.
+  static const bool removed_at_exit = [] {
+    return std::atexit([] {
+             std::error_code ec;
+             std::filesystem::remove_all(dir, ec);
+           }) == 0;
+  }();
+  (void)removed_at_exit;
   return dir;
 }
 
