@@ -155,6 +155,20 @@ TEST(Deploy, ABadWallConfigIsOneLine) {
       {{{"mode", "wall"}, {"wall", tmp.file("none.json")}, {"views", nlohmann::json::object()},
         {"owner", {{"publish", "tcp://127.0.0.1:1"}}}},
        "cannot read it"},
+      // Configs that cannot work: two nodes binding one endpoint, or headless views with nowhere to write.
+      {{{"mode", "wall"}, {"wall", wall}, {"views", {{"out", "o"}}}, {"owner", {{"publish", "tcp://127.0.0.1:1"}}},
+        {"precompute", {{{"listen", "tcp://127.0.0.1:2"}, {"views", {"front.left", "front.right"}}},
+                        {{"listen", "tcp://localhost:2"}, {"views", {"front.left", "front.right"}}}}}},
+       "'precompute' node 0's 'listen' (tcp://127.0.0.1:2) and 'precompute' node 1's 'listen' (tcp://localhost:2) "
+       "bind one endpoint"},
+      {{{"mode", "wall"}, {"wall", wall}, {"views", {{"out", "o"}}},
+        {"owner", {{"publish", "tcp://127.0.0.1:1"}, {"barrier", "tcp://*:1"}}}},
+       "the owner's 'publish' (tcp://127.0.0.1:1) and the owner's 'barrier' (tcp://*:1) bind one endpoint"},
+      {{{"mode", "wall"}, {"wall", wall}, {"views", {{"out", "o"}}}, {"owner", {{"publish", "ipc://bus"}}},
+        {"precompute", {{{"listen", "ipc://./bus"}, {"views", {"front.left", "front.right"}}}}}},
+       "bind one endpoint"},
+      {{{"mode", "wall"}, {"wall", wall}, {"views", nlohmann::json::object()}, {"owner", {{"publish", "tcp://127.0.0.1:1"}}}},
+       "headless 'views' need 'out'"},
   };
   for (std::size_t i = 0; i < bad.size(); ++i) {
     const std::string path = tmp.file("bad" + std::to_string(i) + ".json");
@@ -173,7 +187,7 @@ TEST(Deploy, AViewListedByTwoNodesIsServedInRowBands) {
   test::write_text(tmp.file("w.json"), R"({"screens": [{"name": "front", "lower_left": [-1, 0, 0],
     "lower_right": [1, 0, 0], "upper_left": [-1, 1, 0]}], "head": {"position": [0, 0.5, 2]}})");
   const nlohmann::json cfg = {
-      {"mode", "wall"}, {"wall", tmp.file("w.json")}, {"views", nlohmann::json::object()},
+      {"mode", "wall"}, {"wall", tmp.file("w.json")}, {"views", {{"out", tmp.file("out")}}},
       {"owner", {{"publish", "tcp://127.0.0.1:1"}}},
       {"precompute", {{{"listen", "tcp://127.0.0.1:2"}, {"views", {"front"}}},
                       {{"listen", "tcp://127.0.0.1:3"}, {"views", {"front"}}}}}};
