@@ -168,6 +168,17 @@ CLI::Option* add_threads(CLI::App& app, int& threads) {
   return app.add_option("--threads", threads, "worker threads (0: all cores)")->type_name("N")->check(CLI::Range(0, 1024));
 }
 
+CLI::Option* add_curve_allow(CLI::App& app, std::vector<std::string>& files, const std::string& peers) {
+  return app
+      .add_option("--curve-allow", files,
+                  "with --curve-keys: let in only " + peers +
+                      " whose public key files are given (repeat the option); others are refused and the refusal "
+                      "logged (none given: any peer that knows this node's public key)")
+      ->type_name("FILE")
+      ->take_all()
+      ->default_str("");
+}
+
 void add_look(CLI::App& app, Look& look) {
   app.add_option_function<std::string>(
          "--lights", [&look](const std::string& v) { look.lights = parse_lights_mode(v); },

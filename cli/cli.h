@@ -5,6 +5,7 @@
 
 #include <iosfwd>
 #include <string>
+#include <vector>
 
 #include <CLI/CLI.hpp>
 
@@ -27,5 +28,8 @@ CLI::Option* add_size(CLI::App& app, int& width, int& height);  // --size WxH, 1
 CLI::Option* add_depth(CLI::App& app, int& depth);               // --depth D, 0..kMaxDepth
 CLI::Option* add_threads(CLI::App& app, int& threads);           // --threads N (0: all cores)
 void add_look(CLI::App& app, Look& look);                        // --lights, --up
+// --curve-allow FILE...: the public keys of the only peers a CURVE server lets in; `peers`
+// names them in the help ("the interact nodes", "the wall's views").
+CLI::Option* add_curve_allow(CLI::App& app, std::vector<std::string>& files, const std::string& peers);
 
 }  // namespace splitray::cli

@@ -133,6 +133,7 @@ void declare(CLI::App& app, InteractOptions& o) {
                  "(precompute_node --make-keys makes one)")
       ->type_name("FILE");
   app.add_option("--curve-server", o.curve_server, "with --curve-keys: the precompute node's public key file")->type_name("FILE");
+  cli::add_curve_allow(app, o.curve_allow, "the wall's views (a state owner, with --publish: on its bus and barrier)");
   app.add_option("--curve-bus", o.curve_bus,
                  "a wall's view, with --curve-keys: the state owner's public key file (the owner's --curve-keys "
                  "then authenticate and encrypt its state bus)")
@@ -349,6 +350,8 @@ void validate(const InteractOptions& o) {
     throw Error("--curve-server needs --curve-keys and --connect (this node's keys, the precompute node's endpoint)");
   if (!o.curve_bus.empty() && (o.curve_keys.empty() || o.subscribe.empty()))
     throw Error("--curve-bus needs --curve-keys and --subscribe (this view's keys, the state owner's endpoint)");
+  if (!o.curve_allow.empty() && (o.curve_keys.empty() || o.publish.empty()))
+    throw Error("--curve-allow needs --curve-keys and --publish (the state owner's keys, its bus)");
   if (!o.curve_keys.empty() && o.publish.empty() && o.curve_server.empty() && o.curve_bus.empty())
     throw Error("--curve-keys needs --curve-server (with --connect), --curve-bus (with --subscribe) or --publish");
   if (!o.connect.empty() && !o.curve_keys.empty() && o.curve_server.empty())

@@ -5,6 +5,7 @@
 #include <iosfwd>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "core/image.h"
 #include "core/scene_look.h"
@@ -86,6 +87,7 @@ struct InteractOptions {
   int wait_subscribers = 0;     // the state owner: wait for this many views before the script
   long until_version = 0;       // a view: exit once this state version has been rendered exactly
   std::string tracker;          // the state owner: DTrack2 datagrams on udp://[HOST]:PORT move the head
+  std::vector<std::string> curve_allow;  // the state owner: the only views' public keys let in (none: any)
   int tracker_body = 0;         // the tracked body that is the head
   std::string barrier;          // the swap barrier's endpoint: the owner binds it, views connect
   int swap_timeout_ms = kDefaultSwapTimeoutMs;

@@ -58,7 +58,7 @@ int run_wall_owner(const InteractOptions& o, Scene& scene, std::ostream& log) {
   std::uint64_t tracked = 0;  // the serial of the tracker's pose in use
   // With --curve-keys the bus authenticates and encrypts: views need the owner's public key.
   std::optional<protocol::CurveServer> curve;
-  if (!o.curve_keys.empty()) curve = protocol::load_curve_server(o.curve_keys);
+  if (!o.curve_keys.empty()) curve = protocol::load_curve_server(o.curve_keys, o.curve_allow);
   protocol::PublishLink bus(o.publish, o.allow_remote, curve ? &*curve : nullptr,
                             [&](const std::string& why) { log << "interact_node: " << why << std::endl; });
   // With --barrier, every view shows each version when all are ready for it (or a deadline passed).

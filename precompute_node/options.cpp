@@ -45,12 +45,7 @@ PrecomputeOptions parse_precompute_options(int argc, const char* const* argv, st
                  "authenticate and encrypt the link with CURVE, with this node's key pair (made by --make-keys); "
                  "clients need its .pub file")
       ->type_name("FILE");
-  app.add_option("--curve-allow", o.curve_allow,
-                 "with --curve-keys: let in only the interact nodes whose public key files are given (repeat the "
-                 "option); others are refused and the refusal logged")
-      ->type_name("FILE")
-      ->take_all()
-      ->default_str("");
+  cli::add_curve_allow(app, o.curve_allow, "the interact nodes");
   app.add_option("--make-keys", o.make_keys,
                  "write a new CURVE key pair to PATH (secret: keep it; mode 0600) and its public half to PATH.pub, "
                  "and exit; refused where either exists")

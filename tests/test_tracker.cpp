@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <chrono>
 #include <csignal>
+#include <memory>
 #include <sstream>
 #include <thread>
 
@@ -185,28 +186,58 @@ TEST(Tracker, TheStateOwnerFollowsTheTrackedHead) {
 
 // With the owner's --curve-keys the state bus authenticates: a view with the owner's
 // public key gets the states, a subscriber without it gets nothing.
-TEST(Tracker, TheStateBusRefusesASubscriberWithoutTheKey) {
+// Messages `sub` receives within `ms`; with `first`, it stops at the first (a subscriber let
+// in gets the state repeated every 250 ms; under load its handshake may take seconds).
+int received(protocol::SubscribeLink& sub, int ms, bool first = false) {
+  int n = 0;
+  const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(ms);
+  while (std::chrono::steady_clock::now() < until && !(first && n > 0))
+    n += sub.receive(std::chrono::milliseconds(50)).has_value();
+  return n;
+}
+
+// A state owner with CURVE keys on its bus, and its log; `extra` options after them.
+struct KeyedOwner {
   test::TempDir tmp;
-  const protocol::CurveKeys owner_keys = protocol::make_curve_keys(), view_keys = protocol::make_curve_keys();
-  protocol::write_curve_keys(tmp.file("owner"), owner_keys, true);
-  const std::string bus = "tcp://127.0.0.1:" + std::to_string(test::free_port());
-  test::Background owner({SPLITRAY_INTERACT_NODE, "--wall", test::kCave3Wall, "--publish", bus, "--size",
-                          "16x16", "--curve-keys", tmp.file("owner")});
-  for (int i = 0; i < 3000 && owner.err().find("state owner of") == std::string::npos && owner.running(); ++i)
-    std::this_thread::sleep_for(std::chrono::milliseconds(10));
-  ASSERT_NE(owner.err().find("state owner of"), std::string::npos) << owner.err();
-  const protocol::CurveClient with_key{view_keys, owner_keys.public_key};
-  protocol::SubscribeLink keyed(bus, &with_key), plain(bus);
-  auto count = [](protocol::SubscribeLink& sub) {
-    int n = 0;
-    const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(1500);
-    while (std::chrono::steady_clock::now() < until) n += sub.receive(std::chrono::milliseconds(50)).has_value();
-    return n;
-  };
-  EXPECT_GT(count(keyed), 0) << owner.err();  // the state is repeated every 250 ms
-  EXPECT_EQ(count(plain), 0);
-  owner.signal(SIGTERM);
-  EXPECT_EQ(owner.wait(30.0), 0) << owner.err();
+  protocol::CurveKeys keys = protocol::make_curve_keys();
+  std::string bus = "tcp://127.0.0.1:" + std::to_string(test::free_port());
+  std::unique_ptr<test::Background> node;
+  explicit KeyedOwner(std::vector<std::string> extra = {}) {
+    protocol::write_curve_keys(tmp.file("owner"), keys, true);
+    std::vector<std::string> argv = {SPLITRAY_INTERACT_NODE, "--wall", test::kCave3Wall, "--publish", bus,
+                                     "--size", "16x16", "--curve-keys", tmp.file("owner")};
+    argv.insert(argv.end(), extra.begin(), extra.end());
+    node = std::make_unique<test::Background>(argv);
+    for (int i = 0; i < 3000 && node->err().find("state owner of") == std::string::npos && node->running(); ++i)
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+};
+
+TEST(Tracker, TheStateBusRefusesASubscriberWithoutTheKey) {
+  KeyedOwner owner;
+  ASSERT_NE(owner.node->err().find("state owner of"), std::string::npos) << owner.node->err();
+  const protocol::CurveClient with_key{protocol::make_curve_keys(), owner.keys.public_key};
+  protocol::SubscribeLink keyed(owner.bus, &with_key), plain(owner.bus);
+  EXPECT_GT(received(keyed, 20000, true), 0) << owner.node->err();
+  EXPECT_EQ(received(plain, 1500), 0);
+  owner.node->signal(SIGTERM);
+  EXPECT_EQ(owner.node->wait(30.0), 0) << owner.node->err();
+}
+
+// With --curve-allow only the views named get in: another key pair that knows the owner's
+// public key is refused (it could otherwise say Ready for every view on the barrier).
+TEST(Tracker, WithCurveAllowOnlyTheNamedViewsGetIn) {
+  const protocol::CurveKeys view = protocol::make_curve_keys(), stranger = protocol::make_curve_keys();
+  test::TempDir keys;
+  protocol::write_curve_keys(keys.file("view.pub"), view, false);
+  KeyedOwner owner({"--curve-allow", keys.file("view.pub")});
+  ASSERT_NE(owner.node->err().find("state owner of"), std::string::npos) << owner.node->err();
+  const protocol::CurveClient allowed{view, owner.keys.public_key}, other{stranger, owner.keys.public_key};
+  protocol::SubscribeLink in(owner.bus, &allowed), out(owner.bus, &other);
+  EXPECT_GT(received(in, 20000, true), 0) << owner.node->err();
+  EXPECT_EQ(received(out, 1500), 0) << owner.node->err();
+  owner.node->signal(SIGTERM);
+  EXPECT_EQ(owner.node->wait(30.0), 0) << owner.node->err();
 }
 
 // A script's bad head would freeze every view: refused at start, naming the frame.
