@@ -19,11 +19,12 @@ SwapBarrier::SwapBarrier(const std::string& endpoint, bool allow_remote, const p
                                                    [&log](const std::string& why) {
                                                      log << "interact_node: swap barrier: " << why << std::endl;
                                                    })),
-      limits_(limits), views_(std::move(views)), timeout_(timeout), log_(log) {}
+      limits_(limits), views_(std::move(views)), timeout_(timeout), log_(log), said_(log, "interact_node: swap barrier") {}
 
 SwapBarrier::~SwapBarrier() = default;
 
 void SwapBarrier::published(std::uint64_t version) {
+  newest_ = std::max(newest_, version);
   pending_.push_back(version);
   versions_[version].published = Clock::now();
   for (; versions_.size() > kBarrierVersionsKept; ++forgotten_) versions_.erase(versions_.begin());
@@ -33,22 +34,34 @@ std::optional<std::uint64_t> SwapBarrier::poll() {
   while (auto r = link_->receive(std::chrono::milliseconds(0))) {
     try {
       protocol::Message m = protocol::decode(r->bytes, limits_);
-      if (std::holds_alternative<protocol::Hello>(m)) {
+      if (const auto* hello = std::get_if<protocol::Hello>(&m)) {
+        // A view's node says hello as an interact node (docs/walls.md); no other role takes part.
+        if (hello->role != protocol::Role::Interact) throw Error("a hello from a node that is not a view");
         peers_.insert(r->peer);
       } else if (const auto* ready = std::get_if<protocol::ReadyMsg>(&m)) {
         if (!peers_.contains(r->peer)) throw Error("a Ready before the view's hello");
-        if (ready->view >= views_.size()) throw Error("a Ready from view " + std::to_string(ready->view) + ", not one of the wall's");
+        if (ready->view >= views_.size()) throw Error("a Ready from a view that is not one of the wall's");
+        // Ready for a version not published yet would let every later version swap at once.
+        if (ready->version > newest_)
+          throw Error("a Ready for a version not published yet (the newest is " + std::to_string(newest_) + ")");
         ready_[ready->view] = std::max(ready_[ready->view], ready->version);
         waiting_.insert(ready->view);
         if (ready->shown_version != 0)
-          if (auto it = versions_.find(ready->shown_version); it != versions_.end())
+          if (auto it = versions_.find(ready->shown_version); it != versions_.end()) {
+            // A view's clock far from this one's is no synchronised wall's (or not a clock):
+            // its time is left out of the skews rather than make them years.
+            const auto now_ns = static_cast<std::uint64_t>(
+                std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch())
+                    .count());
+            const std::uint64_t off = now_ns > ready->shown_ns ? now_ns - ready->shown_ns : ready->shown_ns - now_ns;
+            if (off > kMaxClockOffsetNs) throw Error("a Ready whose shown time is over a minute from this host's clock");
             it->second.shown_ns[ready->view] = ready->shown_ns;
+          }
       }
     } catch (const std::exception& e) {
       ++dropped_;
-      if (logged_.insert(one_line(e.what())).second)
-        log_ << "interact_node: swap barrier: dropped a message: " << one_line(e.what())
-             << " (more are counted, not logged)" << std::endl;
+      const std::string why = one_line(e.what());
+      said_.say(why, "dropped a message: " + why + " (more are counted, not logged)");
     }
   }
   std::optional<std::uint64_t> swap;

@@ -20,6 +20,7 @@
 
 #include "interact_node/wall.h"
 #include "protocol/messages.h"
+#include "protocol/peer.h"
 
 namespace splitray {
 
@@ -31,6 +32,9 @@ struct CurveServer;
 // The versions whose record report() keeps, newest: a tracked head makes a version a
 // tracker frame (60 a second), so a day's records would not fit; older ones are counted.
 inline constexpr std::size_t kBarrierVersionsKept = 4096;
+// A view's shown time further than this from the owner's clock is refused (a minute: the
+// hosts of a wall agree to milliseconds with NTP or PTP).
+inline constexpr std::uint64_t kMaxClockOffsetNs = 60'000'000'000ull;
 
 class SwapBarrier {
  public:
@@ -67,7 +71,8 @@ class SwapBarrier {
   std::map<std::uint64_t, Version> versions_;
   std::uint64_t dropped_ = 0;
   std::uint64_t forgotten_ = 0;  // versions whose records were let go (kBarrierVersionsKept)
-  std::set<std::string> logged_;
+  std::uint64_t newest_ = 0;  // the newest version published
+  protocol::SaidOnce said_;
 };
 
 }  // namespace splitray

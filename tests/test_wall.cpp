@@ -20,6 +20,7 @@
 #include "core/scene_builders.h"
 #include "interact_node/script.h"
 #include "interact_node/session.h"
+#include "protocol/messages.h"
 #include "protocol/zmq_link.h"
 #include "tests/test_util.h"
 #include "core/tracer.h"
@@ -76,6 +77,43 @@ TEST(Wall, WaitSubscribersCountsThoseThereNotThoseThatCame) {
   EXPECT_TRUE(said(started)) << owner.err();
   owner.signal(SIGTERM);
   EXPECT_EQ(owner.wait(30.0), 0) << owner.err();
+}
+
+// The swap barrier takes Ready only from views, for versions published, with a clock near
+// the owner's: a stranger's Ready(view, 2^64 - 1) made every later version swap at once,
+// a spoofed shown time made skews of centuries.
+TEST(Wall, TheBarrierRefusesWhatNoViewWouldSay) {
+  test::TempDir tmp;
+  const std::string bus = "ipc://" + tmp.file("bus"), barrier = "ipc://" + tmp.file("barrier");
+  test::Background owner({SPLITRAY_INTERACT_NODE, "--wall", test::kCave3Wall, "--publish", bus, "--barrier", barrier,
+                          "--size", "16x16", "--out", tmp.file("owner")});
+  for (int i = 0; i < 3000 && owner.err().find("state owner at version") == std::string::npos && owner.running(); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  ASSERT_NE(owner.err().find("state owner at version 1"), std::string::npos) << owner.err();
+  const std::uint64_t hash = protocol::scene_hash(demo_scene());
+  protocol::DealerLink peer(barrier);
+  auto send = [&](const auto& message) {
+    bool sent = false;  // the link connects in its time: until then a send is refused
+    for (int i = 0; i < 500 && !(sent = peer.send(protocol::encode(message))); ++i)
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    ASSERT_TRUE(sent);
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  };
+  send(protocol::Hello{protocol::kVersion, protocol::Role::Precompute, hash, "not a view"});
+  send(protocol::ReadyMsg{0, 1, 0, 0});  // after a hello that did not count
+  send(protocol::Hello{protocol::kVersion, protocol::Role::Interact, hash, "a view"});
+  send(protocol::ReadyMsg{0, ~std::uint64_t{0}, 0, 0});
+  send(protocol::ReadyMsg{0, 1, 1, 1});  // shown at 1 ns after 1970
+  send(protocol::ReadyMsg{0, 1, 0, 0});  // what a view says: taken
+  owner.signal(SIGTERM);
+  ASSERT_EQ(owner.wait(30.0), 0) << owner.err();
+  const std::string log = owner.err();
+  for (const char* why : {"a hello from a node that is not a view", "a Ready before the view's hello",
+                          "a Ready for a version not published yet", "over a minute from this host's clock"})
+    EXPECT_NE(log.find(why), std::string::npos) << why << ": " << log;
+  const nlohmann::json b = nlohmann::json::parse(test::read_text(tmp.file("owner") + "/stats.json"))["swap_barrier"];
+  EXPECT_EQ(b["dropped"], 4) << b.dump();
+  for (const auto& v : b["versions"]) EXPECT_TRUE(v["shown_ns"].empty()) << b.dump();
 }
 
 TEST(Wall, ThreeScreensInStereoAreEachExactAndNeverTorn) {
