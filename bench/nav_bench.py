@@ -13,14 +13,15 @@ Prints one JSON object. For each case, while the camera moves: the presented rat
 (frames shown over the motion's time), frame time p50/p95/max and the frames over twice
 the budget, PSNR min/p5/median of every frame shown against the full trace of its camera
 (exact frames count as exact; the --measure-error figures), the warp's distance from its
-source (turn, move: median and max); after the stop: the time to the first exact frame.
+source (turn, move: median and max); after the stop: the time to the first exact frame, and
+of it the wait before that frame's precompute began (its age subtracted: a link's cases only).
 Each case runs "now" (the frame budget at --target-hz, prediction, the navigation scale)
-and, with --before, "before" in the same run: no budget and no prediction (the policy of
+and, unless --no-before, "before" in the same run: no budget and no prediction (the policy of
 the build before them: every frame exact, warped with every ray it wants, or traced).
 
 usage: nav_bench.py BUILD_DIR [--scenes demo,mirrors] [--sizes 640x360,1280x720]
                     [--motions orbit30,orbit90,pan,dolly,fly] [--links tcp,shm,embedded]
-                    [--seconds 2] [--hold 1.5] [--target-hz 30 (60 at 640x360)] [--before]
+                    [--seconds 2] [--hold 1.5] [--target-hz 30 (60 at 640x360)] [--no-before]
                     [--no-predict-too] [--window] [--all] [--keep DIR]
 Default: the demo at 640x360, an orbit at 30 degrees a second over tcp, now and before.
 --all: both scenes, both sizes, every motion, tcp and embedded (and shm), now and before,
@@ -172,7 +173,7 @@ def run_case(build, scene, size, motion, link, policy, seconds, hold, target_hz,
             ring = f"/splitray-nav-{os.getpid()}-{port}"
             pre_args += ["--shm", ring]
             args += ["--shm", ring]
-        pre = subprocess.Popen(pre_args, stderr=subprocess.DEVNULL)
+        pre = subprocess.Popen(pre_args, stderr=open(os.path.join(tmp, name + ".precompute.log"), "w"))
         args = ["taskset", "-c", "1"] + args
         time.sleep(0.5)
     try:
@@ -212,6 +213,10 @@ def run_case(build, scene, size, motion, link, policy, seconds, hold, target_hz,
         "warp_turn_deg": {"median": percentile(turns, 50), "max": max(turns) if turns else None},
         "warp_move": {"median": percentile(moves, 50), "max": max(moves) if moves else None},
         "stop_to_exact_ms": (first_exact["t_ms"] + first_exact["render_ms"] - motion_ms) if first_exact else None,
+        # Of that, the wait before the exact frame's precompute began (its age is its
+        # precompute and transfer): what a precompute still in flight at the stop adds.
+        "stop_to_precompute_ms": (first_exact["t_ms"] + first_exact["render_ms"] - motion_ms -
+                                  first_exact["frame_age_ms"]) if first_exact and "frame_age_ms" in first_exact else None,
     }
 
 
@@ -257,8 +262,9 @@ def main():
             window = True
             i += 1
             continue
-        if a in ("--before", "--no-predict-too", "--window"):
-            before, no_predict = before or a == "--before", no_predict or a == "--no-predict-too"
+        if a in ("--before", "--no-before", "--no-predict-too", "--window"):
+            before = (before or a == "--before") and a != "--no-before"
+            no_predict = no_predict or a == "--no-predict-too"
             window = window or a == "--window"
             i += 1
             continue

@@ -69,7 +69,7 @@ std::vector<ObjectId> normalise_selection(const Scene& scene, std::vector<Object
 
 std::shared_ptr<GBuffer> precompute(Scene& scene, const Camera& camera, int width, int height, int depth,
                                     std::vector<ObjectId> selection, RayCounts* counts, std::shared_ptr<GBuffer> recycle,
-                                    TileRows rows) {
+                                    TileRows rows, const std::atomic<bool>* cancel) {
   if (!rows.valid(height))
     throw Error("tile rows " + std::to_string(rows.first) + ".." + std::to_string(rows.end_of(height)) +
                 " are not a band of a view " + std::to_string(height) + " pixels high");
@@ -114,7 +114,9 @@ std::shared_ptr<GBuffer> precompute(Scene& scene, const Camera& camera, int widt
 
   // Each tile traces into its own list of nodes; the lists are then laid end to end.
   tbb::enumerable_thread_specific<RayCounts> local;
+  auto cancelled = [cancel] { return cancel && cancel->load(std::memory_order_relaxed); };
   for_each_tile(width, height, [&](int x0, int y0, int x1, int y1) {
+    if (cancelled()) return;
     RayCounts& c = local.local();
     const std::size_t t = tile_index(width, x0, y0);
     Beam* tile = &out.tile_beams[t * g->beams_per_tile()];
@@ -134,6 +136,10 @@ std::shared_ptr<GBuffer> precompute(Scene& scene, const Camera& camera, int widt
     // The stored segments are exact; the margin covers the rounding of their end points.
     for (int b = 0; b < g->beams_per_tile(); ++b) tile[b].widen(margin, 1e-6f);
   });
+  if (cancelled()) {
+    scene.release_set(r_set);
+    return nullptr;
+  }
 
   out.tile_start.resize(g->tiles() + 1);
   std::size_t total = 0;

@@ -52,12 +52,15 @@ Image Tracer::render_spp(const Camera& camera, int width, int height, int spp, R
   return mean.mean();
 }
 
-void Tracer::render(const Camera& camera, Image& image, RayCounts* counts, std::uint32_t sample) const {
+bool Tracer::render(const Camera& camera, Image& image, RayCounts* counts, std::uint32_t sample,
+                    const std::atomic<bool>* cancel) const {
   const int width = image.width(), height = image.height();
   const CameraRays rays(camera, width, height);
   const glm::vec2 sub = sample_offset(sample);
   tbb::enumerable_thread_specific<RayCounts> local;
+  auto cancelled = [cancel] { return cancel && cancel->load(std::memory_order_relaxed); };
   for_each_tile(width, height, [&](int x0, int y0, int x1, int y1) {
+    if (cancelled()) return;
     RayCounts& c = local.local();
     for (int y = y0; y < y1; ++y)
       for (int x = x0; x < x1; ++x) {
@@ -69,6 +72,7 @@ void Tracer::render(const Camera& camera, Image& image, RayCounts* counts, std::
   });
   if (counts)
     for (const RayCounts& c : local) *counts += c;
+  return !cancelled();
 }
 
 void Tracer::render_tiles(const Camera& camera, Image& image, std::span<const std::uint32_t> tiles,

@@ -2,6 +2,7 @@
 // Everything splitray computes another way is checked against this.
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <span>
 #include <vector>
@@ -75,7 +76,10 @@ class Tracer {
                std::uint32_t sample = 0) const;
   // The same into an image of the size wanted: a frame buffer reused from frame to frame
   // costs no fresh memory (new pages cost more here than a tenth of the trace).
-  void render(const Camera& camera, Image& image, RayCounts* counts = nullptr, std::uint32_t sample = 0) const;
+  // `cancel`, when it becomes true (set by another thread), stops the trace at the next
+  // tile: false is then returned, and the image is only partly traced.
+  bool render(const Camera& camera, Image& image, RayCounts* counts = nullptr, std::uint32_t sample = 0,
+              const std::atomic<bool>* cancel = nullptr) const;
   // The same for some of the image's tiles only (tiling.h's indices), the other pixels
   // left as they are: tile by tile, the bits that render() gives them.
   void render_tiles(const Camera& camera, Image& image, std::span<const std::uint32_t> tiles,

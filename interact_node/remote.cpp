@@ -55,9 +55,10 @@ RemoteSource::RemoteSource(const Scene& scene, const std::vector<std::string>& e
 RemoteSource::~RemoteSource() = default;
 
 void RemoteSource::set_state(const Camera& camera, int width, int height, int depth,
-                             const std::vector<ObjectId>& selection) {
+                             const std::vector<ObjectId>& selection, bool navigation) {
   protocol::ViewStateMsg s;
   s.views.push_back({0, camera, width, height, rows_});
+  s.navigation = navigation;
   s.selection = normalise_selection(scene_, selection);
   s.depth = depth;
   for (ObjectId id = 0; id < scene_.object_count(); ++id) s.transforms.push_back(scene_.transform(id));
@@ -412,7 +413,7 @@ void RemoteSource::start_round() {
   round_ = {version_, {}, std::vector<std::shared_ptr<const GBuffer>>(rows.size()), Clock::now()};
   for (std::size_t i = 0; i < rows.size(); ++i) {
     bands_[i]->rows_ = rows[i];
-    bands_[i]->set_state(view.camera, view.width, view.height, state_.depth, state_.selection);
+    bands_[i]->set_state(view.camera, view.width, view.height, state_.depth, state_.selection, state_.navigation);
     round_.versions.push_back(bands_[i]->version());
   }
 }

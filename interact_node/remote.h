@@ -87,8 +87,11 @@ class RemoteSource {
                const protocol::CurveClient* curve = nullptr);
   ~RemoteSource();
 
-  // Sends the state (a new version) if it differs from the last one sent.
-  void set_state(const Camera& camera, int width, int height, int depth, const std::vector<ObjectId>& selection);
+  // Sends the state (a new version) if it differs from the last one sent. `navigation`: asked
+  // while the camera moves (to be warped from); the first state without it cancels the
+  // precompute of one with it still in flight.
+  void set_state(const Camera& camera, int width, int height, int depth, const std::vector<ObjectId>& selection,
+                 bool navigation = false);
   std::uint64_t version() const { return version_; }
 
   // The view rests in the current state with the scene's transforms as they are now:

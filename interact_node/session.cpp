@@ -408,7 +408,7 @@ FrameStats Session::render_remote(FrameStats s) {
   // once it holds, the view's, for the exact frame.
   s.nav_scale = navigation_scale(moving_);
   const auto link_start = std::chrono::steady_clock::now();
-  remote_->set_state(asked_camera(s), width_ / s.nav_scale, height_ / s.nav_scale, depth_, selection_);
+  remote_->set_state(asked_camera(s), width_ / s.nav_scale, height_ / s.nav_scale, depth_, selection_, moving_);
   send_hints();
   remote_->poll(std::chrono::milliseconds(0));
   s.link_ms = ms_since(link_start);

@@ -10,6 +10,7 @@
 #include <optional>
 #include <ostream>
 #include <set>
+#include <thread>
 #include <vector>
 
 #include <tbb/global_control.h>
@@ -28,6 +29,9 @@ namespace splitray {
 namespace {
 
 using Clock = std::chrono::steady_clock;
+
+// How often the service looks at the link while a navigation state is precomputed.
+constexpr std::chrono::milliseconds kListenStep{1};
 
 // The most memory the G-buffers (and their encoded frames) of one view state may take.
 constexpr std::size_t kMaxStateBytes = std::size_t{4} << 30;
@@ -122,7 +126,9 @@ class Service {
     }
     log_refusal_counts();
     log_ << "precompute_node: stopped (" << frames_computed_ << " frames computed, " << candidates_computed_
-         << " candidates, " << passes_computed_ << " refinement passes, " << dropped_ << " messages dropped)"
+         << " candidates, " << passes_computed_ << " refinement passes, " << cancelled_
+         << " navigation frames cancelled by a stop, " << cancelled_passes_ << " passes cancelled by a move, "
+         << dropped_ << " messages dropped)"
          << std::endl;
   }
 
@@ -183,6 +189,8 @@ class Service {
   }
 
   void receive(std::chrono::milliseconds first_wait) {
+    // What came while a navigation state was computed, first, in the order it came.
+    for (; !held_back_.empty(); held_back_.pop_front()) handle(held_back_.front());
     for (int i = 0; i < 256; ++i) {
       auto r = link_.receive(i == 0 ? first_wait : std::chrono::milliseconds(0));
       if (!r) return;
@@ -314,7 +322,7 @@ class Service {
     Peer& peer = it->second;
     const std::uint64_t serial = peer.state_serial;
     try {
-      compute_state(peer);
+      compute_state(it->first, peer);
     } catch (const std::exception& e) {
       said_.say(std::string("compute:") + e.what(),
                 std::string("cannot precompute a view state: ") + e.what());
@@ -324,7 +332,7 @@ class Service {
     peer.computed_serial = serial;
   }
 
-  void compute_state(Peer& peer) {
+  void compute_state(const std::string& peer_id, Peer& peer) {
     const protocol::ViewStateMsg& s = *peer.state;
     place_objects(s.transforms);
     for (const auto& view : s.views) {
@@ -332,8 +340,20 @@ class Service {
       scene_.set_eye(view.camera.eye);  // headlights follow each view's eye
       auto& recycle = peer.recycle[view.id];
       // A band of the view's rows where the peer asked for one (one of several nodes serving it).
-      recycle = precompute(scene_, view.camera, view.width, view.height, s.depth, s.selection, nullptr, std::move(recycle),
-                           view.rows);
+      auto trace = [&](const std::atomic<bool>* cancel) {
+        return precompute(scene_, view.camera, view.width, view.height, s.depth, s.selection, nullptr,
+                          std::move(recycle), view.rows, cancel);
+      };
+      // A navigation state's is cancelled by a newer state that is not one: the stop.
+      auto stop = [&](const protocol::Message& m) {
+        const auto* newer = std::get_if<protocol::ViewStateMsg>(&m);
+        return newer && newer->version > s.version && !newer->navigation;
+      };
+      recycle = s.navigation ? listening_while(peer_id, trace, stop) : trace(nullptr);
+      if (!recycle) {
+        ++cancelled_;
+        return;
+      }
       const float ms = std::chrono::duration<float, std::milli>(Clock::now() - t0).count();
       last_compute_ms_ = ms;
       Ready& ready = peer.ready[view.id];
@@ -369,6 +389,42 @@ class Service {
   void place_objects(const std::vector<glm::mat4>& transforms) {
     for (ObjectId id = 0; id < scene_.object_count() && id < transforms.size(); ++id)
       if (scene_.transform(id) != transforms[id]) scene_.set_transform(id, transforms[id]);
+  }
+
+  // Runs `work(cancel)` on a thread of its own while this one listens to the link: what
+  // comes meanwhile is held back for receive(), in order, and the first message of the
+  // same peer for which `moot(message)` holds (it makes the work's result worthless: the
+  // camera stopped, or the view moved) sets `cancel`, so that the work that message asks
+  // for starts now instead of after this.
+  template <class Work, class Moot>
+  auto listening_while(const std::string& peer_id, Work&& work, Moot&& moot)
+      -> decltype(work(static_cast<const std::atomic<bool>*>(nullptr))) {
+    std::atomic<bool> cancel{false}, done{false};
+    decltype(work(&cancel)) result{};
+    std::exception_ptr error;
+    std::thread worker([&] {
+      try {
+        result = work(&cancel);
+      } catch (...) {
+        error = std::current_exception();
+      }
+      done.store(true);
+    });
+    while (!done.load()) {
+      auto r = link_.receive(kListenStep);
+      if (!r) continue;
+      if (!cancel.load() && r->peer == peer_id) {
+        // What does not decode is left for handle() to count and say.
+        try {
+          if (moot(protocol::decode(r->bytes, limits_, r->owner))) cancel.store(true);
+        } catch (const protocol::DecodeError&) {
+        }
+      }
+      held_back_.push_back(std::move(*r));
+    }
+    worker.join();
+    if (error) std::rethrow_exception(error);
+    return result;
   }
 
   // With no state to precompute: the next candidate of a peer's hints, the peers in turn,
@@ -421,6 +477,12 @@ class Service {
     last_refined_ = it->first;
     Peer& peer = it->second;
     const protocol::RestMsg& rest = *peer.rest;
+    // A pass is a full trace, longer than any precompute: any new state or rest of the peer
+    // (the view moved) cancels it, so that the first navigation G-buffer does not wait.
+    auto moved = [&](const protocol::Message& m) {
+      const auto* other = std::get_if<protocol::RestMsg>(&m);
+      return std::holds_alternative<protocol::ViewStateMsg>(m) || (other && other->serial != rest.serial);
+    };
     try {
       place_objects(rest.transforms);
       const Tracer tracer(scene_, peer.state->depth);
@@ -428,7 +490,16 @@ class Service {
         const auto t0 = Clock::now();
         scene_.set_eye(view.camera.eye);
         protocol::PassMsg pass{rest.serial, view.id, peer.next_sample, 0.0f, 0, Image(view.width, view.height)};
-        tracer.render(view.camera, pass.radiance, nullptr, peer.next_sample);
+        const bool traced = listening_while(
+            it->first,
+            [&](const std::atomic<bool>* cancel) {
+              return tracer.render(view.camera, pass.radiance, nullptr, peer.next_sample, cancel);
+            },
+            moved);
+        if (!traced) {
+          ++cancelled_passes_;
+          return;
+        }
         pass.compute_ms = std::chrono::duration<float, std::milli>(Clock::now() - t0).count();
         pass.sent_ns = now_ns();
         peer.passes.push_back(protocol::encode(pass, link_compression()));
@@ -518,7 +589,9 @@ class Service {
   };
   std::map<std::pair<std::string, std::string>, Refusals> refusals_;  // (peer, kind)
   protocol::Heartbeats beats_;
+  std::deque<protocol::Received> held_back_;  // came while a navigation state was computed
   std::uint64_t frames_computed_ = 0, dropped_ = 0, received_ = 0;
+  std::uint64_t cancelled_ = 0, cancelled_passes_ = 0;  // navigation frames at a stop, passes at a move
   std::uint64_t frames_sent_ = 0, frames_skipped_ = 0, bytes_sent_ = 0;
   float last_compute_ms_ = 0.0f;
 };

@@ -169,6 +169,7 @@ ViewStateMsg decode_view_state(const wire::ViewState& v, const Limits& limits) {
   out.selection = decode_selection(v.selection(), limits);
   out.transforms = decode_transforms(v.transforms(), limits, "view state");
   out.held = v.held();
+  out.navigation = v.navigation();
   return out;
 }
 
@@ -250,7 +251,8 @@ std::vector<std::uint8_t> encode(const ViewStateMsg& m) {
   }
   const std::vector<wire::Mat4> transforms = to_wire(m.transforms);
   const auto body =
-      wire::CreateViewStateDirect(b, m.version, &views, &m.selection, &transforms, to_uint(m.depth, "depth"), m.held);
+      wire::CreateViewStateDirect(b, m.version, &views, &m.selection, &transforms, to_uint(m.depth, "depth"), m.held,
+                                  m.navigation);
   return finish(b, wire::Body::ViewState, body);
 }
 

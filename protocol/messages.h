@@ -67,6 +67,7 @@ struct ViewStateMsg {
   std::vector<glm::mat4> transforms;  // of every object, by id
   int depth = 1;                      // 0..kMaxDepth
   bool held = false;                  // the interact node has R's G-buffer for it (a candidate)
+  bool navigation = false;            // asked while the camera moves; a newer state not so cancels it
 
   bool operator==(const ViewStateMsg&) const = default;
 };

@@ -419,6 +419,88 @@ TEST(TwoProcess, BandwidthLimitedLinkInANamespace) {
 namespace splitray {
 namespace {
 
+// A raw interact node on the demo: says hello, grants `credit`, and sends states.
+class RawPeer {
+ public:
+  explicit RawPeer(const std::string& endpoint) : link_(endpoint) {
+    ok_ = test::handshake(link_);
+    link_.send(protocol::encode(protocol::Credit{8}));
+  }
+  bool ok() const { return ok_; }
+
+  // A state of the demo's camera at `width` x `height`, depth 3.
+  protocol::ViewStateMsg state(std::uint64_t version, int width, int height, bool navigation) const {
+    protocol::ViewStateMsg s;
+    s.version = version;
+    s.views.push_back({0, demo_.camera, width, height});
+    s.depth = 3;
+    s.navigation = navigation;
+    for (const auto& o : demo_.objects) s.transforms.push_back(o.transform);
+    return s;
+  }
+  template <class M>
+  void send(const M& m) { link_.send(protocol::encode(m)); }
+
+  // Frames (their state versions) and passes (0) in the order they come, until `until`
+  // holds of them or two minutes pass.
+  template <class Until>
+  std::vector<std::uint64_t> receive(Until&& until) {
+    std::vector<std::uint64_t> got;
+    for (int i = 0; i < 6000 && !until(got); ++i)
+      for (auto r = link_.receive(std::chrono::milliseconds(20)); r; r = link_.receive(std::chrono::milliseconds(0))) {
+        const auto msg = protocol::decode(r->bytes, test::demo_limits());
+        if (const auto* f = std::get_if<protocol::FrameMsg>(&msg)) got.push_back(f->state_version);
+        if (std::holds_alternative<protocol::PassMsg>(msg)) got.push_back(0);
+      }
+    return got;
+  }
+
+ private:
+  SceneDesc demo_ = demo_scene();
+  protocol::DealerLink link_;
+  bool ok_ = false;
+};
+
+// The camera stops: the state asked for then (not a navigation one) cancels the navigation
+// precompute in flight, so that the exact frame comes after its own precompute only. Its
+// frame is the first, and none of the cancelled state's ever comes.
+TEST(TwoProcess, AStopCancelsTheNavigationPrecomputeInFlight) {
+  const std::string endpoint = "tcp://127.0.0.1:" + std::to_string(test::free_port());
+  test::Background pre(precompute_args(endpoint));
+  RawPeer peer(endpoint);
+  ASSERT_TRUE(peer.ok()) << pre.err();
+  // Most of a second on one thread here (far more under a sanitizer): in flight when the
+  // stop comes.
+  peer.send(peer.state(1, 1280, 720, true));
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  peer.send(peer.state(2, 64, 36, false));
+  const auto got = peer.receive([](const auto& got) { return !got.empty(); });
+  stop(pre);
+  EXPECT_EQ(got, std::vector<std::uint64_t>{2}) << pre.err();
+  EXPECT_NE(pre.err().find(" 1 navigation frames cancelled by a stop"), std::string::npos) << pre.err();
+}
+
+// The view moves while the precompute node traces a refinement pass (a full trace): the
+// new state cancels the pass, and its frame comes before any pass.
+TEST(TwoProcess, AMoveCancelsTheRefinementPassInFlight) {
+  const std::string endpoint = "tcp://127.0.0.1:" + std::to_string(test::free_port());
+  test::Background pre(precompute_args(endpoint));
+  RawPeer peer(endpoint);
+  ASSERT_TRUE(peer.ok()) << pre.err();
+  const protocol::ViewStateMsg rest_state = peer.state(1, 960, 540, false);
+  peer.send(rest_state);
+  ASSERT_EQ(peer.receive([](const auto& got) { return !got.empty(); }), std::vector<std::uint64_t>{1}) << pre.err();
+  peer.send(protocol::RestMsg{1, 1, rest_state.transforms, 16});
+  // A pass at 960x540, depth 3, on one thread: half a second here.
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  peer.send(peer.state(2, 64, 36, true));
+  peer.send(protocol::RestMsg{2, 2, rest_state.transforms, 0});  // the rest is over
+  const auto got = peer.receive([](const auto& got) { return !got.empty(); });
+  stop(pre);
+  EXPECT_EQ(got, std::vector<std::uint64_t>{2}) << pre.err();
+  EXPECT_NE(pre.err().find(" 1 passes cancelled by a move"), std::string::npos) << pre.err();
+}
+
 TEST(TwoProcess, AViewStateTooBigIsRefusedAndThePrecomputeNodeCarriesOn) {
   test::TempDir tmp;
   const std::string endpoint = "tcp://127.0.0.1:" + std::to_string(test::free_port());
