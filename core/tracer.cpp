@@ -76,10 +76,10 @@ bool Tracer::render(const Camera& camera, Image& image, RayCounts* counts, std::
 }
 
 void Tracer::render_tiles(const Camera& camera, Image& image, std::span<const std::uint32_t> tiles,
-                          RayCounts* counts) const {
+                          RayCounts* counts, std::uint32_t sample) const {
   const int width = image.width(), height = image.height();
   const CameraRays rays(camera, width, height);
-  const glm::vec2 sub = sample_offset(0);
+  const glm::vec2 sub = sample_offset(sample);
   tbb::enumerable_thread_specific<RayCounts> local;
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, tiles.size(), 1), [&](const tbb::blocked_range<std::size_t>& r) {
     RayCounts& c = local.local();

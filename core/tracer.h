@@ -83,7 +83,7 @@ class Tracer {
   // The same for some of the image's tiles only (tiling.h's indices), the other pixels
   // left as they are: tile by tile, the bits that render() gives them.
   void render_tiles(const Camera& camera, Image& image, std::span<const std::uint32_t> tiles,
-                    RayCounts* counts = nullptr) const;
+                    RayCounts* counts = nullptr, std::uint32_t sample = 0) const;
   // `spp` samples a pixel (samples 0 .. spp-1), box-filtered: the mean of `spp` renders.
   Image render_spp(const Camera& camera, int width, int height, int spp, RayCounts* counts = nullptr) const;
 

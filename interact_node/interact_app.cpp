@@ -105,6 +105,7 @@ nlohmann::json stats_json(int index, const FrameStats& s) {
   }
   if (s.mode == RenderMode::Refined) {
     j["full_ms"] = s.full_ms;
+    if (s.refine_tiles_left > 0) j["refine_tiles_left"] = s.refine_tiles_left;
     j["rays"] = rays_json(s.full_rays);
     return j;
   }

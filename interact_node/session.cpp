@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <numeric>
 
 #include <glm/gtc/matrix_transform.hpp>
 
@@ -317,6 +318,7 @@ FrameStats Session::render() {
   changed_ = false;
   if (remote_) remote_->end_rest();
   passes_ = Accumulation();
+  pass_tiles_done_ = 0;
   FrameStats s = render_frame();
   ++still_frames_;
   last_exact_ = s.exact;
@@ -352,9 +354,31 @@ FrameStats Session::refine() {
   }
   if (pass_.width() != width_ || pass_.height() != height_) pass_ = Image(width_, height_);
   const auto t0 = std::chrono::steady_clock::now();
-  Tracer(scene_, depth_).render(camera_, pass_, &s.full_rays, static_cast<std::uint32_t>(passes_.passes()));
+  const auto sample = static_cast<std::uint32_t>(passes_.passes());
+  if (budget_.on()) {
+    // Within the budget, tiles of the pass a frame at a time, so that input is answered
+    // while the view refines; the pass counts once its last tile is traced.
+    const std::size_t total = tile_count(width_, height_);
+    const std::size_t n = std::min(total - pass_tiles_done_,
+                                   std::max<std::size_t>(1, budget_.tiles_that_fit(budget_.planned_ms() - frame_elapsed_ms())));
+    std::vector<std::uint32_t> tiles(n);
+    std::iota(tiles.begin(), tiles.end(), static_cast<std::uint32_t>(pass_tiles_done_));
+    tracer_.render_tiles(camera_, pass_, tiles, &s.full_rays, sample);
+    pass_tiles_done_ += n;
+    s.full_ms = ms_since(t0);
+    budget_.traced(s.full_ms, n * kTileSize * kTileSize);
+    s.chosen = "refinement pass, tiles within the budget";
+    s.refine_tiles_left = total - pass_tiles_done_;
+    if (pass_tiles_done_ < total) {
+      s.spp = passes_.passes();
+      return s;
+    }
+    pass_tiles_done_ = 0;
+  } else {
+    tracer_.render(camera_, pass_, &s.full_rays, sample);
+    s.full_ms = ms_since(t0);
+  }
   passes_.add(pass_);
-  s.full_ms = ms_since(t0);
   s.spp = passes_.passes();
   present();
   return s;

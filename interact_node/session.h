@@ -40,6 +40,7 @@ struct FrameStats {
   double warp_ms = 0.0;       // warped: the warp with its holes and O
   int spp = 1;                // samples a pixel in the image shown (refined: after this pass)
   bool refined_fully = false; // refined: already at the most samples; nothing was traced
+  std::size_t refine_tiles_left = 0;  // refined within a budget: tiles of the pass not yet traced
   int frames_since_precompute = 0;  // warped, embedded: the source's age in frames
   std::string warp_why;       // warped: why this frame is not exact
   std::string warp_refused;   // where a warp was considered and not done: why (docs/warping.md)
@@ -160,6 +161,7 @@ class Session {
   bool last_exact_ = false;    // the last frame equals a full trace of sample 0
   Accumulation passes_;        // the refinement so far (empty: none)
   Image pass_, shown_;         // a refinement pass; the image shown when it is not a frame's own
+  std::size_t pass_tiles_done_ = 0;  // with a budget: pass_'s tiles traced so far, in tile order
   Tracer tracer_;              // the whole scene's, at the depth
   FrameBudget budget_;
   bool predict_ = true;

@@ -201,6 +201,33 @@ TEST(Refinement, PassKIsTheFullTraceOfSampleK) {
   expect_refinement_is_the_full_trace(RenderMode::Split, 1e-4f);
 }
 
+// With a frame budget (the window), a pass is traced a few tiles a frame, so that input is
+// answered while the view refines: it counts once its last tile is in, and the passes give
+// the same bits as passes traced whole.
+TEST(Refinement, WithABudgetAPassIsTracedOverFramesToTheSameBits) {
+  Scene scene(stress_scene());
+  const Tracer tracer(scene, 3);
+  Session session(scene, kLookW, kLookH, 3, RenderMode::Full);
+  session.set_max_spp(3);
+  ASSERT_TRUE(session.render().exact);  // the frame itself, before the budget
+  session.set_frame_budget(0.01);        // far less than a tile takes: one tile a frame
+  const std::size_t tiles = tile_count(kLookW, kLookH);
+  ASSERT_GT(tiles, 1u);
+  for (int pass = 1; pass < 3; ++pass) {
+    std::uint64_t rays = 0;
+    for (std::size_t t = 0; t < tiles; ++t) {
+      const FrameStats s = session.render();
+      ASSERT_EQ(s.mode, RenderMode::Refined);
+      EXPECT_EQ(s.spp, t + 1 < tiles ? pass : pass + 1) << "pass " << pass << ", tile " << t;
+      EXPECT_EQ(s.refine_tiles_left, tiles - t - 1);
+      rays += s.full_rays.primary;
+    }
+    EXPECT_EQ(rays, static_cast<std::uint64_t>(kLookW * kLookH));
+  }
+  EXPECT_EQ(max_abs_diff(session.image(), tracer.render_spp(scene.camera(), kLookW, kLookH, 3)), 0.0f);
+  EXPECT_TRUE(session.render().refined_fully);
+}
+
 TEST(Refinement, AnyChangeStartsOverFromOneSample) {
   Scene scene(stress_scene());
   const ObjectId probe = scene.desc().resolve("probe")[0];
