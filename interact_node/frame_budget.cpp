@@ -7,6 +7,10 @@
 
 namespace splitray {
 
+bool reduced_trace_is_nearer(double left_share, double distance_deg, double block_deg) {
+  return left_share * distance_deg > kCoarseEqual * block_deg * block_deg;
+}
+
 void FrameBudget::traced(double ms, std::size_t pixels, double upsample_ms, std::size_t upsampled) {
   if (pixels > 0) pixel_ns_.add(std::max(ms - upsample_ms, 0.0) * 1e6 / static_cast<double>(pixels));
   if (upsampled > 0) upsample_ns_.add(upsample_ms * 1e6 / static_cast<double>(upsampled));

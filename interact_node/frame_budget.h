@@ -24,6 +24,16 @@ inline constexpr double kCostWeight = 0.25;
 inline constexpr double kFirstPixelNs = 2000.0;
 inline constexpr double kFirstWarpPixelNs = 40.0;
 
+// While the camera moves, a warp or a reduced-resolution trace, whichever is predicted
+// nearer the full trace (docs/warping.md, "Warp or reduced trace"). A warp's error grows
+// with `left_share`, the share of its pixels whose predicted change it leaves as it was
+// (too few rays for them), times `distance_deg`, its distance from its source in degrees
+// of turn; a reduced trace's with `block_deg`, the angle a block of it spans. Measured (the
+// demo and the mirror scene, 640x360 and 1280x720, depth 3), the two are equal where that
+// product is kCoarseEqual times the block's angle squared.
+inline constexpr double kCoarseEqual = 1.2;  // per square degree
+bool reduced_trace_is_nearer(double left_share, double distance_deg, double block_deg);
+
 // An exponential moving average, with a first guess until the first value.
 class Ema {
  public:

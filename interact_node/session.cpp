@@ -37,6 +37,10 @@ constexpr double kAskAhead = 1.5;
 // With a budget, a newer source replaces the one warped from only if its distance from
 // the camera (CameraDistance::share) is at most this share of the one's.
 constexpr double kAdoptShare = 0.75;
+// Only a warp farther than this share of the rule's limits from its source measures how
+// much of the view changes with the eye (reduced_trace_is_nearer): near its source a warp
+// predicts little change anywhere.
+constexpr double kCoarseDistanceShare = 1.0 / 30.0;
 
 // The gap between two boxes (0 where they touch or overlap).
 float gap(const Bounds& a, const Bounds& b) {
@@ -240,7 +244,13 @@ std::optional<FrameStats> Session::render_warped(FrameStats& s, const char* why)
     budget_.upsampled(ms_since(u0), static_cast<std::size_t>(width_) * height_);
   }
   w.warp_ms = ms_since(t0);
-  if (budget_.on() && !w.warp.refused) budget_.warped(w.warp, pixels);
+  if (budget_.on() && !w.warp.refused) {
+    budget_.warped(w.warp, pixels);
+    // Near its source a warp predicts little change anywhere: only a farther one says
+    // how much of the view changes with the eye.
+    if (w.warp.distance.share() > kCoarseDistanceShare)
+      warp_left_share_ = static_cast<double>(w.warp.reshade_left) / static_cast<double>(pixels);
+  }
   if (w.warp.refused) {
     // full_image_ holds no frame now: the caller traces one.
     s.warp_refused = w.warp.refused;
@@ -258,6 +268,17 @@ std::optional<FrameStats> Session::render_warped(FrameStats& s, const char* why)
   last_full_ = true;
   last_coarse_ = false;
   return w;
+}
+
+bool Session::coarse_rather_than_warp(FrameStats& s) const {
+  if (!budget_.on() || !moving_ || !(warp_left_share_ > 0.0) || !gbuffer_ || !warpable(*gbuffer_)) return false;
+  const double share = camera_distance(scene_, gbuffer_->state.camera, camera_).share();
+  if (share <= kCoarseDistanceShare) return false;
+  const int scale = budget_.coarse_scale(width_, height_, budget_.planned_ms() - frame_elapsed_ms());
+  const double block_deg = scale * static_cast<double>(camera_.fov_deg) / height_;
+  if (!reduced_trace_is_nearer(warp_left_share_, share * kMaxWarpTurnDeg, block_deg)) return false;
+  s.warp_refused = "a warp would leave too much of its predicted change as it was: a reduced-resolution trace is nearer";
+  return true;
 }
 
 bool Session::nearer_source(const GBuffer& candidate) const {
@@ -474,6 +495,7 @@ FrameStats Session::render_remote(FrameStats s) {
     }
     s.adopt_ms += ms_since(adopt_start);
   }
+  if (coarse_rather_than_warp(s)) return render_coarse(s);
   if (auto w = render_warped(s, "the precompute node's frame for this camera has not arrived")) {
     w->source = source_;
     return *w;
@@ -518,6 +540,7 @@ FrameStats Session::render_embedded(FrameStats s) {
     // precompute is a full trace's time, taken when nothing moves).
     if (ms_since(camera_since_) >= kRestMs) return render_split(s, true);
     s.nav_scale = navigation_scale(true);
+    if (coarse_rather_than_warp(s)) return render_coarse(s);
     if (auto w = render_warped(s, "the camera moves: between precomputes (frame budget)")) return *w;
     return render_coarse(s);
   }

@@ -174,6 +174,10 @@ class Session {
   std::uint64_t coarse_changes_ = 0;  // scene_changes_ when coarse_ was started
   bool last_coarse_ = false;          // the last frame is coarse_'s image
   bool moving_ = false;               // the camera changed since the frame before
+  double warp_left_share_ = 0.0;      // the last far warp's candidates not re-shaded, a share of its pixels
+  // Whether this frame, while the camera moves, is predicted nearer the full trace as a
+  // reduced-resolution trace than as a warp; says why in `s`.
+  bool coarse_rather_than_warp(FrameStats& s) const;
   Image nav_image_;                   // a warp at the navigation scale
   // kNavigationScale while the camera is `moving` and a warp at the view's size would not
   // leave rays in the budget; else 1.

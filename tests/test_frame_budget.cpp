@@ -45,5 +45,30 @@ TEST(FrameBudget, TheFinestReducedResolutionThatFitsFromWhatWasMeasured) {
   EXPECT_NEAR(b.planned_ms(), kPlannedShare * 1000.0 / 30.0 - 10.0, 1e-9);
 }
 
+// The warp-or-reduced-trace rule on frames measured in nav_bench (PSNR against the full
+// trace): it takes whichever of the two measured nearer, or either where they were within
+// a decibel.
+TEST(FrameBudget, AWarpOrAReducedTraceWhicheverMeasuredNearer) {
+  struct Case {
+    const char* what;
+    double left_share, distance_deg, block_deg;
+    bool reduced;
+  };
+  const Case cases[] = {
+      // The mirror scene at 1280x720, a reduced trace at 1/8 (blocks of 0.5 degrees, 29.7 dB).
+      {"mirrors 720p, 1 degree (28 dB)", 0.5, 1.0, 0.5, true},
+      {"mirrors 720p, a new source (32.6 dB)", 0.32, 0.22, 0.5, false},
+      // At 640x360, 1/8 (blocks of 1 degree, 26.5 dB).
+      {"mirrors 360p, 1.7 degrees (27.7 dB)", 0.54, 1.72, 1.0, false},
+      {"mirrors 360p, 3 degrees (24-26 dB)", 0.5, 3.0, 1.0, true},
+      {"mirrors 360p, re-shaded (28 dB)", 0.03, 1.17, 1.0, false},
+      // The demo at 1280x720, 1/16 (blocks of 1 degree, 25.7 dB).
+      {"demo 720p, 4.9 degrees (28.6 dB)", 0.24, 4.9, 1.0, false},
+      {"demo 720p, 10 degrees (25.3 dB against 26.9)", 0.18, 10.2, 1.0, true},
+  };
+  for (const Case& c : cases)
+    EXPECT_EQ(reduced_trace_is_nearer(c.left_share, c.distance_deg, c.block_deg), c.reduced) << c.what;
+}
+
 }  // namespace
 }  // namespace splitray

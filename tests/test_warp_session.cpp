@@ -134,6 +134,28 @@ TEST(WarpSession, ARefusedWarpShowsAReducedTraceThenRefinesItToTheFullTrace) {
   EXPECT_EQ(max_abs_diff(session.image(), Tracer(scene, 2).render(c, w, h)), 0.0f);
 }
 
+// The warp-or-reduced-trace rule in a session (frame_budget.h; its cases are
+// FrameBudget.AWarpOrAReducedTraceWhicheverMeasuredNearer): in a small view a reduced
+// trace's blocks span degrees, so even the mirror scene's warps, which leave most of their
+// change as it was with a budget that leaves no rays, are kept.
+TEST(WarpSession, InASmallViewAWarpIsNearerThanAReducedTrace) {
+  Scene scene(mirrors_scene());
+  const int w = 160, h = 90;
+  Session session(scene, w, h, 2, RenderMode::Split);
+  ASSERT_TRUE(session.render().exact);  // no budget yet: the exact frame to warp from
+  session.set_frame_budget(1.0);        // no rays left after a warp's passes
+  const Camera c0 = scene.camera();
+  for (const float deg : {1.0f, 3.0f, 6.0f}) {
+    Camera c = c0;
+    const glm::mat4 r = glm::rotate(glm::mat4(1.0f), glm::radians(deg), c0.up);
+    c.eye = c0.target + glm::vec3(r * glm::vec4(c0.eye - c0.target, 0.0f));
+    session.set_camera(c);
+    const FrameStats s = session.render();
+    EXPECT_EQ(s.mode, RenderMode::Warped) << deg << " degrees: " << s.warp_refused;
+    EXPECT_GT(s.warp.reshade_left, 0u) << deg << " degrees";
+  }
+}
+
 // Over a precompute node while the camera orbits in real time: the camera asked for runs
 // ahead of the camera shown (where it will be when its G-buffer arrives), and the frames
 // are warped from those G-buffers: a warp's source is a camera that was asked for.
