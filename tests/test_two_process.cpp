@@ -13,6 +13,7 @@
 
 #include "core/image.h"
 #include "protocol/messages.h"
+#include "protocol/peer.h"
 #include "core/scene_builders.h"
 #include "tests/test_util.h"
 #include "protocol/zmq_link.h"
@@ -442,22 +443,26 @@ class RawPeer {
   void send(const M& m) { link_.send(protocol::encode(m)); }
 
   // Frames (their state versions) and passes (0) in the order they come, until `until`
-  // holds of them or two minutes pass.
+  // holds of them or two minutes pass; heartbeats meanwhile, as an interact node sends
+  // them (a precompute under a sanitizer can take longer than a peer's silence).
   template <class Until>
   std::vector<std::uint64_t> receive(Until&& until) {
     std::vector<std::uint64_t> got;
-    for (int i = 0; i < 6000 && !until(got); ++i)
+    for (int i = 0; i < 6000 && !until(got); ++i) {
+      if (const auto beat = beats_.due(protocol::PeerClock::now())) send(*beat);
       for (auto r = link_.receive(std::chrono::milliseconds(20)); r; r = link_.receive(std::chrono::milliseconds(0))) {
         const auto msg = protocol::decode(r->bytes, test::demo_limits());
         if (const auto* f = std::get_if<protocol::FrameMsg>(&msg)) got.push_back(f->state_version);
         if (std::holds_alternative<protocol::PassMsg>(msg)) got.push_back(0);
       }
+    }
     return got;
   }
 
  private:
   SceneDesc demo_ = demo_scene();
   protocol::DealerLink link_;
+  protocol::Heartbeats beats_;
   bool ok_ = false;
 };
 
@@ -469,10 +474,10 @@ TEST(TwoProcess, AStopCancelsTheNavigationPrecomputeInFlight) {
   test::Background pre(precompute_args(endpoint));
   RawPeer peer(endpoint);
   ASSERT_TRUE(peer.ok()) << pre.err();
-  // Most of a second on one thread here (far more under a sanitizer): in flight when the
-  // stop comes.
-  peer.send(peer.state(1, 1280, 720, true));
-  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  // Seconds on one thread here, cancelled at the stop: surely in flight when the stop
+  // comes, and costing only the time until then.
+  peer.send(peer.state(1, 1920, 1080, true));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
   peer.send(peer.state(2, 64, 36, false));
   const auto got = peer.receive([](const auto& got) { return !got.empty(); });
   stop(pre);
@@ -487,14 +492,16 @@ TEST(TwoProcess, AMoveCancelsTheRefinementPassInFlight) {
   test::Background pre(precompute_args(endpoint));
   RawPeer peer(endpoint);
   ASSERT_TRUE(peer.ok()) << pre.err();
-  const protocol::ViewStateMsg rest_state = peer.state(1, 960, 540, false);
+  const protocol::ViewStateMsg rest_state = peer.state(1, 1280, 720, false);
   peer.send(rest_state);
   ASSERT_EQ(peer.receive([](const auto& got) { return !got.empty(); }), std::vector<std::uint64_t>{1}) << pre.err();
   peer.send(protocol::RestMsg{1, 1, rest_state.transforms, 16});
-  // A pass at 960x540, depth 3, on one thread: half a second here.
-  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  // A pass at 1280x720, depth 3, on one thread: about a second here (as long as the
+  // state's precompute before it), in flight when the move comes.
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  // The new state alone (an interact node also ends the rest, which drops a pass not yet
+  // sent): a pass traced to its end would be sent before the state's frame.
   peer.send(peer.state(2, 64, 36, true));
-  peer.send(protocol::RestMsg{2, 2, rest_state.transforms, 0});  // the rest is over
   const auto got = peer.receive([](const auto& got) { return !got.empty(); });
   stop(pre);
   EXPECT_EQ(got, std::vector<std::uint64_t>{2}) << pre.err();
