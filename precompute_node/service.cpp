@@ -30,7 +30,8 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-// How often the service looks at the link while a navigation state is precomputed.
+// How often the service looks at the link while it traces work that a message can cancel
+// (a navigation state's precompute, a refinement pass: listening_while).
 constexpr std::chrono::milliseconds kListenStep{1};
 
 // The most memory the G-buffers (and their encoded frames) of one view state may take.
@@ -189,7 +190,7 @@ class Service {
   }
 
   void receive(std::chrono::milliseconds first_wait) {
-    // What came while a navigation state was computed, first, in the order it came.
+    // What came while cancellable work was traced (listening_while), first, in order.
     for (; !held_back_.empty(); held_back_.pop_front()) handle(held_back_.front());
     for (int i = 0; i < 256; ++i) {
       auto r = link_.receive(i == 0 ? first_wait : std::chrono::milliseconds(0));
@@ -589,7 +590,7 @@ class Service {
   };
   std::map<std::pair<std::string, std::string>, Refusals> refusals_;  // (peer, kind)
   protocol::Heartbeats beats_;
-  std::deque<protocol::Received> held_back_;  // came while a navigation state was computed
+  std::deque<protocol::Received> held_back_;  // came during listening_while, not yet handled
   std::uint64_t frames_computed_ = 0, dropped_ = 0, received_ = 0;
   std::uint64_t cancelled_ = 0, cancelled_passes_ = 0;  // navigation frames at a stop, passes at a move
   std::uint64_t frames_sent_ = 0, frames_skipped_ = 0, bytes_sent_ = 0;
