@@ -27,6 +27,11 @@ int main(int argc, char** argv) {
     Options opt;
     CLI::App app{kAbout, "trace_bench"};
     add_common_options(app, opt);
+    std::uint32_t sample = 0;
+    app.add_option("--sample", sample,
+                   "the sub-pixel sample traced: 0, the pixel centre, asks its primary rays alone as the split path "
+                   "does; the refinement passes' samples 1 and up ask them in packets")
+        ->capture_default_str();
     if (!parse(app, argc, argv)) return 0;
     const std::string& scene_name = opt.scene;
     const int width = opt.width, height = opt.height, depth = opt.depth, frames = opt.frames;
@@ -40,16 +45,16 @@ int main(int argc, char** argv) {
     {
       tbb::global_control one(tbb::global_control::max_allowed_parallelism, 1);
       tracer.set_ray_log(&log);
-      tracer.render(scene.camera(), width, height, &counts);
+      tracer.render(scene.camera(), width, height, &counts, sample);
       tracer.set_ray_log(nullptr);
     }
 
     std::vector<double> full_ms;
     Image frame(width, height);
-    tracer.render(scene.camera(), frame);  // warm-up
+    tracer.render(scene.camera(), frame, nullptr, sample);  // warm-up
     for (int f = 0; f < frames; ++f) {
       auto t0 = Clock::now();
-      tracer.render(scene.camera(), frame);
+      tracer.render(scene.camera(), frame, nullptr, sample);
       full_ms.push_back(ms_since(t0));
     }
 
@@ -73,12 +78,12 @@ int main(int argc, char** argv) {
     const double rays = static_cast<double>(counts.total());
     std::printf(
         "{\n  \"benchmark\": \"trace_bench\",\n  \"scene\": \"%s\",\n  \"width\": %d,\n  \"height\": %d,\n"
-        "  \"depth\": %d,\n  \"frames\": %d,\n  \"threads\": %d,\n  \"triangles\": %zu,\n"
+        "  \"depth\": %d,\n  \"sample\": %u,\n  \"frames\": %d,\n  \"threads\": %d,\n  \"triangles\": %zu,\n"
         "  \"full_ms\": %.3f,\n  \"rays\": {\"primary\": %llu, \"reflected\": %llu, \"refracted\": %llu, "
         "\"shadow\": %llu, \"total\": %llu},\n"
         "  \"full_mrays_per_s\": %.3f,\n  \"bare_embree_ms\": %.3f,\n  \"bare_embree_mrays_per_s\": %.3f,\n"
         "  \"full_over_bare_throughput\": %.3f\n}\n",
-        scene_name.c_str(), width, height, depth, frames,
+        scene_name.c_str(), width, height, depth, sample, frames,
         static_cast<int>(tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism)),
         [&] {
           std::size_t t = 0;

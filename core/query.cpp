@@ -37,6 +37,39 @@ std::optional<Hit> intersect(RTCScene scene, const Ray& ray) {
   return Hit{rh.ray.tfar, rh.hit.instID[0], rh.hit.primID, rh.hit.u, rh.hit.v};
 }
 
+void intersect_packet(RTCScene scene, std::span<const Ray> rays, std::span<std::optional<Hit>> hits) {
+  static_assert(kPacketSize == 8);
+  RTCIntersectContext ctx;
+  rtcInitIntersectContext(&ctx);
+  ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  alignas(32) int valid[8];
+  alignas(32) RTCRayHit8 rh;
+  for (int k = 0; k < 8; ++k) {
+    const bool used = static_cast<std::size_t>(k) < rays.size();
+    valid[k] = used ? -1 : 0;
+    const RTCRay r = to_rtc(used ? rays[k] : Ray{});
+    rh.ray.org_x[k] = r.org_x;
+    rh.ray.org_y[k] = r.org_y;
+    rh.ray.org_z[k] = r.org_z;
+    rh.ray.dir_x[k] = r.dir_x;
+    rh.ray.dir_y[k] = r.dir_y;
+    rh.ray.dir_z[k] = r.dir_z;
+    rh.ray.tnear[k] = r.tnear;
+    rh.ray.tfar[k] = r.tfar;
+    rh.ray.time[k] = r.time;
+    rh.ray.mask[k] = r.mask;
+    rh.ray.id[k] = r.id;
+    rh.ray.flags[k] = r.flags;
+    rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
+    rh.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
+  }
+  rtcIntersect8(valid, scene, &ctx, &rh);
+  for (std::size_t k = 0; k < rays.size(); ++k)
+    hits[k] = rh.hit.geomID[k] == RTC_INVALID_GEOMETRY_ID
+                  ? std::nullopt
+                  : std::optional<Hit>(Hit{rh.ray.tfar[k], rh.hit.instID[0][k], rh.hit.primID[k], rh.hit.u[k], rh.hit.v[k]});
+}
+
 bool occluded(RTCScene scene, const Ray& ray) {
   RTCIntersectContext ctx;
   rtcInitIntersectContext(&ctx);

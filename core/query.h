@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <limits>
 #include <optional>
+#include <span>
 
 #include <glm/glm.hpp>
 
@@ -34,5 +35,14 @@ struct Hit {
 
 std::optional<Hit> intersect(RTCScene scene, const Ray& ray);
 bool occluded(RTCScene scene, const Ray& ray);
+
+// A packet of neighbouring rays (a 4x2 block of primary rays) asked at once: Embree
+// traverses them together, which costs about a third of asking them one by one here. The
+// answers are intersect()'s ray by ray, except where a ray passes exactly through the edge
+// two triangles share: the single-ray test is not watertight there and may let it through
+// where the packet's hits (docs/shading.md, "Packets"). `hits[i]` answers `rays[i]`; at
+// most kPacketSize rays.
+inline constexpr int kPacketSize = 8;
+void intersect_packet(RTCScene scene, std::span<const Ray> rays, std::span<std::optional<Hit>> hits);
 
 }  // namespace splitray

@@ -1,5 +1,8 @@
 #include "core/tracer.h"
 
+#include <algorithm>
+#include <array>
+
 #include <tbb/enumerable_thread_specific.h>
 
 #include "core/error.h"
@@ -35,6 +38,44 @@ glm::vec3 Tracer::shade(const Ray& ray, const std::optional<Hit>& hit, int level
   return shade_node(ray, hit, level, 0, counts, none);
 }
 
+void Tracer::trace_pixels(const CameraRays& rays, std::uint32_t sample, const TileRect& rect, Image& image,
+                          RayCounts& counts) const {
+  const glm::vec2 sub = sample_offset(sample);
+  // Sample 0, the pixel centre, is the split path's: its rays are asked alone, as the
+  // split path asks them, so that a packet's answer at a crack or a tie (query.h) cannot
+  // tell the two apart. The other samples in blocks of 4x2 pixels, a packet each (the
+  // tile's edge may cut a block short).
+  if (sample == 0) {
+    for (int y = rect.y0; y < rect.y1; ++y)
+      for (int x = rect.x0; x < rect.x1; ++x) {
+        const Ray ray = rays.primary(x, y, sub);
+        ++counts.primary;
+        if (log_) log_->intersect.push_back(ray);
+        image.at(x, y) = shade(ray, intersect(set_.handle(), ray), 0, counts);
+      }
+    return;
+  }
+  constexpr int kBlockW = 4, kBlockH = kPacketSize / kBlockW;
+  std::array<Ray, kPacketSize> packet;
+  std::array<std::optional<Hit>, kPacketSize> hits;
+  std::array<glm::ivec2, kPacketSize> pixel;
+  for (int by = rect.y0; by < rect.y1; by += kBlockH)
+    for (int bx = rect.x0; bx < rect.x1; bx += kBlockW) {
+      std::size_t n = 0;
+      for (int y = by; y < std::min(by + kBlockH, rect.y1); ++y)
+        for (int x = bx; x < std::min(bx + kBlockW, rect.x1); ++x) {
+          pixel[n] = {x, y};
+          packet[n++] = rays.primary(x, y, sub);
+        }
+      intersect_packet(set_.handle(), std::span(packet).first(n), std::span(hits).first(n));
+      for (std::size_t i = 0; i < n; ++i) {
+        ++counts.primary;
+        if (log_) log_->intersect.push_back(packet[i]);
+        image.at(pixel[i].x, pixel[i].y) = shade(packet[i], hits[i], 0, counts);
+      }
+    }
+}
+
 Image Tracer::render(const Camera& camera, int width, int height, RayCounts* counts, std::uint32_t sample) const {
   Image image(width, height);
   render(camera, image, counts, sample);
@@ -56,19 +97,11 @@ bool Tracer::render(const Camera& camera, Image& image, RayCounts* counts, std::
                     const std::atomic<bool>* cancel) const {
   const int width = image.width(), height = image.height();
   const CameraRays rays(camera, width, height);
-  const glm::vec2 sub = sample_offset(sample);
   tbb::enumerable_thread_specific<RayCounts> local;
   auto cancelled = [cancel] { return cancel && cancel->load(std::memory_order_relaxed); };
   for_each_tile(width, height, [&](int x0, int y0, int x1, int y1) {
     if (cancelled()) return;
-    RayCounts& c = local.local();
-    for (int y = y0; y < y1; ++y)
-      for (int x = x0; x < x1; ++x) {
-        const Ray ray = rays.primary(x, y, sub);
-        ++c.primary;
-        if (log_) log_->intersect.push_back(ray);
-        image.at(x, y) = shade(ray, intersect(set_.handle(), ray), 0, c);
-      }
+    trace_pixels(rays, sample, {x0, y0, x1, y1, 0}, image, local.local());
   });
   if (counts)
     for (const RayCounts& c : local) *counts += c;
@@ -84,13 +117,7 @@ void Tracer::render_tiles(const Camera& camera, Image& image, std::span<const st
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, tiles.size(), 1), [&](const tbb::blocked_range<std::size_t>& r) {
     RayCounts& c = local.local();
     for (std::size_t i = r.begin(); i != r.end(); ++i) {
-      const TileRect t = tile_rect(width, height, tiles[i]);
-      for (int y = t.y0; y < t.y1; ++y)
-        for (int x = t.x0; x < t.x1; ++x) {
-          const Ray ray = rays.primary(x, y, sub);
-          ++c.primary;
-          image.at(x, y) = shade(ray, intersect(set_.handle(), ray), 0, c);
-        }
+      trace_pixels(rays, sample, tile_rect(width, height, tiles[i]), image, c);
     }
   });
   if (counts)

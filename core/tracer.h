@@ -91,6 +91,11 @@ class Tracer {
   void set_ray_log(RayLog* log) { log_ = log; }
 
  private:
+  // The primary rays of `rect`'s pixels through sub-pixel sample `sample`, each pixel
+  // shaded into `image`: asked alone for sample 0, in packets (intersect_packet) after.
+  void trace_pixels(const CameraRays& rays, std::uint32_t sample, const TileRect& rect, Image& image,
+                    RayCounts& counts) const;
+
   const Scene& scene_;
   const InstanceSet& set_;
   int depth_;

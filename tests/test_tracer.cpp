@@ -1,4 +1,6 @@
+#include <cstdio>
 #include <cstring>
+#include <limits>
 
 #include <glm/gtc/matrix_transform.hpp>
 #include <gtest/gtest.h>
@@ -41,6 +43,72 @@ TEST(Tracer, DeeperRaysAddReflectionsAndCountRays) {
   EXPECT_GT(max_abs_diff(d0, d1), 0.01f);
   EXPECT_GT(max_abs_diff(d1, d4), 0.0f);
   for (const auto& p : d4.pixels()) ASSERT_TRUE(std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z));
+}
+
+// The full tracer asks the primary rays of sample 0 alone, as the split path does, and
+// those of the other samples in packets (intersect_packet). A packet's answer is
+// intersect()'s for the same ray, bit for bit, but where Embree's two paths may choose
+// differently: between two surfaces at the same distance (to a few ulps: the cut-out door
+// lies on the body, which the single-ray path tends to find first), and, rarely, at the
+// edge two triangles share, which the single-ray test is not watertight on. Sample 0's
+// image must be, pixel for pixel, that of rays traced alone. The size leaves blocks cut
+// short at the right and bottom edges.
+TEST(Tracer, PacketsAnswerAsRaysAskedAlone) {
+  SceneDesc textured = demo_scene();
+  add_checker_textures(textured, {"floor", "body", "door"});
+  SceneDesc cut_out = textured;  // alpha-tested hits go through the filter in packets too
+  add_checker_cutouts(cut_out, {"door"});
+  const std::pair<const char*, SceneDesc> scenes[] = {{"demo", demo_scene()},
+                                                      {"mirrors", mirrors_scene()},
+                                                      {"stress", stress_scene()},
+                                                      {"textured", textured},
+                                                      {"cut out", cut_out}};
+  const int width = 203, height = 115;
+  std::size_t asked = 0, ties = 0, cracks = 0;
+  for (const auto& [name, desc] : scenes) {
+    Scene scene(desc);
+    const Tracer tracer(scene, 3);
+    const CameraRays rays(scene.camera(), width, height);
+    for (std::uint32_t sample = 0; sample < 4; ++sample) {
+      const glm::vec2 sub = sample_offset(sample);
+      for (int y = 0; y < height; y += 2)
+        for (int x = 0; x < width; x += kPacketSize / 2) {
+          std::vector<Ray> packet;
+          for (int dy = 0; dy < 2 && y + dy < height; ++dy)
+            for (int dx = 0; dx < kPacketSize / 2 && x + dx < width; ++dx) packet.push_back(rays.primary(x + dx, y + dy, sub));
+          std::vector<std::optional<Hit>> hits(packet.size());
+          intersect_packet(scene.all().handle(), packet, hits);
+          for (std::size_t i = 0; i < packet.size(); ++i, ++asked) {
+            const std::optional<Hit> alone = intersect(scene.all().handle(), packet[i]);
+            const std::optional<Hit>& a = hits[i];
+            const bool same = a.has_value() == alone.has_value() &&
+                              (!a || (std::memcmp(&a->t, &alone->t, sizeof(float)) == 0 && a->object == alone->object &&
+                                      a->prim == alone->prim && std::memcmp(&a->u, &alone->u, sizeof(float)) == 0 &&
+                                      std::memcmp(&a->v, &alone->v, sizeof(float)) == 0));
+            if (same) continue;
+            // Which surface of two at the same distance (4 ulps) is the closest hit.
+            const bool tie = a && alone && std::abs(a->t - alone->t) <= 4.0f * std::numeric_limits<float>::epsilon() * alone->t;
+            ++(tie ? ties : cracks);
+            if (!tie)
+              std::printf("%s, sample %u, pixel %d,%d: a %s in the packet\n", name, sample,
+                          x + static_cast<int>(i) % (kPacketSize / 2), y + static_cast<int>(i) / (kPacketSize / 2),
+                          a ? "hit" : "miss");
+          }
+        }
+    }
+
+    Image image(width, height);
+    tracer.render(scene.camera(), image);
+    RayCounts counts;
+    for (int y = 0; y < height; ++y)
+      for (int x = 0; x < width; ++x) {
+        const glm::vec3 alone = tracer.trace(rays.primary(x, y), 0, counts);
+        ASSERT_EQ(std::memcmp(&image.at(x, y), &alone, sizeof(glm::vec3)), 0) << name << " pixel " << x << "," << y;
+      }
+  }
+  EXPECT_EQ(asked, std::size_t{5} * 4 * width * height);
+  EXPECT_LE(cracks, asked / 100000);  // none in these 467k rays; 1 in 921,600 of the mirrors' at 1280x720
+  std::printf("%zu rays, %zu ties between surfaces at the same distance, %zu at triangle edges\n", asked, ties, cracks);
 }
 
 TEST(Tracer, RejectsADepthOutOfRange) {
