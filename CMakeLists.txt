@@ -24,6 +24,10 @@ if(SPLITRAY_LIBFUZZER)
 endif()
 
 add_compile_options(-Wall -Wextra -Wno-missing-field-initializers)
+# The full trace, the split path and the warp are compared bit for bit: no a*b+c fused
+# into one rounding, which a target with FMA (aarch64, -march=native) would do in one
+# inlined copy of a function and not in another.
+add_compile_options(-ffp-contract=off)
 
 find_package(embree 3 REQUIRED)
 find_package(TBB REQUIRED)

@@ -31,10 +31,11 @@ void CoarseTrace::start(const Camera& camera, int width, int height, int scale, 
     next_ = order_.size();
     return;
   }
-  // One ray through each block's centre: the image of the same frustum at the reduced size.
+  // One ray through each block's centre: the image of the same frustum at the reduced size,
+  // approximate anyway (its rays in packets).
   const int lw = (width + scale - 1) / scale, lh = (height + scale - 1) / scale;
   if (low_.width() != lw || low_.height() != lh) low_ = Image(lw, lh);
-  tracer_.render(camera, low_, counts);
+  tracer_.render_approximate(camera, low_, counts);
   const auto t0 = std::chrono::steady_clock::now();
   upsample_bilinear(low_, image_);
   upsample_ms_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();

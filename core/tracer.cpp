@@ -38,14 +38,12 @@ glm::vec3 Tracer::shade(const Ray& ray, const std::optional<Hit>& hit, int level
   return shade_node(ray, hit, level, 0, counts, none);
 }
 
-void Tracer::trace_pixels(const CameraRays& rays, std::uint32_t sample, const TileRect& rect, Image& image,
-                          RayCounts& counts) const {
+void Tracer::trace_pixels(const CameraRays& rays, std::uint32_t sample, bool packets, const TileRect& rect,
+                          Image& image, RayCounts& counts) const {
   const glm::vec2 sub = sample_offset(sample);
-  // Sample 0, the pixel centre, is the split path's: its rays are asked alone, as the
-  // split path asks them, so that a packet's answer at a crack or a tie (query.h) cannot
-  // tell the two apart. The other samples in blocks of 4x2 pixels, a packet each (the
-  // tile's edge may cut a block short).
-  if (sample == 0) {
+  // Alone: one query a ray, as the split path asks. Packets: blocks of 4x2 pixels, a
+  // packet each (the tile's edge may cut a block short).
+  if (!packets) {
     for (int y = rect.y0; y < rect.y1; ++y)
       for (int x = rect.x0; x < rect.x1; ++x) {
         const Ray ray = rays.primary(x, y, sub);
@@ -93,7 +91,19 @@ Image Tracer::render_spp(const Camera& camera, int width, int height, int spp, R
   return mean.mean();
 }
 
+// Sample 0, the pixel centre, is the split path's: its rays are asked alone, as the split
+// path asks them, so that a packet's choice at a crack or a tie (query.h) cannot tell the
+// full trace from a split frame. The other samples' rays go in packets.
 bool Tracer::render(const Camera& camera, Image& image, RayCounts* counts, std::uint32_t sample,
+                    const std::atomic<bool>* cancel) const {
+  return render(camera, image, counts, sample, sample != 0, cancel);
+}
+
+void Tracer::render_approximate(const Camera& camera, Image& image, RayCounts* counts) const {
+  render(camera, image, counts, 0, true, nullptr);
+}
+
+bool Tracer::render(const Camera& camera, Image& image, RayCounts* counts, std::uint32_t sample, bool packets,
                     const std::atomic<bool>* cancel) const {
   const int width = image.width(), height = image.height();
   const CameraRays rays(camera, width, height);
@@ -101,7 +111,7 @@ bool Tracer::render(const Camera& camera, Image& image, RayCounts* counts, std::
   auto cancelled = [cancel] { return cancel && cancel->load(std::memory_order_relaxed); };
   for_each_tile(width, height, [&](int x0, int y0, int x1, int y1) {
     if (cancelled()) return;
-    trace_pixels(rays, sample, {x0, y0, x1, y1, 0}, image, local.local());
+    trace_pixels(rays, sample, packets, {x0, y0, x1, y1, 0}, image, local.local());
   });
   if (counts)
     for (const RayCounts& c : local) *counts += c;
@@ -117,7 +127,7 @@ void Tracer::render_tiles(const Camera& camera, Image& image, std::span<const st
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, tiles.size(), 1), [&](const tbb::blocked_range<std::size_t>& r) {
     RayCounts& c = local.local();
     for (std::size_t i = r.begin(); i != r.end(); ++i) {
-      trace_pixels(rays, sample, tile_rect(width, height, tiles[i]), image, c);
+      trace_pixels(rays, sample, sample != 0, tile_rect(width, height, tiles[i]), image, c);
     }
   });
   if (counts)

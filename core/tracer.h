@@ -72,6 +72,8 @@ class Tracer {
 
   // The whole image, tiles in parallel; the same pixels whatever the thread count. Each
   // pixel's ray goes through its sub-pixel sample `sample` (sample_offset(): 0 is the centre).
+  // Sample 0's primary rays are asked alone, as the split path asks them; the others', which
+  // no split frame is compared with, in packets of 4x2 (query.h).
   Image render(const Camera& camera, int width, int height, RayCounts* counts = nullptr,
                std::uint32_t sample = 0) const;
   // The same into an image of the size wanted: a frame buffer reused from frame to frame
@@ -80,6 +82,10 @@ class Tracer {
   // tile: false is then returned, and the image is only partly traced.
   bool render(const Camera& camera, Image& image, RayCounts* counts = nullptr, std::uint32_t sample = 0,
               const std::atomic<bool>* cancel = nullptr) const;
+  // Sample 0's image for a frame that no exact frame is compared with (a reduced-resolution
+  // trace while the camera moves): its primary rays in packets, at the cost of a choice at
+  // a crack or a tie that the split path may make otherwise (query.h).
+  void render_approximate(const Camera& camera, Image& image, RayCounts* counts = nullptr) const;
   // The same for some of the image's tiles only (tiling.h's indices), the other pixels
   // left as they are: tile by tile, the bits that render() gives them.
   void render_tiles(const Camera& camera, Image& image, std::span<const std::uint32_t> tiles,
@@ -92,9 +98,11 @@ class Tracer {
 
  private:
   // The primary rays of `rect`'s pixels through sub-pixel sample `sample`, each pixel
-  // shaded into `image`: asked alone for sample 0, in packets (intersect_packet) after.
-  void trace_pixels(const CameraRays& rays, std::uint32_t sample, const TileRect& rect, Image& image,
+  // shaded into `image`: asked alone or in packets (intersect_packet).
+  void trace_pixels(const CameraRays& rays, std::uint32_t sample, bool packets, const TileRect& rect, Image& image,
                     RayCounts& counts) const;
+  bool render(const Camera& camera, Image& image, RayCounts* counts, std::uint32_t sample, bool packets,
+              const std::atomic<bool>* cancel) const;
 
   const Scene& scene_;
   const InstanceSet& set_;
