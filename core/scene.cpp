@@ -104,8 +104,14 @@ Scene::Scene(SceneDesc desc) : desc_(std::move(desc)) {
   Bounds b = desc_.bounds();
   float size = b.empty() ? 1.0f : glm::length(b.extent());
   epsilon_ = 1e-5f * std::max(1.0f, size);
-  for (std::size_t l = 0; l < desc_.lights.size(); ++l)
+  for (std::size_t l = 0; l < desc_.lights.size(); ++l) {
     if (desc_.lights[l].shadows) shadowed_ |= std::uint32_t{1} << l;
+    toward_.push_back(-glm::normalize(desc_.lights[l].direction));
+  }
+  for (const Material& m : desc_.materials) {
+    const auto refs = m.textures();
+    textured_.push_back(std::any_of(refs.begin(), refs.end(), [](const TextureRef* t) { return t->present(); }));
+  }
 
   std::vector<ObjectId> everything(n);
   for (std::size_t i = 0; i < n; ++i) everything[i] = static_cast<ObjectId>(i);

@@ -61,6 +61,11 @@ class Scene {
   const std::vector<Light>& lights() const { return desc_.lights; }
   // Bit l set: light l casts shadow rays (Light::shadows); the others reach every point.
   std::uint32_t shadowed_lights() const { return shadowed_; }
+  // The unit direction towards directional light l, -normalize(direction), computed once
+  // (a light's direction does not change; headlights move their position only).
+  const glm::vec3& toward_light(int l) const { return toward_[static_cast<std::size_t>(l)]; }
+  // Whether material m reads any texture (else a hit's texture footprint goes unused).
+  bool textured(MaterialId m) const { return textured_[m]; }
   // Moves the headlights (Light::follows_eye) to the eye of the view about to be rendered.
   void set_eye(const glm::vec3& eye);
   const Camera& camera() const { return desc_.camera; }
@@ -105,6 +110,8 @@ class Scene {
   };
   std::vector<AlphaTest> alpha_tests_;
   std::uint32_t shadowed_ = 0;
+  std::vector<glm::vec3> toward_;
+  std::vector<bool> textured_;
 };
 
 }  // namespace splitray

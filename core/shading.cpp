@@ -79,14 +79,17 @@ SurfaceHit surface_hit(const Scene& scene, const Ray& ray, const Hit& hit) {
   // spans there (the triangle's uv area over its world area), for the filter width.
   s.footprint = ray.cone_width + ray.cone_spread * hit.t;
   s.cone_spread = ray.cone_spread;
+  // (The scale only where the material reads a texture: nothing else looks at it.)
   if (!mesh.uv0.empty() || !mesh.uv1.empty()) {
+    const bool textured = scene.textured(s.material);
     const glm::mat3 m(xf.to_world);
-    const float world = glm::length(glm::cross(m * e1, m * e2));
+    const float world = textured ? glm::length(glm::cross(m * e1, m * e2)) : 0.0f;
     const std::vector<glm::vec2>* sets[2] = {&mesh.uv0, &mesh.uv1};
     for (int k = 0; k < 2; ++k) {
       const auto& uv = *sets[k];
       if (uv.empty()) continue;
       s.uv[k] = w * uv[i0] + hit.u * uv[i1] + hit.v * uv[i2];
+      if (!textured) continue;
       const glm::vec2 d1 = uv[i1] - uv[i0], d2 = uv[i2] - uv[i0];
       const float area = std::abs(d1.x * d2.y - d1.y * d2.x);
       s.uv_scale[k] = world > 0.0f ? std::sqrt(area / world) : 0.0f;
@@ -236,7 +239,7 @@ LocalShading shade_local(const Scene& scene, const SurfaceHit& hit, const glm::v
       to_light = delta / std::sqrt(dist2);
       if (light.falls_off) radiance /= dist2;
     } else {
-      to_light = -glm::normalize(light.direction);
+      to_light = scene.toward_light(static_cast<int>(l));
     }
     float ndotl = glm::dot(n, to_light);
     if (ndotl <= 0.0f || glm::dot(hit.geom_normal, to_light) <= 0.0f) continue;
@@ -308,7 +311,7 @@ Ray shadow_ray(const Scene& scene, const SurfaceHit& hit, int light) {
     r.dir = delta / dist;
     r.tfar = dist * (1.0f - 1e-5f);
   } else {
-    r.dir = -glm::normalize(l.direction);
+    r.dir = scene.toward_light(light);
   }
   return r;
 }

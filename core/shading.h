@@ -37,7 +37,7 @@ struct SurfaceHit {
   glm::vec3 color{1.0f};    // the vertex colour (white where the mesh has none)
   float footprint = 0.0f;   // the ray's cone width at the hit, in world units
   float cone_spread = 0.0f; // the ray's, passed on to the reflected and refracted rays
-  float uv_scale[2]{};      // sqrt(uv area / world area) of the hit's triangle, each set
+  float uv_scale[2]{};      // sqrt(uv area / world area) of the hit's triangle, each set (0 where the material reads no texture)
 };
 
 SurfaceHit surface_hit(const Scene& scene, const Ray& ray, const Hit& hit);
