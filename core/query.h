@@ -38,11 +38,16 @@ bool occluded(RTCScene scene, const Ray& ray);
 
 // A packet of neighbouring rays (a 4x2 block of primary rays) asked at once: Embree
 // traverses them together, which costs about a third of asking them one by one here. The
-// answers are intersect()'s ray by ray, except where a ray passes exactly through the edge
-// two triangles share: the single-ray test is not watertight there and may let it through
-// where the packet's hits (docs/shading.md, "Packets"). `hits[i]` answers `rays[i]`; at
-// most kPacketSize rays.
+// answers are intersect()'s ray by ray, except where Embree's two paths may choose
+// otherwise: between two surfaces at the same distance, at a cut-out's edge, and where a
+// ray passes exactly through the edge two triangles share (the single-ray test is not
+// watertight there) (docs/shading.md, "Packets"). `hits[i]` answers `rays[i]`; at most
+// kPacketSize rays.
 inline constexpr int kPacketSize = 8;
 void intersect_packet(RTCScene scene, std::span<const Ray> rays, std::span<std::optional<Hit>> hits);
+// occluded() for a packet of rays (the shadow rays of a packet's hits towards one light):
+// bit i of the answer set where rays[i] is blocked. At most kPacketSize rays; the same
+// answers but at cracks and cut-outs' edges, as above.
+std::uint32_t occluded_packet(RTCScene scene, std::span<const Ray> rays);
 
 }  // namespace splitray

@@ -57,6 +57,11 @@ void Tracer::trace_pixels(const CameraRays& rays, std::uint32_t sample, bool pac
   std::array<Ray, kPacketSize> packet;
   std::array<std::optional<Hit>, kPacketSize> hits;
   std::array<glm::ivec2, kPacketSize> pixel;
+  std::array<SurfaceHit, kPacketSize> surface;
+  std::array<LocalShading, kPacketSize> local;
+  std::array<LightMask, kPacketSize> visible;
+  std::array<Ray, kPacketSize> shadow;
+  std::array<std::size_t, kPacketSize> lane;
   for (int by = rect.y0; by < rect.y1; by += kBlockH)
     for (int bx = rect.x0; bx < rect.x1; bx += kBlockW) {
       std::size_t n = 0;
@@ -66,11 +71,36 @@ void Tracer::trace_pixels(const CameraRays& rays, std::uint32_t sample, bool pac
           packet[n++] = rays.primary(x, y, sub);
         }
       intersect_packet(set_.handle(), std::span(packet).first(n), std::span(hits).first(n));
+      // The hits shaded, then their shadow rays a packet a light, then each pixel's tree on.
+      LightMask wanted = 0;
       for (std::size_t i = 0; i < n; ++i) {
         ++counts.primary;
         if (log_) log_->intersect.push_back(packet[i]);
-        image.at(pixel[i].x, pixel[i].y) = shade(packet[i], hits[i], 0, counts);
+        if (!hits[i]) continue;
+        surface[i] = surface_hit(scene_, packet[i], *hits[i]);
+        local[i] = shade_local(scene_, surface[i], packet[i].dir);
+        visible[i] = local[i].lit & ~scene_.shadowed_lights();  // lights without shadows reach them
+        wanted |= local[i].lit & scene_.shadowed_lights();
       }
+      for (int l = 0; wanted >> l; ++l) {
+        if (!((wanted >> l) & 1u)) continue;
+        std::size_t m = 0;
+        for (std::size_t i = 0; i < n; ++i)
+          if (hits[i] && ((local[i].lit >> l) & 1u)) {
+            lane[m] = i;
+            shadow[m++] = shadow_ray(scene_, surface[i], l);
+          }
+        counts.shadow += m;
+        if (log_) log_->occluded.insert(log_->occluded.end(), shadow.begin(), shadow.begin() + static_cast<std::ptrdiff_t>(m));
+        const std::uint32_t blocked = occluded_packet(set_.handle(), std::span(shadow).first(m));
+        for (std::size_t k = 0; k < m; ++k)
+          if (!((blocked >> k) & 1u)) visible[lane[k]] |= LightMask{1} << l;
+      }
+      NoVisit none;
+      for (std::size_t i = 0; i < n; ++i)
+        image.at(pixel[i].x, pixel[i].y) =
+            hits[i] ? shade_lit_node(packet[i], *hits[i], surface[i], local[i], visible[i], 0, 0, counts, none)
+                    : shade(packet[i], std::nullopt, 0, counts);
     }
 }
 

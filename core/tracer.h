@@ -59,6 +59,11 @@ class Tracer {
   template <class Visit>
   glm::vec3 shade_node(const Ray& ray, const std::optional<Hit>& hit, int level, int node, RayCounts& counts,
                        Visit& visit) const;
+  // The rest of shade_node() for a hit already shaded whose shadow rays are answered
+  // (`visible`): its children, then the sum.
+  template <class Visit>
+  glm::vec3 shade_lit_node(const Ray& ray, const Hit& hit, const SurfaceHit& sh, const LocalShading& s,
+                           LightMask visible, int level, int node, RayCounts& counts, Visit& visit) const;
   const InstanceSet& set() const { return set_; }
   // Which child rays a hit at tree level `level` spawns (kReflectedChild, kRefractedChild):
   // those with weight, above the depth limit.
@@ -125,9 +130,14 @@ glm::vec3 Tracer::shade_node(const Ray& ray, const std::optional<Hit>& hit, int 
   }
   const SurfaceHit sh = surface_hit(scene_, ray, *hit);
   const LocalShading s = shade_local(scene_, sh, ray.dir);
-  const LightMask visible = visible_lights(sh, s.lit, counts);
+  return shade_lit_node(ray, *hit, sh, s, visible_lights(sh, s.lit, counts), level, node, counts, visit);
+}
+
+template <class Visit>
+glm::vec3 Tracer::shade_lit_node(const Ray& ray, const Hit& hit, const SurfaceHit& sh, const LocalShading& s,
+                                 LightMask visible, int level, int node, RayCounts& counts, Visit& visit) const {
   const std::uint8_t spawned = children(s, level);
-  visit.hit(node, ray, *hit, sh, s, visible, spawned);
+  visit.hit(node, ray, hit, sh, s, visible, spawned);
   glm::vec3 reflected{0.0f}, refracted{0.0f};
   if (spawned & kReflectedChild) {
     ++counts.reflected;

@@ -64,7 +64,7 @@ TEST(Tracer, PacketsAnswerAsRaysAskedAlone) {
                                                       {"textured", textured},
                                                       {"cut out", cut_out}};
   const int width = 203, height = 115;
-  std::size_t asked = 0, ties = 0, cracks = 0;
+  std::size_t asked = 0, ties = 0, cracks = 0, shadows_asked = 0, shadow_cracks = 0;
   for (const auto& [name, desc] : scenes) {
     Scene scene(desc);
     const Tracer tracer(scene, 3);
@@ -78,6 +78,19 @@ TEST(Tracer, PacketsAnswerAsRaysAskedAlone) {
             for (int dx = 0; dx < kPacketSize / 2 && x + dx < width; ++dx) packet.push_back(rays.primary(x + dx, y + dy, sub));
           std::vector<std::optional<Hit>> hits(packet.size());
           intersect_packet(scene.all().handle(), packet, hits);
+          // The hits' shadow rays, a packet a light, as the tracer asks them.
+          for (int l = 0; l < static_cast<int>(scene.lights().size()); ++l) {
+            std::vector<Ray> shadows;
+            for (std::size_t i = 0; i < packet.size(); ++i)
+              if (hits[i]) shadows.push_back(shadow_ray(scene, surface_hit(scene, packet[i], *hits[i]), l));
+            const std::uint32_t blocked = occluded_packet(scene.all().handle(), shadows);
+            for (std::size_t k = 0; k < shadows.size(); ++k, ++shadows_asked)
+              if (((blocked >> k) & 1u) != static_cast<std::uint32_t>(occluded(scene.all().handle(), shadows[k]))) {
+                ++shadow_cracks;
+                std::printf("%s, sample %u, light %d: a shadow ray %s in the packet\n", name, sample, l,
+                            (blocked >> k) & 1u ? "blocked" : "unblocked");
+              }
+          }
           for (std::size_t i = 0; i < packet.size(); ++i, ++asked) {
             const std::optional<Hit> alone = intersect(scene.all().handle(), packet[i]);
             const std::optional<Hit>& a = hits[i];
@@ -108,7 +121,10 @@ TEST(Tracer, PacketsAnswerAsRaysAskedAlone) {
   }
   EXPECT_EQ(asked, std::size_t{5} * 4 * width * height);
   EXPECT_LE(cracks, asked / 100000);  // none in these 467k rays; 1 in 921,600 of the mirrors' at 1280x720
-  std::printf("%zu rays, %zu ties between surfaces at the same distance, %zu at triangle edges\n", asked, ties, cracks);
+  EXPECT_LE(shadow_cracks, shadows_asked / 100000);
+  std::printf("%zu rays, %zu ties between surfaces at the same distance, %zu at triangle edges; %zu shadow rays, %zu "
+              "answered otherwise\n",
+              asked, ties, cracks, shadows_asked, shadow_cracks);
 }
 
 TEST(Tracer, RejectsADepthOutOfRange) {
