@@ -46,7 +46,8 @@ TEST(Tracer, DeeperRaysAddReflectionsAndCountRays) {
 }
 
 // The full tracer asks the primary rays of sample 0 alone, as the split path does, and
-// those of the other samples in packets (intersect_packet). A packet's answer is
+// those of the other samples in packets (intersect_packet), their hits' shadow rays a
+// packet a light (occluded_packet). A packet's answer is
 // intersect()'s for the same ray, bit for bit, but where Embree's two paths may choose
 // differently: between two surfaces at the same distance (to a few ulps: the cut-out door
 // lies on the body, which the single-ray path tends to find first), and, rarely, at the
