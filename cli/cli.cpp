@@ -7,26 +7,12 @@
 
 #include "core/camera.h"
 #include "core/error.h"
+#include "core/names.h"
 #include "core/shading.h"
 
 namespace splitray::cli {
 
 namespace {
-
-std::size_t edit_distance(const std::string& a, const std::string& b) {
-  std::vector<std::size_t> row(b.size() + 1);
-  for (std::size_t j = 0; j <= b.size(); ++j) row[j] = j;
-  for (std::size_t i = 1; i <= a.size(); ++i) {
-    std::size_t diag = row[0];
-    row[0] = i;
-    for (std::size_t j = 1; j <= b.size(); ++j) {
-      const std::size_t up = row[j];
-      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diag + (a[i - 1] == b[j - 1] ? 0 : 1)});
-      diag = up;
-    }
-  }
-  return row[b.size()];
-}
 
 // CLI11's messages, made one line and named after the binary's option where they are not.
 std::string one_line(std::string s) {
@@ -97,18 +83,10 @@ void configure(CLI::App& app) {
 }
 
 std::string nearest_option(const CLI::App& app, const std::string& word) {
-  std::string best;
-  std::size_t best_distance = 0;
-  const std::string w = word.substr(0, word.find('='));
-  for (const CLI::Option* o : app.get_options()) {
-    for (const std::string& name : o->get_lnames()) {
-      const std::string flag = "--" + name;
-      const std::size_t d = edit_distance(w, flag);
-      if (best.empty() || d < best_distance) best = flag, best_distance = d;
-    }
-  }
-  // Close enough to be a typo: a third of the word, and at least two edits.
-  return best_distance <= std::max<std::size_t>(2, w.size() / 3) ? best : std::string();
+  std::vector<std::string> flags;
+  for (const CLI::Option* o : app.get_options())
+    for (const std::string& name : o->get_lnames()) flags.push_back("--" + name);
+  return nearest_name(word.substr(0, word.find('=')), flags);
 }
 
 bool parse(CLI::App& app, int argc, const char* const* argv, std::ostream& out) {

@@ -20,7 +20,8 @@ void configure(CLI::App& app);
 // help is then written to `out`). Throws splitray::Error, in one line, on a bad command line.
 bool parse(CLI::App& app, int argc, const char* const* argv, std::ostream& out);
 
-// The nearest of `app`'s long option names to `word` (Levenshtein), or "" when none is close.
+// The nearest of `app`'s long option names to `word` (nearest_name(), core/names.h), or ""
+// when none is close.
 std::string nearest_option(const CLI::App& app, const std::string& word);
 
 // Options several binaries take, each defined here once.

@@ -22,6 +22,7 @@ add_library(splitray_core
   query.cpp
   scene.cpp
   scene_builders.cpp
+  names.cpp
   scene_desc.cpp
   scene_look.cpp
   scene_io.cpp

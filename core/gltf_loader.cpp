@@ -31,6 +31,7 @@
 #include <vector>
 
 #include "core/error.h"
+#include "core/names.h"
 #include "core/scene_desc.h"
 #include "core/scene_io.h"
 
@@ -119,21 +120,6 @@ bool finite_mat(const glm::dmat4& m) {
 }
 
 // Names handed out so far; a taken name gets the first free ".1", ".2", ...
-class NameSet {
- public:
-  std::string take(const std::string& base) {
-    if (used_.insert(base).second) return base;
-    std::size_t& k = next_[base];  // suffixes below k are known to be taken
-    for (k = std::max<std::size_t>(k, 1);; ++k) {
-      std::string candidate = base + "." + idx(k);
-      if (used_.insert(candidate).second) return candidate;
-    }
-  }
-
- private:
-  std::unordered_set<std::string> used_;
-  std::unordered_map<std::string, std::size_t> next_;
-};
 
 // Limits that keep a small malicious file from asking for unbounded memory.
 constexpr std::size_t kMaxTriangles = std::size_t{1} << 28;
@@ -194,7 +180,9 @@ class Converter {
           if (triangles + mesh.triangle_count() > kMaxTriangles)
             throw Error("the scene has more than " + idx(kMaxTriangles) + " triangles");
           ObjectDesc o;
-          o.name = names.take(node.name.empty() ? "node" + idx(n) : node.name);
+          // The node's name, else its mesh's (a mesh is one object a node), else a made-up one.
+          const std::string& mesh_name = m_.meshes[static_cast<std::size_t>(node.mesh)].name;
+          o.name = names.take(!node.name.empty() ? node.name : !mesh_name.empty() ? mesh_name : "node" + idx(n));
           o.mesh = mesh;
           o.transform = glm::mat4(world_[n]);
           triangles += mesh.triangle_count();

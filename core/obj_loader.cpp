@@ -23,6 +23,7 @@
 #include <vector>
 
 #include "core/error.h"
+#include "core/names.h"
 #include "core/scene_desc.h"
 #include "core/scene_io.h"
 #include "core/scene_io.h"
@@ -159,21 +160,6 @@ Material convert_material(const tinyobj::material_t& mt) {
 }
 
 // Names handed out so far; a taken name gets the first free ".1", ".2", ...
-class NameSet {
- public:
-  std::string take(const std::string& base) {
-    if (used_.insert(base).second) return base;
-    std::size_t& k = next_[base];  // suffixes below k are known to be taken
-    for (k = std::max<std::size_t>(k, 1);; ++k) {
-      std::string candidate = base + "." + std::to_string(k);
-      if (used_.insert(candidate).second) return candidate;
-    }
-  }
-
- private:
-  std::unordered_set<std::string> used_;
-  std::unordered_map<std::string, std::size_t> next_;
-};
 
 SceneDesc load(const std::string& path) {
   std::error_code ec;

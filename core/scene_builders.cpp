@@ -1,10 +1,13 @@
 #include "core/scene_builders.h"
 
+#include <algorithm>
 #include <cmath>
+#include <filesystem>
 
 #include <glm/gtc/matrix_transform.hpp>
 
 #include "core/error.h"
+#include "core/names.h"
 #include "core/scene_io.h"
 
 namespace splitray {
@@ -264,16 +267,29 @@ void add_checker_cutouts(SceneDesc& s, const std::vector<std::string>& names, in
       }
 }
 
-bool is_builtin_scene(const std::string& name) { return name == "demo" || name == "stress" || name == "mirrors"; }
+namespace {
+const std::string kBuiltinScenes[] = {"demo", "stress", "mirrors"};
+}  // namespace
+
+bool is_builtin_scene(const std::string& name) {
+  return std::find(std::begin(kBuiltinScenes), std::end(kBuiltinScenes), name) != std::end(kBuiltinScenes);
+}
 
 SceneDesc builtin_scene(const std::string& name) {
   if (name == "demo") return demo_scene();
   if (name == "stress") return stress_scene();
   if (name == "mirrors") return mirrors_scene();
-  throw Error("no built-in scene named '" + name + "'");
+  throw Error("no built-in scene named '" + name + "'" + did_you_mean(name, kBuiltinScenes));
 }
 
 SceneDesc load_scene(const std::string& name_or_path, const Look& look) {
+  if (!is_builtin_scene(name_or_path)) {
+    // Neither a built-in name nor a path that exists: say both, and the nearest name.
+    std::error_code ec;
+    if (std::filesystem::status(name_or_path, ec).type() == std::filesystem::file_type::not_found)
+      throw Error(one_line(name_or_path + ": no such file, nor a built-in scene (demo, stress, mirrors)" +
+                           did_you_mean(name_or_path, kBuiltinScenes)));
+  }
   SceneDesc scene = is_builtin_scene(name_or_path) ? builtin_scene(name_or_path) : load_scene_file(name_or_path);
   apply_look(scene, look);
   scene.validate();

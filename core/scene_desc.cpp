@@ -6,6 +6,7 @@
 
 #include "core/camera.h"
 #include "core/error.h"
+#include "core/names.h"
 
 namespace splitray {
 
@@ -112,7 +113,10 @@ std::vector<ObjectId> SceneDesc::resolve(const std::string& name) const {
     if (g.name == name) return g.objects;
   for (std::size_t i = 0; i < objects.size(); ++i)
     if (objects[i].name == name) return {static_cast<ObjectId>(i)};
-  throw Error("no object or group named '" + name + "'");
+  std::vector<std::string> known;
+  for (const Group& g : groups) known.push_back(g.name);
+  for (const auto& o : objects) known.push_back(o.name);
+  throw Error("no object or group named '" + name + "'" + did_you_mean(name, known));
 }
 
 MaterialId SceneDesc::add_material(Material m) {

@@ -47,6 +47,16 @@ std::vector<std::uint8_t> read_referenced_file(const std::filesystem::path& fold
 }
 
 SceneDesc load_scene_file(const std::string& path) {
+  // What the path is first: a directory or a FIFO is not a file of an unknown format.
+  {
+    namespace fs = std::filesystem;
+    std::error_code ec;
+    const fs::file_status st = fs::status(path, ec);
+    if (st.type() == fs::file_type::not_found) throw Error(one_line(path + ": no such file"));
+    if (fs::is_directory(st)) throw Error(one_line(path + ": a directory, not a scene file (.gltf, .glb or .obj)"));
+    if (!ec && !fs::is_regular_file(st))
+      throw Error(one_line(path + ": not a regular file (a FIFO, socket or device), not a scene file"));
+  }
   std::string ext = std::filesystem::path(path).extension().string();
   std::string lower = ext;
   std::transform(lower.begin(), lower.end(), lower.begin(), [](unsigned char c) { return std::tolower(c); });

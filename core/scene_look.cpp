@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "core/error.h"
+#include "core/names.h"
 
 namespace splitray {
 
@@ -116,7 +117,8 @@ LightsMode parse_lights_mode(const std::string& w) {
   if (w == "file") return LightsMode::File;
   if (w == "rig") return LightsMode::Rig;
   if (w == "headlight") return LightsMode::Headlight;
-  throw Error("--lights expects auto, file, rig or headlight, got '" + w + "'");
+  static const std::string modes[] = {"auto", "file", "rig", "headlight"};
+  throw Error("--lights expects auto, file, rig or headlight, got '" + w + "'" + did_you_mean(w, modes));
 }
 
 UpAxis parse_up_axis(const std::string& w) {
@@ -132,7 +134,9 @@ ViewPreset parse_view_preset(const std::string& w) {
   if (w == "right") return ViewPreset::Right;
   if (w == "top") return ViewPreset::Top;
   if (w == "iso") return ViewPreset::Iso;
-  throw Error("--view expects front, back, left, right, top or iso, got '" + w + "'");
+  static const std::string views[] = {"front", "back", "left", "right", "top", "iso"};
+  throw Error("--camera expects a view (front, back, left, right, top or iso) or KEY=VALUE (eye, target, up, fov), "
+              "got '" + w + "'" + did_you_mean(w, views));
 }
 
 const char* look_usage() {

@@ -3,11 +3,13 @@
 
 #include <gtest/gtest.h>
 #include <meshoptimizer.h>
+#include <sys/stat.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <filesystem>
 #include <glm/glm.hpp>
 #include <glm/gtc/matrix_transform.hpp>
 #include <limits>
@@ -256,9 +258,9 @@ TEST(GltfLoader, HierarchyLightsCameraAndMaterials) {
   write_text(path, doc.dump(2));
   const SceneDesc s = load_scene_file(path);
 
-  // Objects in node order; the unnamed node is named after its index, the second "door"
-  // gets a suffix, the node outside the scene is left out.
-  EXPECT_EQ(object_names(s), (std::vector<std::string>{"door", "handle", "node2", "door.1", "special"}));
+  // Objects in node order; the unnamed node takes its mesh's name, the second "door" gets
+  // a suffix, the node outside the scene is left out.
+  EXPECT_EQ(object_names(s), (std::vector<std::string>{"door", "handle", "mixed", "door.1", "special"}));
 
   // Groups: "door" selects the door and its handle; "rig" its one mesh node.
   EXPECT_EQ(names_of(s, s.resolve("door")), (std::set<std::string>{"door", "handle"}));
@@ -598,13 +600,39 @@ TEST(GltfWriter, RejectsOverlappingGroups) {
   }
 }
 
+// An unnamed node takes its mesh's name (as 2CylinderEngine.glb's parts are named), kept
+// unique where nodes share the mesh; a node's own name comes first, and a node whose mesh
+// has no name either is named after its index.
+TEST(GltfLoader, UnnamedNodesTakeTheirMeshsName) {
+  TempDir dir;
+  TriangleGltf g;
+  g.doc["meshes"].push_back(g.doc["meshes"][0]);  // mesh 1: the same triangle, unnamed
+  g.doc["meshes"][0]["name"] = "Piston_123";
+  g.doc["nodes"] = json::array({{{"mesh", 0}}, {{"mesh", 0}, {"translation", {2, 0, 0}}},
+                                {{"mesh", 0}, {"name", "crank"}, {"translation", {4, 0, 0}}},
+                                {{"mesh", 1}, {"translation", {6, 0, 0}}}});
+  g.doc["scenes"][0]["nodes"] = {0, 1, 2, 3};
+  EXPECT_EQ(object_names(load_scene_file(g.write(dir))),
+            (std::vector<std::string>{"Piston_123", "Piston_123.1", "crank", "node3"}));
+}
+
 // ---------------------------------------------------------------------------------------
 // Broken files: each fails with one line naming the file and the problem.
 
 TEST(BrokenScene, MissingFile) {
   TempDir dir;
-  expect_load_error(dir.file("nothere.gltf"), "cannot open file");
-  expect_load_error(dir.file("nothere.obj"), "cannot open file");
+  expect_load_error(dir.file("nothere.gltf"), "no such file");
+  expect_load_error(dir.file("nothere.obj"), "no such file");
+}
+
+// A directory or a FIFO is said as such, not as a file of an unknown format (and a FIFO is
+// not opened: that would wait for a writer).
+TEST(BrokenScene, ADirectoryOrAFifoIsSaidAsSuch) {
+  TempDir dir;
+  std::filesystem::create_directory(dir.file("models"));
+  expect_load_error(dir.file("models"), "a directory, not a scene file");
+  ASSERT_EQ(::mkfifo(dir.file("pipe.gltf").c_str(), 0600), 0);
+  expect_load_error(dir.file("pipe.gltf"), "not a regular file");
 }
 
 TEST(BrokenScene, UnknownFileExtension) {
