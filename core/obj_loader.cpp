@@ -360,9 +360,10 @@ SceneDesc load(const std::string& path) {
   }
   if (scene.objects.empty()) throw Error("contains no triangles");
 
-  // OBJ has no camera, lights or background: apply_look() decides them.
+  // OBJ has no camera, lights, background or up axis: apply_look() decides them.
   scene.camera_given = false;
   scene.background_given = false;
+  scene.up_given = false;
 
   scene.validate();
   return scene;

@@ -192,7 +192,9 @@ struct SceneDesc {
   // What the file itself gave; the rest is filled in by apply_look() (scene_look.h).
   bool camera_given = true;
   bool background_given = true;
+  bool up_given = true;           // the format defines the up axis (glTF: +Y); OBJ does not
   std::string lighting = "file";  // where the lights came from: "file", "rig", "headlight"
+  std::string up_assumed;         // where !up_given: the axis apply_look() took, "y" or "z"
 
   // Throws splitray::Error naming what is inconsistent (index out of range, NaN, ...).
   void validate() const;

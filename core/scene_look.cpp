@@ -148,6 +148,12 @@ const char* look_usage() {
 )";
 }
 
+std::string up_axis_note(const SceneDesc& scene) {
+  if (scene.up_assumed.empty()) return {};
+  return "up " + scene.up_assumed + " (the file does not say; --up " + (scene.up_assumed == "z" ? "y" : "z") +
+         " turns it)";
+}
+
 const char* lights_mode_name(LightsMode mode) {
   switch (mode) {
     case LightsMode::Auto: return "auto";
@@ -215,6 +221,7 @@ Camera frame_view(const Bounds& bounds, UpAxis up_axis, ViewPreset view, float a
 }
 
 void apply_look(SceneDesc& scene, const Look& look) {
+  if (!scene.up_given) scene.up_assumed = look.up == UpAxis::Z ? "z" : "y";
   if (!scene.camera_given) scene.camera = frame_view(scene.bounds(), look.up, ViewPreset::Iso, 16.0f / 9.0f);
   if (!scene.background_given) {
     // Mid grey below to light grey above (linear): neutral behind any model, and a

@@ -29,6 +29,10 @@ LightsMode parse_lights_mode(const std::string& word);
 UpAxis parse_up_axis(const std::string& word);
 ViewPreset parse_view_preset(const std::string& word);
 const char* lights_mode_name(LightsMode mode);
+// Where the format leaves the up axis open (OBJ): which one was taken and how to turn it,
+// for the still's line and the window's overlay ("up y (the file does not say; --up z
+// turns it)"); "" where the file defines it.
+std::string up_axis_note(const SceneDesc& scene);
 // The help of --lights and --up, which every binary that loads a scene takes alike.
 const char* look_usage();
 
@@ -47,7 +51,7 @@ Camera frame_view(const Bounds& bounds, UpAxis up, ViewPreset view, float aspect
 
 // Fills in what the file did not give: the camera (frame_view, Iso, at aspect 16:9) when
 // !camera_given, a grey gradient sky when !background_given, and the lights per `look`.
-// Sets scene.lighting to what is in use.
+// Sets scene.lighting to what is in use, and scene.up_assumed where !up_given.
 void apply_look(SceneDesc& scene, const Look& look);
 
 }  // namespace splitray

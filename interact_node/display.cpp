@@ -137,7 +137,11 @@ void draw_overlay(const OverlayText& t) {
                                  ImGuiWindowFlags_AlwaysAutoResize | ImGuiWindowFlags_NoSavedSettings |
                                  ImGuiWindowFlags_NoFocusOnAppearing | ImGuiWindowFlags_NoNav;
   ImGui::Begin("stats", nullptr, flags);
-  ImGui::Text("interaction %.1f Hz, %d x %d", t.interaction_hz, t.width, t.height);
+  // At rest the view refines (the line below says how far): a rate there says nothing.
+  if (t.last.mode == RenderMode::Refined)
+    ImGui::Text("at rest, %d x %d", t.width, t.height);
+  else
+    ImGui::Text("interaction %.1f Hz, %d x %d", t.interaction_hz, t.width, t.height);
   // The frame's mode and where R came from; a full frame in split mode means R for
   // this state has not arrived yet (or the frame had to be traced here).
   const FrameStats& last = t.last;
@@ -156,6 +160,7 @@ void draw_overlay(const OverlayText& t) {
   else
     ImGui::Text("warp %.1f ms", last.warp_ms);
   ImGui::Text("lights: %s, depth %d", t.lighting.c_str(), t.depth);
+  if (!t.up_note.empty()) ImGui::Text("%s", t.up_note.c_str());
   if (t.show_precompute) ImGui::Text("precompute %.1f ms, %.1f /s", t.precompute_ms, t.precompute_hz);
   ImGui::Text("selection: %s", t.selection.empty() ? "none" : t.selection.c_str());
   ImGui::Text("link: %s", t.link.c_str());

@@ -77,6 +77,7 @@ struct OverlayText {
   FrameStats last;
   int max_spp = 0;
   std::string lighting;
+  std::string up_note;  // up_axis_note(): which up axis was taken where the file says none
   int depth = 0;
   bool show_precompute = false;  // the precompute runs in this process
   double precompute_ms = 0.0, precompute_hz = 0.0;

@@ -204,8 +204,9 @@ int render_still(const InteractOptions& o, Scene& scene, RemoteSource* remote, s
   write_last_outputs(o, scene, session);
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   out << "wrote " << o.out << ": " << o.width << "x" << o.height << ", " << spp << " spp, depth " << o.depth
-      << ", " << mode_name(first.mode) << ", lights " << scene.desc().lighting << ", " << std::fixed
-      << std::setprecision(2) << seconds << " s" << std::endl;
+      << ", " << mode_name(first.mode) << ", lights " << scene.desc().lighting;
+  if (const std::string up = up_axis_note(scene.desc()); !up.empty()) out << ", " << up;
+  out << ", " << std::fixed << std::setprecision(2) << seconds << " s" << std::endl;
   return 0;
 }
 

@@ -66,6 +66,7 @@ int run_wall_window(const InteractOptions& o, Scene& scene, std::ostream& log) {
       t.height = node.wall().height;
       if (e.last) t.last = *e.last;
       t.lighting = scene.desc().lighting;
+      t.up_note = up_axis_note(scene.desc());
       t.depth = o.depth;
       for (ObjectId id : e.session->selection())
         t.selection += (t.selection.empty() ? "" : ", ") + scene.object(id).name;

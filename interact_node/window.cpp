@@ -130,6 +130,7 @@ int run_window(const InteractOptions& o, Scene& scene, RemoteSource* remote, std
     t.last = last;
     t.max_spp = o.max_spp;
     t.lighting = scene.desc().lighting;
+    t.up_note = up_axis_note(scene.desc());
     t.depth = o.depth;
     t.show_precompute = !o.full_mode && o.connect.empty();
     t.precompute_ms = last_precompute_ms;
@@ -219,10 +220,14 @@ int run_window(const InteractOptions& o, Scene& scene, RemoteSource* remote, std
     draw(std::chrono::steady_clock::now());
     write_output([&] { write_png(o.window_dump, read_back(fb_w, fb_h)); });
   }
-  if (o.auto_exit_after_frames > 0)
-    out << "window: " << frames << " frames in " << seconds << " s ("
-        << (seconds > 0 ? frames / seconds : 0.0) << " Hz) at " << fb_w << "x" << fb_h << "; first frame at "
-        << first_frame_s << " s, " << o.max_spp << " spp at " << refined_s << " s" << std::endl;
+  if (o.auto_exit_after_frames > 0) {
+    out << "window: " << frames << " frames in " << seconds << " s (" << (seconds > 0 ? frames / seconds : 0.0)
+        << " Hz) at " << fb_w << "x" << fb_h << "; first frame at " << first_frame_s << " s, ";
+    if (refined_s >= 0.0)
+      out << o.max_spp << " spp at " << refined_s << " s" << std::endl;
+    else
+      out << o.max_spp << " spp not reached (the last frame had " << last.spp << ")" << std::endl;
+  }
   display.reset();
   if (failed.empty()) return 0;
   for (std::size_t i = 1; i < failed.size(); ++i) std::cerr << "interact_node: " << failed[i] << std::endl;

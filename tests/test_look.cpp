@@ -281,6 +281,25 @@ TEST(CliLook, AStillSaysWhatItWroteInOneLine) {
   EXPECT_NE(r.out.find("wrote " + dir.file("s.png") + ": 32x18, 4 spp, depth 3"), std::string::npos) << r.out;
 }
 
+// An OBJ file says no up axis: the still's line says which was taken and how to turn it;
+// the built-in scenes and glTF files (+Y by definition) get no such note.
+TEST(CliLook, AStillOfAnObjSaysWhichUpAxisItTook) {
+  test::TempDir dir;
+  test::write_text(dir.file("tri.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
+  for (const char* up : {"y", "z"}) {
+    const auto r = test::run_interact(
+        {"--headless", "--scene", dir.file("tri.obj"), "--up", up, "--size", "32x18", "--spp", "1", "--out", dir.file("s.png")});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    const std::string other = std::string(up) == "y" ? "z" : "y";
+    EXPECT_NE(r.out.find(std::string("up ") + up + " (the file does not say; --up " + other + " turns it)"),
+              std::string::npos)
+        << r.out;
+  }
+  const auto gltf = test::run_interact({"--headless", "--size", "32x18", "--spp", "1", "--out", dir.file("s.png")});
+  ASSERT_EQ(gltf.exit_code, 0) << gltf.err;
+  EXPECT_EQ(gltf.out.find("the file does not say"), std::string::npos) << gltf.out;
+}
+
 TEST(CliLook, SppOfAStillIsTheMeanOfThePasses) {
   test::TempDir dir;
   const auto r = test::run_interact({"--scene", "stress", "--headless", "--size", "40x24", "--spp", "4",
