@@ -309,9 +309,11 @@ class ErrorMeter {
 
 // The members that end a script's stats.json: how it stopped (a signal), the link's
 // counters; then written into place.
+// A run that ends as planned says so in one line: frames, their modes, time, where.
 void finish_report(ScriptReport& report, nlohmann::json tail, const InteractOptions& o, std::size_t planned,
-                   RemoteSource* remote) {
-  if (stop_requested()) {
+                   RemoteSource* remote, double seconds, std::ostream& out) {
+  const bool stopped = stop_requested();
+  if (stopped) {
     tail["stopped"] = {{"by", stop_signal_name()}, {"frames_planned", planned}};
     std::cerr << "interact_node: stopped by " << stop_signal_name() << " after " << report.frames() << " of "
               << planned << " frames; " << o.out << " has them" << std::endl;
@@ -323,13 +325,19 @@ void finish_report(ScriptReport& report, nlohmann::json tail, const InteractOpti
     tail["link"] = link;
   }
   report.finish(tail);
+  if (stopped) return;
+  const double frames = static_cast<double>(report.frames());
+  out << "script: " << report.frames() << " frames (" << report.modes() << ") in " << std::fixed
+      << std::setprecision(2) << seconds << " s, " << std::setprecision(1) << (seconds > 0.0 ? frames / seconds : 0.0)
+      << " Hz" << (o.connect.empty() ? "" : ", R from " + o.connect) << "; " << (o.stats_only ? "" : "frames and ")
+      << "stats.json in " << o.out << std::endl;
 }
 
 // A script in real time (--realtime): frames are shown at most at the target rate, each
 // rendered for the state at its own start time; they are kept and written after the run
 // (writing takes none of its time), measured first with --measure-error.
 void run_realtime(const InteractOptions& o, const std::string& script, std::size_t planned, Scene& scene,
-                  Session& session, RemoteSource* remote) {
+                  Session& session, RemoteSource* remote, std::ostream& out) {
   make_output_folder(o.out);
   std::error_code ec;
   const std::string stats_path = (std::filesystem::path(o.out) / "stats.json").string();
@@ -433,13 +441,13 @@ void run_realtime(const InteractOptions& o, const std::string& script, std::size
                          {"frames_shown", shown.size()},
                          {"rate_hz", run_ms > 0.0 ? 1000.0 * static_cast<double>(shown.size()) / run_ms : 0.0}};
   if (meter) tail["error"] = meter->summary();
-  finish_report(report, std::move(tail), o, planned, remote);
+  finish_report(report, std::move(tail), o, planned, remote, run_ms / 1000.0, out);
 }
 
 // A script's frames, each written whole as it is done, and stats.json streamed beside
 // them. SIGINT or SIGTERM stops it at the next frame boundary with what was done written.
 void run_script(const InteractOptions& o, const std::string& script, std::size_t planned, Scene& scene,
-                Session& session, RemoteSource* remote) {
+                Session& session, RemoteSource* remote, std::ostream& out) {
   std::unique_ptr<ErrorMeter> meter;
   if (o.measure_error) meter = std::make_unique<ErrorMeter>(scene, o.depth);
   make_output_folder(o.out);
@@ -482,7 +490,8 @@ void run_script(const InteractOptions& o, const std::string& script, std::size_t
   if (report.frames() > 0) write_last_outputs(o, scene, session);
   nlohmann::json tail = nlohmann::json::object();
   if (meter) tail["error"] = meter->summary();
-  finish_report(report, std::move(tail), o, planned, remote);
+  finish_report(report, std::move(tail), o, planned, remote,
+                std::chrono::duration<double>(std::chrono::steady_clock::now() - script_start).count(), out);
 }
 
 }  // namespace
@@ -552,9 +561,9 @@ int run_interact(const InteractOptions& o, std::ostream& out) {
   if (o.script.empty()) return render_still(o, scene, remote.get(), out);
   const std::unique_ptr<Session> session = make_session(o, scene, o.width, o.height, remote.get());
   if (o.realtime)
-    run_realtime(o, script, planned, scene, *session, remote.get());
+    run_realtime(o, script, planned, scene, *session, remote.get(), out);
   else
-    run_script(o, script, planned, scene, *session, remote.get());
+    run_script(o, script, planned, scene, *session, remote.get(), out);
   return 0;
 }
 

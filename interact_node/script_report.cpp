@@ -38,6 +38,7 @@ ScriptReport::ScriptReport(const std::string& path, const nlohmann::json& head) 
 }
 
 void ScriptReport::add_frame(const nlohmann::json& frame) {
+  if (const auto mode = frame.find("mode"); mode != frame.end() && mode->is_string()) ++modes_[mode->get<std::string>()];
   file_.write(frames_++ == 0 ? "\n    " : ",\n    ");
   file_.write(indented(frame, 2));
 }
@@ -48,6 +49,12 @@ void ScriptReport::finish(const nlohmann::json& tail) {
   write_members(file_, tail, first);
   file_.write("\n}\n");
   file_.commit();
+}
+
+std::string ScriptReport::modes() const {
+  std::string out;
+  for (const auto& [mode, n] : modes_) out += (out.empty() ? "" : ", ") + mode + " " + std::to_string(n);
+  return out;
 }
 
 nlohmann::json rays_json(const RayCounts& c) {

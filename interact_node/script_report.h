@@ -5,6 +5,7 @@
 // with what was done; one that fails leaves none rather than half of one.
 #pragma once
 
+#include <map>
 #include <string>
 
 #include <nlohmann/json.hpp>
@@ -20,12 +21,15 @@ class ScriptReport {
   ScriptReport(const std::string& path, const nlohmann::json& head);
   void add_frame(const nlohmann::json& frame);
   std::size_t frames() const { return frames_; }
+  // The frames by their "mode", for a run's last line: "split 100, warp 20".
+  std::string modes() const;
   // The members after "frames" (the link's counters, ...), then the rename into place.
   void finish(const nlohmann::json& tail);
 
  private:
   AtomicFile file_;
   std::size_t frames_ = 0;
+  std::map<std::string, std::size_t> modes_;
 };
 
 // Rays by kind, as every stats.json names them.

@@ -97,6 +97,19 @@ TEST(Cli, ConnectWithNothingListeningSaysSoOnce) {
   EXPECT_EQ(r.err.find(said, first + 1), std::string::npos) << "said more than once: " << r.err;
 }
 
+// A script that runs to its end says so in one line: frames, their modes, where the files are.
+TEST(Cli, AScriptEndsWithOneSummaryLine) {
+  test::TempDir dir;
+  test::write_text(dir.file("s.json"),
+                   R"({"frames": [{"select": ["door"]}, {"translate": {"object": "door", "by": [0.1, 0, 0]}}, {}]})");
+  const auto r = test::run_interact({"--headless", "--size", "24x12", "--script", dir.file("s.json"), "--out", dir.file("o")});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_TRUE(one_line(r.out)) << r.out;
+  EXPECT_EQ(r.out.rfind("script: 3 frames (", 0), 0u) << r.out;
+  EXPECT_NE(r.out.find("split 2"), std::string::npos) << r.out;  // then one refinement pass at rest
+  EXPECT_NE(r.out.find("; frames and stats.json in " + dir.file("o")), std::string::npos) << r.out;
+}
+
 TEST(Cli, ListObjectsPrintsOneObjectALine) {
   const auto r = test::run_interact({"--scene", "demo", "--list-objects"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
