@@ -169,6 +169,12 @@ void add_look(CLI::App& app, Look& look) {
          "the scene's up axis where the file has no camera (y as glTF defines; OBJ files are often z-up)")
       ->type_name("y|z")
       ->default_str(look.up == UpAxis::Z ? "z" : "y");
+  app.add_option_function<std::string>(
+         "--ground", [&look](const std::string& v) { look.ground = parse_ground_mode(v); },
+         "auto: a matte ground under a model whose file sets no background (any glTF or OBJ file; not the "
+         "built-in scenes); on, off: always, never")
+      ->type_name("auto|on|off")
+      ->default_str(ground_mode_name(look.ground));
 }
 
 }  // namespace splitray::cli

@@ -108,6 +108,13 @@ Bounds SceneDesc::bounds() const {
   return b;
 }
 
+Bounds SceneDesc::model_bounds() const {
+  Bounds b;
+  for (const auto& o : objects)
+    if (!o.ground) b.add(o.world_bounds());
+  return b;
+}
+
 std::vector<ObjectId> SceneDesc::resolve(const std::string& name) const {
   for (const Group& g : groups)
     if (g.name == name) return g.objects;

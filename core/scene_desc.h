@@ -166,6 +166,7 @@ struct ObjectDesc {
   std::string name;         // unique in the scene
   Mesh mesh;
   glm::mat4 transform{1.0f};  // object to world
+  bool ground = false;        // the ground apply_look() laid under a model (not the file's)
 
   Bounds local_bounds() const;
   Bounds world_bounds() const { return local_bounds().transformed(transform); }
@@ -199,6 +200,8 @@ struct SceneDesc {
   // Throws splitray::Error naming what is inconsistent (index out of range, NaN, ...).
   void validate() const;
   Bounds bounds() const;
+  // The same without the ground apply_look() added: what framing and motion scale by.
+  Bounds model_bounds() const;
   // The objects a name selects: an object's own name, or a group's. Throws if unknown.
   std::vector<ObjectId> resolve(const std::string& name) const;
   // Adds a material and returns its id.

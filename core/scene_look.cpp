@@ -5,6 +5,7 @@
 
 #include "core/error.h"
 #include "core/names.h"
+#include "core/scene_builders.h"
 
 namespace splitray {
 
@@ -110,6 +111,37 @@ Light headlight(const SceneDesc& scene) {
   return l;
 }
 
+// The ground: a square of matte grey, kGroundSpan times the model's size a side, centred
+// under it a thousandth of its size below its lowest point (so that a flat base does not
+// fight the ground for the same depth), facing up. It is laid after the rig, whose
+// exposure the model's materials decide alone.
+constexpr float kGroundSpan = 12.0f;
+constexpr float kGroundGap = 1e-3f;
+const glm::vec3 kGroundColour{0.45f};
+
+void add_ground(SceneDesc& scene, UpAxis up_axis) {
+  const Bounds b = scene.model_bounds();
+  if (b.empty()) return;
+  const float size = std::max(glm::length(b.extent()), 1e-6f);
+  const glm::vec3 up = up_vector(up_axis);
+  const int axis = up_axis == UpAxis::Z ? 2 : 1;
+  glm::vec3 centre = 0.5f * (b.lo + b.hi);
+  centre[axis] = b.lo[axis] - kGroundGap * size;
+  // Two sides across the up axis, in the order whose cross product is up.
+  const glm::vec3 right{1.0f, 0.0f, 0.0f}, away = glm::cross(up, right);
+  Material m;
+  m.name = "ground";
+  m.diffuse = kGroundColour;
+  const MaterialId mat = scene.add_material(m);
+  NameSet names;
+  for (const ObjectDesc& o : scene.objects) names.take(o.name);
+  ObjectDesc ground;
+  ground.name = names.take("ground");
+  ground.mesh = quad_mesh(centre, 0.5f * kGroundSpan * size * right, 0.5f * kGroundSpan * size * away, mat);
+  ground.ground = true;
+  scene.objects.push_back(std::move(ground));
+}
+
 }  // namespace
 
 LightsMode parse_lights_mode(const std::string& w) {
@@ -119,6 +151,23 @@ LightsMode parse_lights_mode(const std::string& w) {
   if (w == "headlight") return LightsMode::Headlight;
   static const std::string modes[] = {"auto", "file", "rig", "headlight"};
   throw Error("--lights expects auto, file, rig or headlight, got '" + w + "'" + did_you_mean(w, modes));
+}
+
+GroundMode parse_ground_mode(const std::string& w) {
+  if (w == "auto") return GroundMode::Auto;
+  if (w == "on") return GroundMode::On;
+  if (w == "off") return GroundMode::Off;
+  static const std::string modes[] = {"auto", "on", "off"};
+  throw Error("--ground expects auto, on or off, got '" + w + "'" + did_you_mean(w, modes));
+}
+
+const char* ground_mode_name(GroundMode mode) {
+  switch (mode) {
+    case GroundMode::Auto: return "auto";
+    case GroundMode::On: return "on";
+    case GroundMode::Off: return "off";
+  }
+  return "?";
 }
 
 UpAxis parse_up_axis(const std::string& w) {
@@ -222,7 +271,7 @@ Camera frame_view(const Bounds& bounds, UpAxis up_axis, ViewPreset view, float a
 
 void apply_look(SceneDesc& scene, const Look& look) {
   if (!scene.up_given) scene.up_assumed = look.up == UpAxis::Z ? "z" : "y";
-  if (!scene.camera_given) scene.camera = frame_view(scene.bounds(), look.up, ViewPreset::Iso, 16.0f / 9.0f);
+  if (!scene.camera_given) scene.camera = frame_view(scene.model_bounds(), look.up, ViewPreset::Iso, 16.0f / 9.0f);
   if (!scene.background_given) {
     // Mid grey below to light grey above (linear): neutral behind any model, and a
     // gradient that mirrors and glass show the way up in.
@@ -243,6 +292,8 @@ void apply_look(SceneDesc& scene, const Look& look) {
       break;
     case LightsMode::Auto: break;
   }
+  if (look.ground == GroundMode::On || (look.ground == GroundMode::Auto && !scene.background_given))
+    add_ground(scene, look.up);
 }
 
 }  // namespace splitray

@@ -19,15 +19,22 @@ enum class UpAxis { Y, Z };
 // back, its left and right, straight down, or the three-quarter view from above.
 enum class ViewPreset { Front, Back, Left, Right, Top, Iso };
 
+// auto: a ground under a model whose file sets no background (as the defaults decide,
+// docs/scene_formats.md "Ground"); on, off: always, never.
+enum class GroundMode { Auto, On, Off };
+
 struct Look {
   LightsMode lights = LightsMode::Auto;
   UpAxis up = UpAxis::Y;
+  GroundMode ground = GroundMode::Auto;
 };
 
 // Parse the command-line words; throw splitray::Error naming the choices.
 LightsMode parse_lights_mode(const std::string& word);
 UpAxis parse_up_axis(const std::string& word);
 ViewPreset parse_view_preset(const std::string& word);
+GroundMode parse_ground_mode(const std::string& word);
+const char* ground_mode_name(GroundMode mode);
 const char* lights_mode_name(LightsMode mode);
 // Where the format leaves the up axis open (OBJ): which one was taken and how to turn it,
 // for the still's line and the window's overlay ("up y (the file does not say; --up z
@@ -51,7 +58,9 @@ Camera frame_view(const Bounds& bounds, UpAxis up, ViewPreset view, float aspect
 
 // Fills in what the file did not give: the camera (frame_view, Iso, at aspect 16:9) when
 // !camera_given, a grey gradient sky when !background_given, and the lights per `look`.
-// Sets scene.lighting to what is in use, and scene.up_assumed where !up_given.
+// Sets scene.lighting to what is in use, and scene.up_assumed where !up_given. Then lays
+// the ground per `look.ground`: a matte square under the model's bounds, at its lowest
+// point along the up axis, an object of R like any other (ObjectDesc::ground).
 void apply_look(SceneDesc& scene, const Look& look);
 
 }  // namespace splitray

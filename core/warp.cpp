@@ -79,7 +79,7 @@ double CameraDistance::share() const {
 }
 
 float scene_size(const Scene& scene) {
-  const Bounds b = scene.desc().bounds();
+  const Bounds b = scene.desc().model_bounds();
   return b.empty() ? 1.0f : std::max(glm::length(b.extent()), std::numeric_limits<float>::min());
 }
 

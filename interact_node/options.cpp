@@ -61,7 +61,7 @@ Camera start_camera(const InteractOptions& o, const SceneDesc& scene) {
   const float aspect = static_cast<float>(o.width) / static_cast<float>(o.height);
   Camera c = scene.camera;
   if (o.camera.view || !scene.camera_given)
-    c = frame_view(scene.bounds(), o.look.up, o.camera.view.value_or(ViewPreset::Iso), aspect,
+    c = frame_view(scene.model_bounds(), o.look.up, o.camera.view.value_or(ViewPreset::Iso), aspect,
                    o.camera.fov_deg.value_or(scene.camera_given ? scene.camera.fov_deg : kFramingFovDeg));
   if (o.camera.eye) c.eye = *o.camera.eye;
   if (o.camera.target) c.target = *o.camera.target;

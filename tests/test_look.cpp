@@ -374,7 +374,7 @@ TEST(CliLook, AnObjWithoutLightsIsLitFramedAndOnTheSky) {
                    "v 0 0 0\nv 4 0 0\nv 4 2 0\nv 0 2 0\nv 0 0 3\nv 4 0 3\nv 4 2 3\nv 0 2 3\n"
                    "f 1 2 3 4\nf 5 8 7 6\nf 1 5 6 2\nf 2 6 7 3\nf 3 7 8 4\nf 4 8 5 1\n");
   const auto r = test::run_interact({"--scene", dir.file("slab.obj"), "--up", "z", "--headless", "--size",
-                                     "64x36", "--spp", "1", "--out", dir.file("o.exr")});
+                                     "64x36", "--spp", "1", "--ground", "off", "--out", dir.file("o.exr")});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.out.find("lights rig"), std::string::npos) << r.out;
   const Image img = read_exr(dir.file("o.exr"));
@@ -384,6 +384,54 @@ TEST(CliLook, AnObjWithoutLightsIsLitFramedAndOnTheSky) {
   EXPECT_GT(bottom.x, 0.05f);
   EXPECT_GT(centre.x, 0.2f);
   EXPECT_NE(centre, top);
+
+  // By default it stands on a ground: the lower corner sees the lit ground, not the sky,
+  // and the view is framed the same.
+  const auto g = test::run_interact({"--scene", dir.file("slab.obj"), "--up", "z", "--headless", "--size", "64x36",
+                                     "--spp", "1", "--out", dir.file("g.exr")});
+  ASSERT_EQ(g.exit_code, 0) << g.err;
+  const Image grounded = read_exr(dir.file("g.exr"));
+  EXPECT_NE(grounded.at(0, 35), bottom);
+  EXPECT_GT(grounded.at(0, 35).x, bottom.x);
+  EXPECT_EQ(grounded.at(32, 18), centre);
+}
+
+// A ground exactly where the defaults say: under a model whose file sets no background,
+// unless --ground off; under any scene with --ground on. It lies at the model's lowest
+// point along the up axis, faces up, and framing ignores it.
+TEST(Look, AGroundExactlyWhereTheDefaultsSay) {
+  for (UpAxis up : {UpAxis::Y, UpAxis::Z}) {
+    SceneDesc bare = bare_model({-1, 0.5f, -2}, {1, 1, 2});
+    SceneDesc without = bare;
+    apply_look(bare, {.up = up});
+    apply_look(without, {.up = up, .ground = GroundMode::Off});
+    ASSERT_EQ(bare.objects.size(), 2u);
+    EXPECT_EQ(without.objects.size(), 1u);
+    const ObjectDesc& ground = bare.objects.back();
+    EXPECT_TRUE(ground.ground);
+    EXPECT_EQ(ground.name, "ground");
+    const int axis = up == UpAxis::Z ? 2 : 1;
+    const Bounds model = bare.objects[0].world_bounds(), under = ground.world_bounds();
+    EXPECT_LT(under.hi[axis], model.lo[axis]);
+    EXPECT_GT(under.hi[axis], model.lo[axis] - 0.01f);
+    EXPECT_LT(under.lo[(axis + 1) % 3], model.lo[(axis + 1) % 3]);  // wider than the model
+    EXPECT_GT(under.hi[(axis + 2) % 3], model.hi[(axis + 2) % 3]);
+    // Facing up: its triangles' normals along +up.
+    const Mesh& m = ground.mesh;
+    const glm::vec3 n = glm::cross(m.positions[m.indices[1]] - m.positions[m.indices[0]],
+                                   m.positions[m.indices[2]] - m.positions[m.indices[0]]);
+    EXPECT_GT(n[axis], 0.0f);
+    EXPECT_EQ(bare.camera.eye, without.camera.eye);  // framed on the model alone
+    EXPECT_EQ(bare.model_bounds().lo, without.bounds().lo);
+  }
+  // The built-in scenes set their background (the demo has its floor): no ground, unless on.
+  SceneDesc demo = demo_scene();
+  const std::size_t n = demo.objects.size();
+  apply_look(demo, {});
+  EXPECT_EQ(demo.objects.size(), n);
+  apply_look(demo, {.ground = GroundMode::On});
+  EXPECT_EQ(demo.objects.size(), n + 1);
+  EXPECT_TRUE(demo.objects.back().ground);
 }
 
 }  // namespace

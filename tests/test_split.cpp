@@ -116,6 +116,19 @@ TEST(Exactness, RigAndHeadlightOverTheSky) {
   }
 }
 
+// The ground apply_look() lays is an object like any other: O casts its shadow on it in R,
+// and it can be O itself.
+TEST(Exactness, TheGroundIsAnObjectLikeAnyOther) {
+  SceneDesc desc = stress_scene();
+  desc.lights.clear();
+  desc.background_given = false;
+  apply_look(desc, {.ground = GroundMode::On});
+  ASSERT_TRUE(desc.objects.back().ground);
+  const Totals t = expect_exact(desc, {"probe"}, random_moves(11, 4, 0.8f), {1, 3});
+  EXPECT_GT(t.updated, 0u);
+  expect_exact(desc, {desc.objects.back().name}, {translate_by({0.0f, -0.05f, 0.0f})}, {1, 3});
+}
+
 // Textures and vertex colours: a checkered, textured O moved over a textured floor seen
 // in the mirror; the filter width follows each ray's cone through the mirror too.
 TEST(Exactness, TexturedObjectOverATexturedFloorInAMirror) {
