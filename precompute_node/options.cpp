@@ -17,7 +17,7 @@ PrecomputeOptions parse_precompute_options(int argc, const char* const* argv, st
                "precompute_node"};
   cli::configure(app);
   app.add_option("--scene", o.scene,
-                 "the same scene as the interact node's (a file, or a built-in scene), with the same --lights and --up")
+                 "the same scene as the interact node's (a file, or a built-in scene), with the same --lights, --up and --ground")
       ->type_name("PATH|demo");
   cli::add_look(app, o.look);
   app.add_option("--listen", o.listen,
