@@ -207,6 +207,12 @@ int render_still(const InteractOptions& o, Scene& scene, RemoteSource* remote, s
       << ", " << mode_name(first.mode) << ", lights " << scene.desc().lighting;
   if (const std::string up = up_axis_note(scene.desc()); !up.empty()) out << ", " << up;
   out << ", " << std::fixed << std::setprecision(2) << seconds << " s" << std::endl;
+  // A still does not wait for the precompute node: where its G-buffer had not come, say
+  // that the still was traced here, not silently (the node is then no help to it).
+  if (remote && first.source == protocol::Transport::Self)
+    std::cerr << "interact_node: the still was traced here, not by the precompute node at " << o.connect
+              << " (a still does not wait for the node's G-buffer, and it had not come; "
+              << remote->counters().passes << " of its passes came from the node)" << std::endl;
   return 0;
 }
 

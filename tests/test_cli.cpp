@@ -110,6 +110,18 @@ TEST(Cli, AScriptEndsWithOneSummaryLine) {
   EXPECT_NE(r.out.find("; frames and stats.json in " + dir.file("o")), std::string::npos) << r.out;
 }
 
+// A still does not wait for the precompute node; where the node gave it nothing, it says
+// that it was traced here rather than ignoring --connect in silence.
+TEST(Cli, AStillTracedWithoutThePrecomputeNodeSaysSo) {
+  test::TempDir dir;
+  const std::string endpoint = "tcp://127.0.0.1:" + std::to_string(test::free_port());
+  const auto r = test::run_interact(
+      {"--headless", "--size", "24x12", "--spp", "2", "--connect", endpoint, "--out", dir.file("s.png")});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("the still was traced here, not by the precompute node at " + endpoint), std::string::npos)
+      << r.err;
+}
+
 TEST(Cli, ListObjectsPrintsOneObjectALine) {
   const auto r = test::run_interact({"--scene", "demo", "--list-objects"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
